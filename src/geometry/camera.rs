@@ -1,0 +1,209 @@
+//! Pinhole cameras with OpenCV radial-tangential distortion, and projection.
+//!
+//! A camera maps a point in its own frame `X_c = camera_from_world · X_w` to normalised
+//! coordinates `n = (X_c.x / X_c.z, X_c.y / X_c.z)`, then distorts
+//! (`k1 k2 p1 p2`, OpenCV's model) and applies `K` to get pixels:
+//!
+//! ```text
+//! r² = x² + y²
+//! x_d = x (1 + k1 r² + k2 r⁴) + 2 p1 x y + p2 (r² + 2 x²)
+//! y_d = y (1 + k1 r² + k2 r⁴) + p1 (r² + 2 y²) + 2 p2 x y
+//! pixel = K · (x_d, y_d, 1)
+//! ```
+//!
+//! Everything the estimators do happens in undistorted normalised coordinates: `K⁻¹` and
+//! undistortion are applied once, when a scene is loaded.
+//!
+//! # Pitfalls
+//! - Undistortion has no closed form; it is a fixed-point iteration that converges for the
+//!   mild distortion of real lenses. Strong distortion far outside the image can diverge, so
+//!   the iteration reports failure instead of returning garbage.
+//! - A point with `z ≤ 0` is behind the camera: its "projection" is a valid-looking mirror
+//!   image. [`project`] returns `None` for it; callers must not clamp it away.
+//! - OpenCV's `rotation` is a Rodrigues vector of `camera_from_world`, not of `world_from_camera`.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Vector2};
+use serde::{Deserialize, Serialize};
+
+/// Focal lengths, principal point and skew, in pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub skew: f64,
+}
+
+impl Intrinsics {
+    pub fn from_matrix(k: &Matrix3<f64>) -> Self {
+        Self { fx: k[(0, 0)], fy: k[(1, 1)], cx: k[(0, 2)], cy: k[(1, 2)], skew: k[(0, 1)] }
+    }
+
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(self.fx, self.skew, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
+    /// Mean focal length: converts pixel thresholds to normalised units.
+    pub fn mean_focal(&self) -> f64 {
+        0.5 * (self.fx + self.fy)
+    }
+}
+
+/// OpenCV distortion coefficients `k1 k2 p1 p2`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Distortion {
+    pub k1: f64,
+    pub k2: f64,
+    pub p1: f64,
+    pub p2: f64,
+}
+
+impl Distortion {
+    pub fn is_zero(&self) -> bool {
+        self.k1 == 0.0 && self.k2 == 0.0 && self.p1 == 0.0 && self.p2 == 0.0
+    }
+
+    pub fn distort(&self, n: Vector2<f64>) -> Vector2<f64> {
+        let (x, y) = (n.x, n.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+        Vector2::new(
+            x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x),
+            y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+        )
+    }
+
+    /// Inverts [`Self::distort`] by fixed-point iteration; `None` if it does not converge.
+    pub fn undistort(&self, d: Vector2<f64>) -> Option<Vector2<f64>> {
+        if self.is_zero() {
+            return Some(d);
+        }
+        let mut n = d;
+        for _ in 0..50 {
+            let (x, y) = (n.x, n.y);
+            let r2 = x * x + y * y;
+            let radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+            if radial.abs() < 1e-6 {
+                return None;
+            }
+            let tangential = Vector2::new(
+                2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x),
+                self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+            );
+            let next = (d - tangential) / radial;
+            let step = (next - n).norm();
+            n = next;
+            if step < 1e-14 {
+                break;
+            }
+        }
+        ((self.distort(n) - d).norm() < 1e-9 && n.iter().all(|v| v.is_finite())).then_some(n)
+    }
+}
+
+/// A camera's fixed properties: what calibration gives before any pose is known.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub name: String,
+    /// Width and height in pixels.
+    pub image_size: [f64; 2],
+    pub intrinsics: Intrinsics,
+    pub distortion: Distortion,
+}
+
+impl Camera {
+    /// Pixel of an (undistorted) normalised image point.
+    pub fn pixel_from_normalized(&self, n: Vector2<f64>) -> Vector2<f64> {
+        let d = self.distortion.distort(n);
+        let k = &self.intrinsics;
+        Vector2::new(k.fx * d.x + k.skew * d.y + k.cx, k.fy * d.y + k.cy)
+    }
+
+    /// Undistorted normalised coordinates of a pixel; `None` where undistortion diverges.
+    pub fn normalized_from_pixel(&self, p: Vector2<f64>) -> Option<Vector2<f64>> {
+        let k = &self.intrinsics;
+        let y = (p.y - k.cy) / k.fy;
+        let x = (p.x - k.cx - k.skew * y) / k.fx;
+        self.distortion.undistort(Vector2::new(x, y))
+    }
+
+    /// Pixel of a world point, `None` behind the camera.
+    pub fn project_to_pixel(
+        &self,
+        camera_from_world: &Isometry3<f64>,
+        point_world: &Point3<f64>,
+    ) -> Option<Vector2<f64>> {
+        project(camera_from_world, point_world).map(|n| self.pixel_from_normalized(n))
+    }
+}
+
+/// Smallest depth counted as "in front of the camera".
+pub const MIN_DEPTH: f64 = 1e-9;
+
+/// Normalised coordinates of a world point, `None` if it is not in front of the camera.
+pub fn project(camera_from_world: &Isometry3<f64>, point_world: &Point3<f64>) -> Option<Vector2<f64>> {
+    let p = camera_from_world * point_world;
+    (p.z > MIN_DEPTH).then(|| Vector2::new(p.x / p.z, p.y / p.z))
+}
+
+/// Camera centre in world coordinates.
+pub fn camera_center(camera_from_world: &Isometry3<f64>) -> Point3<f64> {
+    camera_from_world.inverse() * Point3::origin()
+}
+
+/// `camera_from_world` of a camera at `center` looking at `target`, with world `up` pointing
+/// up in the image (OpenCV axes: x right, y down, z forward).
+pub fn look_at(center: Point3<f64>, target: Point3<f64>, up: nalgebra::Vector3<f64>) -> Isometry3<f64> {
+    let z = (target - center).normalize();
+    let x = z.cross(&up).normalize();
+    let y = z.cross(&x);
+    let rotation = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+    let rotation = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rotation));
+    let translation = -(rotation * center.coords);
+    Isometry3::from_parts(translation.into(), rotation)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn camera() -> Camera {
+        Camera {
+            name: "c".into(),
+            image_size: [1000.0, 1000.0],
+            intrinsics: Intrinsics { fx: 1150.0, fy: 1148.0, cx: 501.0, cy: 498.0, skew: 0.0 },
+            distortion: Distortion { k1: -0.2, k2: 0.05, p1: 0.001, p2: -0.0005 },
+        }
+    }
+
+    #[test]
+    fn undistortion_inverts_distortion() {
+        let cam = camera();
+        for &(x, y) in &[(0.0, 0.0), (0.3, -0.2), (-0.4, 0.4), (0.1, 0.35)] {
+            let n = Vector2::new(x, y);
+            let pixel = cam.pixel_from_normalized(n);
+            let back = cam.normalized_from_pixel(pixel).expect("mild distortion converges");
+            assert!((back - n).norm() < 1e-10, "{n:?} -> {back:?}");
+        }
+    }
+
+    #[test]
+    fn look_at_puts_target_on_the_optical_axis_in_front() {
+        let pose = look_at(Point3::new(4.0, 1.0, 1.5), Point3::new(0.0, 0.0, 1.0), Vector3::z());
+        let target = pose * Point3::new(0.0, 0.0, 1.0);
+        assert!(target.x.abs() < 1e-12 && target.y.abs() < 1e-12 && target.z > 0.0);
+        // World up appears as image up (negative y).
+        let above = pose * Point3::new(0.0, 0.0, 2.0);
+        assert!(above.y < 0.0);
+        assert!((camera_center(&pose) - Point3::new(4.0, 1.0, 1.5)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn points_behind_do_not_project() {
+        let pose = Isometry3::identity();
+        assert!(project(&pose, &Point3::new(0.0, 0.0, -1.0)).is_none());
+        assert!(project(&pose, &Point3::new(0.2, 0.1, 2.0)).is_some());
+    }
+}

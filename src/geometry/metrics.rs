@@ -1,0 +1,77 @@
+//! The metrics of BRIEF §3, on poses already in the normalised gauge.
+//!
+//! For cameras `k = 1..K−1` (camera 0 is the gauge and has no error):
+//! - `E_R = mean ‖q̂ₖ − qₖ‖` with `q̂ₖ` sign-aligned to `qₖ` (`q̂·q ≥ 0`);
+//! - rotation error: the geodesic angle of `R̂ₖ Rₖᵀ`, in degrees;
+//! - `E_t = mean ‖t̂ₖ − tₖ‖`, denormalised by the ground-truth scale to millimetres;
+//! - translation direction error: the angle between `t̂ₖ` and `tₖ`, in degrees.
+//!
+//! # Pitfalls
+//! - `q` and `−q` are one rotation; without sign alignment `E_R` can read 2 for a perfect
+//!   estimate.
+//! - Both poses must be in the same gauge: comparing a normalised estimate against world-unit
+//!   ground truth mixes scales.
+
+use nalgebra::Isometry3;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CameraError {
+    /// `‖q̂ − q‖`, sign-aligned.
+    pub quaternion_distance: f64,
+    pub rot_err_deg: f64,
+    pub trans_dir_err_deg: f64,
+    /// `‖t̂ − t‖` in normalised units.
+    pub translation_distance: f64,
+}
+
+/// Errors of one estimated `camera_from_cam0` against the truth, both normalised.
+pub fn camera_error(estimated: &Isometry3<f64>, truth: &Isometry3<f64>) -> CameraError {
+    let q_hat = estimated.rotation.into_inner().coords;
+    let q = truth.rotation.into_inner().coords;
+    let q_hat = if q_hat.dot(&q) < 0.0 { -q_hat } else { q_hat };
+    let t_hat = estimated.translation.vector;
+    let t = truth.translation.vector;
+    let direction = if t_hat.norm() > 1e-15 && t.norm() > 1e-15 { t_hat.angle(&t).to_degrees() } else { f64::NAN };
+    CameraError {
+        quaternion_distance: (q_hat - q).norm(),
+        rot_err_deg: estimated.rotation.angle_to(&truth.rotation).to_degrees(),
+        trans_dir_err_deg: direction,
+        translation_distance: (t_hat - t).norm(),
+    }
+}
+
+/// Per-camera errors for cameras `1..K`, all poses normalised.
+pub fn camera_errors(estimated: &[Isometry3<f64>], truth: &[Isometry3<f64>]) -> Vec<CameraError> {
+    estimated.iter().zip(truth).skip(1).map(|(e, t)| camera_error(e, t)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn sign_flipped_quaternion_is_no_error() {
+        let r = UnitQuaternion::from_euler_angles(0.3, 0.2, -0.1);
+        let flipped = UnitQuaternion::new_unchecked(-r.into_inner());
+        let a = Isometry3::from_parts(Translation3::new(1.0, 0.0, 0.0), r);
+        let b = Isometry3::from_parts(Translation3::new(1.0, 0.0, 0.0), flipped);
+        let e = camera_error(&a, &b);
+        assert!(e.quaternion_distance < 1e-12 && e.rot_err_deg < 1e-6);
+    }
+
+    #[test]
+    fn known_rotation_and_direction_errors() {
+        let truth = Isometry3::from_parts(Translation3::new(1.0, 0.0, 0.0), UnitQuaternion::identity());
+        let est = Isometry3::from_parts(
+            Translation3::new(0.0, 1.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 10f64.to_radians()),
+        );
+        let e = camera_error(&est, &truth);
+        assert!((e.rot_err_deg - 10.0).abs() < 1e-9);
+        assert!((e.trans_dir_err_deg - 90.0).abs() < 1e-9);
+        assert!((e.translation_distance - 2f64.sqrt()).abs() < 1e-12);
+        assert!((e.quaternion_distance - 2.0 * (2.5f64.to_radians()).sin()).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,297 @@
+//! Perspective-n-point: a camera's pose from known 3D points and their normalised images.
+//!
+//! Linear step: the 3×4 matrix `P ≃ [R | t]` satisfies, per point `X` with image `(x, y)`,
+//! `x (p₃·X̃) − p₁·X̃ = 0` and `y (p₃·X̃) − p₂·X̃ = 0` (`X̃` homogeneous). With ≥ 6 points the
+//! least-squares `P` is the smallest right singular vector (after Hartley normalisation of the
+//! 3D points). `P`'s left 3×3 block is `s R`; its sign is chosen so that `det > 0`, `R` is the
+//! nearest rotation (`U Vᵀ` of its SVD) and `s` the mean singular value.
+//!
+//! Refinement: Levenberg–Marquardt on the weighted reprojection error in normalised
+//! coordinates, with the update `R ← Exp(ω) R`, `t ← t + δ`. For `X_c = R X + t`,
+//! `∂X_c/∂ω = −[R X]ₓ`, `∂X_c/∂δ = I`, and `∂(x/z, y/z)/∂X_c = [[1/z, 0, −x/z²], [0, 1/z, −y/z²]]`.
+//!
+//! # Pitfalls
+//! - Coplanar 3D points (a person standing still, arms down) make the linear system rank
+//!   deficient; the refinement may still converge from a reasonable start, but RANSAC's
+//!   minimal samples often fail. Such samples are skipped, not trusted.
+//! - The linear solution is only defined up to sign; fixing it by `det > 0` is what makes the
+//!   points land in front of the camera. A result with most points behind is rejected.
+
+use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix4, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
+use rand::seq::index::sample;
+use rand::Rng;
+
+use super::GeometryError;
+
+/// One 3D–2D correspondence.
+#[derive(Clone, Copy, Debug)]
+pub struct PointCorrespondence {
+    pub point: Point3<f64>,
+    pub normalized: Vector2<f64>,
+    pub weight: f64,
+}
+
+fn normalize_points(points: &[PointCorrespondence]) -> Matrix4<f64> {
+    let n = points.len().max(1) as f64;
+    let mean = points.iter().fold(Vector3::zeros(), |a, c| a + c.point.coords) / n;
+    let spread = points.iter().map(|c| (c.point.coords - mean).norm()).sum::<f64>() / n;
+    let s = if spread > 1e-15 { 3f64.sqrt() / spread } else { 1.0 };
+    let mut t = Matrix4::identity() * s;
+    t[(3, 3)] = 1.0;
+    t.fixed_view_mut::<3, 1>(0, 3).copy_from(&(-s * mean));
+    t
+}
+
+/// Linear PnP on all given correspondences (≥ 6).
+pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, GeometryError> {
+    let usable: Vec<_> = points.iter().copied().filter(|c| c.weight > 0.0).collect();
+    if usable.len() < 6 {
+        return Err(GeometryError::TooFewPoints { needed: 6, got: usable.len() });
+    }
+    let t3 = normalize_points(&usable);
+    let mut a = DMatrix::<f64>::zeros(2 * usable.len(), 12);
+    for (i, c) in usable.iter().enumerate() {
+        let x = t3 * c.point.to_homogeneous();
+        let w = c.weight;
+        for j in 0..4 {
+            a[(2 * i, j)] = -w * x[j];
+            a[(2 * i, 8 + j)] = w * c.normalized.x * x[j];
+            a[(2 * i + 1, 4 + j)] = -w * x[j];
+            a[(2 * i + 1, 8 + j)] = w * c.normalized.y * x[j];
+        }
+    }
+    let svd = a.svd(false, true);
+    let v_t = svd.v_t.ok_or(GeometryError::Degenerate("PnP SVD failed"))?;
+    let (smallest, _) = svd
+        .singular_values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .ok_or(GeometryError::Degenerate("PnP SVD empty"))?;
+    let p = v_t.row(smallest);
+    let p_normalized = nalgebra::Matrix3x4::from_fn(|r, c| p[4 * r + c]);
+    let mut p = p_normalized * t3;
+    let mut m: Matrix3<f64> = p.fixed_view::<3, 3>(0, 0).into_owned();
+    if m.determinant() < 0.0 {
+        p = -p;
+        m = -m;
+    }
+    let svd = m.svd(true, true);
+    let (u, v_t) = (svd.u.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?, svd.v_t.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?);
+    let scale = svd.singular_values.mean();
+    if scale <= 1e-15 {
+        return Err(GeometryError::Degenerate("PnP matrix has no rotation part"));
+    }
+    let r = u * v_t;
+    let t: Vector3<f64> = p.column(3) / scale;
+    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+    let pose = Isometry3::from_parts(Translation3::from(t), rotation);
+    let in_front = usable.iter().filter(|c| (pose * c.point).z > 0.0).count();
+    if 2 * in_front < usable.len() {
+        return Err(GeometryError::Degenerate("PnP puts most points behind the camera"));
+    }
+    Ok(pose)
+}
+
+/// Weighted squared reprojection error, the refinement's cost.
+pub fn reprojection_cost(pose: &Isometry3<f64>, points: &[PointCorrespondence]) -> f64 {
+    points
+        .iter()
+        .map(|c| {
+            let p = pose * c.point;
+            if p.z <= 0.0 {
+                return c.weight * 1.0;
+            }
+            c.weight * (Vector2::new(p.x / p.z, p.y / p.z) - c.normalized).norm_squared()
+        })
+        .sum()
+}
+
+/// Applies the refinement's update `(ω, δ)` to a pose.
+pub fn apply_update(pose: &Isometry3<f64>, omega: &Vector3<f64>, delta: &Vector3<f64>) -> Isometry3<f64> {
+    let rotation = UnitQuaternion::from_scaled_axis(*omega) * pose.rotation;
+    Isometry3::from_parts(Translation3::from(pose.translation.vector + delta), rotation)
+}
+
+/// Jacobian rows of the normalised projection of `point` with respect to `(ω, δ)`; also
+/// returns the projection. `None` behind the camera.
+pub fn projection_jacobian(pose: &Isometry3<f64>, point: &Point3<f64>) -> Option<(Vector2<f64>, nalgebra::Matrix2x6<f64>, nalgebra::Matrix2x3<f64>)> {
+    let rotated = pose.rotation * point.coords;
+    let pc = rotated + pose.translation.vector;
+    if pc.z <= 1e-12 {
+        return None;
+    }
+    let iz = 1.0 / pc.z;
+    let d_proj = nalgebra::Matrix2x3::new(iz, 0.0, -pc.x * iz * iz, 0.0, iz, -pc.y * iz * iz);
+    let minus_skew = -rotated.cross_matrix();
+    let mut j = nalgebra::Matrix2x6::zeros();
+    j.fixed_view_mut::<2, 3>(0, 0).copy_from(&(d_proj * minus_skew));
+    j.fixed_view_mut::<2, 3>(0, 3).copy_from(&d_proj);
+    // With respect to the point itself: ∂X_c/∂X = R.
+    let d_point = d_proj * pose.rotation.to_rotation_matrix().matrix();
+    Some((Vector2::new(pc.x * iz, pc.y * iz), j, d_point))
+}
+
+/// Levenberg–Marquardt refinement of a pose on weighted reprojection error.
+pub fn refine_pose(pose: &Isometry3<f64>, points: &[PointCorrespondence], iterations: usize) -> Isometry3<f64> {
+    let mut pose = *pose;
+    let mut cost = reprojection_cost(&pose, points);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        let mut h = Matrix6::zeros();
+        let mut g = Vector6::zeros();
+        for c in points.iter().filter(|c| c.weight > 0.0) {
+            let Some((proj, j, _)) = projection_jacobian(&pose, &c.point) else { continue };
+            let r = proj - c.normalized;
+            h += c.weight * j.transpose() * j;
+            g += c.weight * j.transpose() * r;
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut damped = h;
+            for i in 0..6 {
+                damped[(i, i)] += lambda * h[(i, i)].max(1e-9);
+            }
+            let Some(step) = damped.cholesky().map(|c| c.solve(&(-g))) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let candidate = apply_update(&pose, &step.fixed_rows::<3>(0).into_owned(), &step.fixed_rows::<3>(3).into_owned());
+            let candidate_cost = reprojection_cost(&candidate, points);
+            if candidate_cost < cost {
+                let gain = cost - candidate_cost;
+                pose = candidate;
+                cost = candidate_cost;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = gain > 1e-15 * cost.max(1e-300);
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    pose
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct PnpRansacOptions {
+    /// Inlier threshold on the reprojection error, normalised units.
+    pub threshold: f64,
+    pub max_iterations: usize,
+    pub confidence: f64,
+}
+
+impl Default for PnpRansacOptions {
+    fn default() -> Self {
+        Self { threshold: 0.01, max_iterations: 500, confidence: 0.999 }
+    }
+}
+
+fn reprojection_error(pose: &Isometry3<f64>, c: &PointCorrespondence) -> f64 {
+    let p = pose * c.point;
+    if p.z <= 0.0 {
+        return f64::INFINITY;
+    }
+    (Vector2::new(p.x / p.z, p.y / p.z) - c.normalized).norm()
+}
+
+/// RANSAC over minimal six-point linear PnP, then linear refit and LM refinement on inliers.
+pub fn pnp_ransac(
+    points: &[PointCorrespondence],
+    options: &PnpRansacOptions,
+    rng: &mut impl Rng,
+) -> Result<(Isometry3<f64>, Vec<bool>), GeometryError> {
+    let usable: Vec<_> = points.iter().copied().filter(|c| c.weight > 0.0).collect();
+    let n = usable.len();
+    if n < 6 {
+        return Err(GeometryError::TooFewPoints { needed: 6, got: n });
+    }
+    let mut best: Option<(f64, Isometry3<f64>)> = None;
+    let mut needed = options.max_iterations;
+    let mut iteration = 0;
+    while iteration < needed.min(options.max_iterations) {
+        iteration += 1;
+        let picked: Vec<_> = sample(rng, n, 6).into_iter().map(|i| usable[i]).collect();
+        let Ok(pose) = pnp_linear(&picked) else { continue };
+        let inliers: Vec<_> = usable.iter().filter(|c| reprojection_error(&pose, c) < options.threshold).collect();
+        let score: f64 = inliers.iter().map(|c| c.weight).sum();
+        if best.as_ref().is_none_or(|(b, _)| score > *b) {
+            let ratio = inliers.len() as f64 / n as f64;
+            let all_inlier = ratio.powi(6);
+            if all_inlier > 1.0 - 1e-12 {
+                needed = iteration;
+            } else if all_inlier > 0.0 {
+                needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
+            }
+            best = Some((score, pose));
+        }
+    }
+    let (_, mut pose) = best.ok_or(GeometryError::Degenerate("no PnP sample gave a pose"))?;
+    for _ in 0..2 {
+        let inliers: Vec<_> = usable.iter().copied().filter(|c| reprojection_error(&pose, c) < options.threshold).collect();
+        if inliers.len() < 6 {
+            break;
+        }
+        if let Ok(linear) = pnp_linear(&inliers) {
+            if reprojection_cost(&linear, &inliers) < reprojection_cost(&pose, &inliers) {
+                pose = linear;
+            }
+        }
+        pose = refine_pose(&pose, &inliers, 30);
+    }
+    let mask = points.iter().map(|c| c.weight > 0.0 && reprojection_error(&pose, c) < options.threshold).collect();
+    Ok((pose, mask))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::camera::{look_at, project};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn correspondences(pose: &Isometry3<f64>, rng: &mut ChaCha8Rng) -> Vec<PointCorrespondence> {
+        (0..30)
+            .map(|_| {
+                let point = Point3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(0.0..1.8));
+                PointCorrespondence { point, normalized: project(pose, &point).unwrap(), weight: 1.0 }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn linear_pnp_is_exact_without_noise() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let pose = look_at(Point3::new(3.0, -3.0, 1.6), Point3::new(0.0, 0.0, 0.9), Vector3::z());
+        let corr = correspondences(&pose, &mut rng);
+        let got = pnp_linear(&corr).unwrap();
+        assert!(got.rotation.angle_to(&pose.rotation) < 1e-8);
+        assert!((got.translation.vector - pose.translation.vector).norm() < 1e-8);
+    }
+
+    #[test]
+    fn refinement_converges_from_a_perturbed_start() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let pose = look_at(Point3::new(-4.0, 1.0, 1.2), Point3::new(0.0, 0.0, 0.9), Vector3::z());
+        let corr = correspondences(&pose, &mut rng);
+        let start = apply_update(&pose, &Vector3::new(0.05, -0.04, 0.03), &Vector3::new(0.1, 0.05, -0.2));
+        let got = refine_pose(&start, &corr, 50);
+        assert!(got.rotation.angle_to(&pose.rotation) < 1e-9);
+        assert!((got.translation.vector - pose.translation.vector).norm() < 1e-8);
+    }
+
+    #[test]
+    fn ransac_pnp_ignores_outliers() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let pose = look_at(Point3::new(0.5, 4.0, 2.0), Point3::new(0.0, 0.0, 0.9), Vector3::z());
+        let mut corr = correspondences(&pose, &mut rng);
+        for c in corr.iter_mut().step_by(4) {
+            c.normalized += Vector2::new(0.2, 0.1);
+        }
+        let (got, inliers) = pnp_ransac(&corr, &PnpRansacOptions::default(), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert!(got.rotation.angle_to(&pose.rotation) < 1e-8);
+        assert!(inliers.iter().step_by(4).all(|&m| !m));
+    }
+}

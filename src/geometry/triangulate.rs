@@ -1,0 +1,155 @@
+//! Confidence-weighted linear (DLT) triangulation.
+//!
+//! For each view `i` with pose `P_i = [R_i | t_i]` (rows `p1 p2 p3`) and normalised
+//! observation `(x_i, y_i)` of weight `w_i`, the point `X` (homogeneous) satisfies
+//! `w_i (x_i p3 − p1) X = 0` and `w_i (y_i p3 − p2) X = 0`. Stacking all rows into `A`, the
+//! least-squares solution is the eigenvector of the 4×4 matrix `AᵀA` with the smallest
+//! eigenvalue. Working on `AᵀA` rather than the SVD of `A` keeps the cost independent of the
+//! number of views beyond the accumulation.
+//!
+//! [`triangulate_robust`] re-weights the views by a Cauchy function of their reprojection
+//! error (iteratively re-weighted least squares), which keeps one outlying view from
+//! dragging the point.
+//!
+//! # Pitfalls
+//! - DLT minimises an algebraic error, not the reprojection error; it is exact on noise-free
+//!   data and a good start for refinement otherwise.
+//! - A point triangulated behind some camera is a real answer of the linear system; callers
+//!   that need cheirality must check depths ([`TriangulatedPoint::min_depth`]).
+//! - With two nearly parallel rays the system is ill-conditioned; the result is far away and
+//!   its homogeneous coordinate tiny. Those are rejected.
+
+use nalgebra::{Isometry3, Matrix4, Point3, SymmetricEigen, Vector2, Vector4};
+
+/// One view of one point: the camera's pose, the normalised observation and its weight.
+#[derive(Clone, Copy, Debug)]
+pub struct RayObservation<'a> {
+    pub camera_from_world: &'a Isometry3<f64>,
+    pub normalized: Vector2<f64>,
+    pub weight: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangulatedPoint {
+    pub point: Point3<f64>,
+    /// Smallest depth of the point over the views used.
+    pub min_depth: f64,
+}
+
+fn accumulate(views: &[RayObservation], weights: impl Iterator<Item = f64>) -> Matrix4<f64> {
+    let mut ata = Matrix4::zeros();
+    for (view, w) in views.iter().zip(weights) {
+        if w <= 0.0 {
+            continue;
+        }
+        let m = view.camera_from_world.to_homogeneous();
+        let p1 = m.row(0).transpose();
+        let p2 = m.row(1).transpose();
+        let p3 = m.row(2).transpose();
+        let r1: Vector4<f64> = (p3 * view.normalized.x - p1) * w;
+        let r2: Vector4<f64> = (p3 * view.normalized.y - p2) * w;
+        ata += r1 * r1.transpose() + r2 * r2.transpose();
+    }
+    ata
+}
+
+fn solve(ata: Matrix4<f64>, views: &[RayObservation]) -> Option<TriangulatedPoint> {
+    let eigen = SymmetricEigen::new(ata);
+    let (index, _) = eigen
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))?;
+    let h = eigen.eigenvectors.column(index);
+    if h[3].abs() < 1e-12 * h.norm() {
+        return None;
+    }
+    let point = Point3::new(h[0] / h[3], h[1] / h[3], h[2] / h[3]);
+    if !point.coords.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let min_depth = views
+        .iter()
+        .filter(|v| v.weight > 0.0)
+        .map(|v| (v.camera_from_world * point).z)
+        .fold(f64::INFINITY, f64::min);
+    Some(TriangulatedPoint { point, min_depth })
+}
+
+/// Weighted DLT; `None` with fewer than two weighted views or a degenerate system.
+pub fn triangulate(views: &[RayObservation]) -> Option<TriangulatedPoint> {
+    if views.iter().filter(|v| v.weight > 0.0).count() < 2 {
+        return None;
+    }
+    solve(accumulate(views, views.iter().map(|v| v.weight)), views)
+}
+
+/// Weighted DLT followed by `passes` Cauchy re-weightings with scale `cauchy_scale`
+/// (normalised units).
+pub fn triangulate_robust(
+    views: &[RayObservation],
+    cauchy_scale: f64,
+    passes: usize,
+) -> Option<TriangulatedPoint> {
+    let mut current = triangulate(views)?;
+    let c2 = cauchy_scale * cauchy_scale;
+    for _ in 0..passes {
+        let weights = views.iter().map(|v| {
+            let p = v.camera_from_world * current.point;
+            if p.z <= 0.0 {
+                return v.weight * 1e-3;
+            }
+            let e2 = (Vector2::new(p.x / p.z, p.y / p.z) - v.normalized).norm_squared();
+            v.weight / (1.0 + e2 / c2)
+        });
+        match solve(accumulate(views, weights), views) {
+            Some(next) => current = next,
+            None => break,
+        }
+    }
+    Some(current)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::camera::{look_at, project};
+    use nalgebra::Vector3;
+
+    #[test]
+    fn noise_free_views_recover_the_point() {
+        let poses = [
+            look_at(Point3::new(4.0, 0.0, 1.5), Point3::origin(), Vector3::z()),
+            look_at(Point3::new(0.0, 4.5, 1.2), Point3::origin(), Vector3::z()),
+            look_at(Point3::new(-3.5, -2.0, 2.0), Point3::origin(), Vector3::z()),
+        ];
+        let truth = Point3::new(0.3, -0.2, 0.9);
+        let views: Vec<_> = poses
+            .iter()
+            .map(|p| RayObservation { camera_from_world: p, normalized: project(p, &truth).unwrap(), weight: 0.7 })
+            .collect();
+        let t = triangulate(&views).unwrap();
+        assert!((t.point - truth).norm() < 1e-9);
+        assert!(t.min_depth > 0.0);
+        assert!(triangulate(&views[..1]).is_none());
+    }
+
+    #[test]
+    fn robust_reweighting_resists_one_outlying_view() {
+        let poses: Vec<_> = (0..4)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::FRAC_PI_2;
+                look_at(Point3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5), Point3::origin(), Vector3::z())
+            })
+            .collect();
+        let truth = Point3::new(0.1, 0.2, 1.0);
+        let mut views: Vec<_> = poses
+            .iter()
+            .map(|p| RayObservation { camera_from_world: p, normalized: project(p, &truth).unwrap(), weight: 1.0 })
+            .collect();
+        views[2].normalized += Vector2::new(0.08, -0.05);
+        let plain = triangulate(&views).unwrap();
+        let robust = triangulate_robust(&views, 0.005, 3).unwrap();
+        assert!((robust.point - truth).norm() < 0.5 * (plain.point - truth).norm());
+    }
+}
