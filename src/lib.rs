@@ -2,3 +2,6 @@
 //! Triangulation, its classical baselines, and the data they run on. The library holds no UI.
 
 pub mod geometry;
+pub mod scene;
+pub mod estimate;
+pub mod eval;

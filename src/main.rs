@@ -1,1 +1,205 @@
-fn main(){}
+//! The triscope command line: `eval` (metrics as a table or JSON) and `info` (what a dataset
+//! holds). Without a subcommand it evaluates the bundled demo.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use triscope::estimate::bundle::Robust;
+use triscope::estimate::{BaselineOptions, Method};
+use triscope::eval::{evaluate, format_table, run_count, EvalOptions, Window};
+use triscope::scene::io::dataset::load_pose2sim;
+use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
+use triscope::scene::Scene;
+
+/// The bundled real demo (Pose2Sim balancing, 4 cameras, 100 frames).
+const BUNDLED_DATASET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/pose2sim-balancing");
+
+#[derive(Parser)]
+#[command(name = "triscope", version, about = "Uncalibrated multi-view 3D human pose: Probabilistic Triangulation and its baselines")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run methods over a dataset or a synthetic scene and print their metrics.
+    Eval(EvalArgs),
+    /// Summarise a dataset or synthetic scene: cameras, frames, detections, warnings.
+    Info(SceneArgs),
+}
+
+#[derive(Args, Clone)]
+struct SceneArgs {
+    /// A Pose2Sim-style folder (pose/camNN_json, calibration/*.toml). Default: the bundled demo.
+    #[arg(long, conflicts_with = "synthetic")]
+    dataset: Option<PathBuf>,
+    /// A synthetic scene instead of a dataset.
+    #[arg(long, value_enum)]
+    synthetic: Option<Preset>,
+    /// Frames to use, `A:B` (indices, B exclusive; either may be omitted).
+    #[arg(long)]
+    frames: Option<String>,
+    /// Use the first K cameras (synthetic: generate K cameras).
+    #[arg(long)]
+    cameras: Option<usize>,
+    /// Seed for synthetic scenes and for every random choice of the methods.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Synthetic: Gaussian pixel noise, standard deviation in pixels.
+    #[arg(long, default_value_t = 0.0)]
+    noise_px: f64,
+    /// Synthetic: probability that a joint is an outlier.
+    #[arg(long, default_value_t = 0.0)]
+    outliers: f64,
+    /// Synthetic: probability that a joint is missing.
+    #[arg(long, default_value_t = 0.0)]
+    missing: f64,
+    /// Synthetic: probability that a view swaps left and right.
+    #[arg(long, default_value_t = 0.0)]
+    swaps: f64,
+    /// Synthetic: motion source.
+    #[arg(long, value_enum, default_value_t = Motion::Walk)]
+    motion: Motion,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Comma-separated methods. Default: all that the scene supports.
+    #[arg(long, value_delimiter = ',', value_enum)]
+    methods: Vec<Method>,
+    /// Frames per estimate: a number, or `all`. 1 is per frame, as the paper evaluates.
+    #[arg(long, default_value = "1")]
+    window: Window,
+    /// Robust loss of bundle adjustment.
+    #[arg(long, value_enum, default_value_t = Robust::Cauchy)]
+    robust: Robust,
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    format: Format,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Format {
+    Table,
+    Json,
+}
+
+fn parse_range(text: &str, len: usize) -> Result<std::ops::Range<usize>, String> {
+    let (a, b) = text.split_once(':').ok_or_else(|| format!("--frames must be A:B, got {text:?}"))?;
+    let parse = |s: &str, default: usize| if s.is_empty() { Ok(default) } else { s.parse::<usize>().map_err(|_| format!("--frames: {s:?} is not a frame index")) };
+    let (a, b) = (parse(a, 0)?, parse(b, len)?);
+    if a >= b {
+        return Err(format!("--frames {text}: empty range"));
+    }
+    Ok(a..b)
+}
+
+fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
+    let mut scene = if let Some(preset) = args.synthetic {
+        let frames = match &args.frames {
+            Some(text) => parse_range(text, usize::MAX)?.end.min(100_000),
+            None => 50,
+        };
+        let options = SyntheticOptions {
+            preset,
+            cameras: args.cameras,
+            frames,
+            seed: args.seed,
+            noise: NoiseModel { noise_px: args.noise_px, outliers: args.outliers, missing: args.missing, swaps: args.swaps },
+            motion: args.motion,
+        };
+        generate(&options).map_err(|e| e.to_string())?
+    } else {
+        let noise_given = args.noise_px != 0.0 || args.outliers != 0.0 || args.missing != 0.0 || args.swaps != 0.0;
+        if noise_given {
+            return Err("--noise-px, --outliers, --missing and --swaps apply to synthetic scenes only".into());
+        }
+        let dir = args.dataset.clone().unwrap_or_else(|| PathBuf::from(BUNDLED_DATASET));
+        let mut scene = load_pose2sim(&dir).map_err(|e| e.to_string())?;
+        if let Some(k) = args.cameras {
+            if k < 2 || k > scene.cameras.len() {
+                return Err(format!("--cameras {k}: the dataset has {} cameras and at least 2 are needed", scene.cameras.len()));
+            }
+            scene.keep_cameras(k);
+        }
+        scene
+    };
+    if let Some(text) = &args.frames {
+        let range = parse_range(text, scene.frames.len())?;
+        scene.select_frames(range);
+        if scene.frames.is_empty() {
+            return Err(format!("--frames {text}: no frames in range"));
+        }
+    }
+    Ok(scene)
+}
+
+fn default_methods(scene: &Scene) -> Vec<Method> {
+    let mut methods = vec![Method::Ransac8, Method::Ba, Method::BaRansac];
+    if scene.camera_from_world.is_some() {
+        methods.insert(0, Method::Calibrated);
+        methods.push(Method::BaGt);
+    }
+    methods
+}
+
+fn eval(args: EvalArgs) -> Result<(), String> {
+    let scene = load_scene(&args.scene)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let methods = if args.methods.is_empty() { default_methods(&scene) } else { args.methods.clone() };
+    let options = EvalOptions { methods, window: args.window, seed: args.scene.seed, baseline: BaselineOptions { robust: args.robust, ..Default::default() } };
+    let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} estimates, {elapsed}").expect("the template is valid"));
+    let report = evaluate(&scene, &options, &|| bar.inc(1));
+    bar.finish_and_clear();
+    match args.format {
+        Format::Table => print!("{}", format_table(&report)),
+        Format::Json => println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?),
+    }
+    for m in &report.methods {
+        for n in &m.notes {
+            eprintln!("{}: {n}", m.name);
+        }
+    }
+    Ok(())
+}
+
+fn info(args: SceneArgs) -> Result<(), String> {
+    let scene = load_scene(&args)?;
+    println!("{}: {} cameras, {} frames, ground truth: {}, 3D reference: {:?}", scene.name, scene.cameras.len(), scene.frames.len(), scene.camera_from_world.is_some(), scene.reference);
+    for (k, c) in scene.cameras.iter().enumerate() {
+        let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();
+        println!("  {}: {}×{} px, f = {:.1} px, {} joint detections", c.name, c.image_size[0], c.image_size[1], c.intrinsics.mean_focal(), detected);
+    }
+    for w in &scene.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Eval(args)) => eval(args),
+        Some(Command::Info(args)) => info(args),
+        None => {
+            eprintln!("triscope: no subcommand given; evaluating the bundled demo (see --help)");
+            match Cli::parse_from(["triscope", "eval"]).command {
+                Some(Command::Eval(args)) => eval(args),
+                _ => unreachable!("`triscope eval` parses as the eval subcommand"),
+            }
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,258 @@
+//! Bundle adjustment: Levenberg–Marquardt over all camera poses (gauge fixed) and 3D joints,
+//! minimising confidence-weighted, optionally robust, reprojection error in normalised
+//! coordinates.
+//!
+//! Unknowns: camera 1's rotation and translation *direction* (`‖t₁‖ = 1`, 5 parameters),
+//! cameras 2…K−1's rotation and translation (6 each) and every joint of every frame seen in at
+//! least two views (3 each); camera 0 is the world and fixed. Updates: `R ← Exp(ω) R`,
+//! `t ← t + δ` (for camera 1, `t₁ ← normalise(t₁ + B δ)` with `B` a basis of the tangent plane),
+//! `X ← X + δX`.
+//!
+//! The normal equations have the block form `[[U, W], [Wᵀ, V]]` with `V` block-diagonal
+//! (one 3×3 block per joint), so the joints are eliminated by the Schur complement
+//! `S = U − W V⁻¹ Wᵀ` and only the small camera system is solved densely. Robust losses are
+//! applied by iteratively re-weighted least squares (the weight of a residual of size `e` is
+//! `ρ'(e²)`), and a step is accepted only when the robust cost falls.
+//!
+//! # Pitfalls
+//! - Started far from the truth (the identity, as the paper's "BA" is), the cost has many
+//!   local minima; BA then converges confidently to a wrong answer. That is the behaviour the
+//!   paper reports and the evaluation shows; it is not a bug to be hidden.
+//! - A joint seen by one camera only has no depth; it is left out, not guessed.
+
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix2x3, Matrix3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::pnp::projection_jacobian;
+use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Robust {
+    None,
+    Huber,
+    Cauchy,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BundleOptions {
+    pub max_iterations: usize,
+    pub robust: Robust,
+    /// The robust loss's scale, normalised units.
+    pub robust_scale: f64,
+}
+
+impl Default for BundleOptions {
+    fn default() -> Self {
+        Self { max_iterations: 100, robust: Robust::Cauchy, robust_scale: 0.01 }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct BundleResult {
+    pub camera_from_cam0: Vec<Isometry3<f64>>,
+    /// Per frame; `None` for joints that were not adjusted (fewer than two views).
+    pub joints: Vec<Skeleton3>,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub iterations: usize,
+}
+
+struct Residual {
+    point: usize,
+    camera: usize,
+    observed: Vector2<f64>,
+    confidence: f64,
+}
+
+fn rho(robust: Robust, c2: f64, e2: f64) -> (f64, f64) {
+    // (ρ(e²), ρ'(e²))
+    match robust {
+        Robust::None => (e2, 1.0),
+        Robust::Huber => {
+            let c = c2.sqrt();
+            let e = e2.sqrt();
+            if e <= c { (e2, 1.0) } else { (2.0 * c * e - c2, c / e) }
+        }
+        Robust::Cauchy => (c2 * (1.0 + e2 / c2).ln(), 1.0 / (1.0 + e2 / c2)),
+    }
+}
+
+fn tangent_basis(t: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let n = t.normalize();
+    let helper = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let b1 = n.cross(&helper).normalize();
+    let b2 = n.cross(&b1);
+    (b1, b2)
+}
+
+/// Offset and size of camera `k`'s parameters in the reduced system (`k ≥ 1`).
+fn camera_block(k: usize) -> (usize, usize) {
+    if k == 1 { (0, 5) } else { (5 + 6 * (k - 2), 6) }
+}
+
+/// Adjusts `camera_from_cam0` (normalised gauge, camera 0 = identity) and the joints.
+pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial_joints: &[Skeleton3], options: &BundleOptions) -> BundleResult {
+    let cameras = initial_poses.len();
+    let mut poses = initial_poses.to_vec();
+    poses[0] = Isometry3::identity();
+    if cameras > 1 && poses[1].translation.vector.norm() > 0.0 {
+        poses[1].translation.vector = poses[1].translation.vector.normalize();
+    }
+    // Points seen in ≥ 2 views with a starting position.
+    let mut point_ids: Vec<(usize, usize)> = Vec::new();
+    let mut points: Vec<Point3<f64>> = Vec::new();
+    let mut residuals: Vec<Residual> = Vec::new();
+    for (f, frame) in frames.iter().enumerate() {
+        for j in 0..JOINT_COUNT {
+            let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else { continue };
+            let seen: Vec<usize> = (0..cameras).filter(|&k| frame.views[k][j].is_some_and(|o| o.confidence > 0.0)).collect();
+            if seen.len() < 2 {
+                continue;
+            }
+            let id = points.len();
+            point_ids.push((f, j));
+            points.push(start);
+            for k in seen {
+                let o = frame.views[k][j].expect("filtered to observed joints");
+                residuals.push(Residual { point: id, camera: k, observed: o.normalized, confidence: o.confidence });
+            }
+        }
+    }
+    let reduced = if cameras > 1 { 6 * (cameras - 1) - 1 } else { 0 };
+    let c2 = options.robust_scale * options.robust_scale;
+    let cost_of = |poses: &[Isometry3<f64>], points: &[Point3<f64>]| -> f64 {
+        residuals
+            .iter()
+            .map(|r| {
+                let p = poses[r.camera] * points[r.point];
+                let e2 = if p.z > 1e-12 { (Vector2::new(p.x / p.z, p.y / p.z) - r.observed).norm_squared() } else { 1e2 };
+                r.confidence * rho(options.robust, c2, e2).0
+            })
+            .sum()
+    };
+    let mut cost = cost_of(&poses, &points);
+    let initial_cost = cost;
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    if reduced > 0 && !points.is_empty() {
+        for _ in 0..options.max_iterations {
+            iterations += 1;
+            let bases: Vec<(Vector3<f64>, Vector3<f64>)> = vec![tangent_basis(&poses[1].translation.vector)];
+            let mut u = DMatrix::<f64>::zeros(reduced, reduced);
+            let mut g_c = DVector::<f64>::zeros(reduced);
+            let mut v = vec![Matrix3::<f64>::zeros(); points.len()];
+            let mut g_p = vec![Vector3::<f64>::zeros(); points.len()];
+            let mut w: Vec<DMatrix<f64>> = (0..points.len()).map(|_| DMatrix::zeros(reduced, 3)).collect();
+            for r in &residuals {
+                let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else { continue };
+                let e = proj - r.observed;
+                let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
+                v[r.point] += weight * j_point.transpose() * j_point;
+                g_p[r.point] += weight * j_point.transpose() * e;
+                if r.camera == 0 {
+                    continue;
+                }
+                let (offset, size) = camera_block(r.camera);
+                let j_cam: DMatrix<f64> = if r.camera == 1 {
+                    let (b1, b2) = bases[0];
+                    let jt: Matrix2x3<f64> = j_pose.fixed_view::<2, 3>(0, 3).into_owned();
+                    let mut m = DMatrix::zeros(2, 5);
+                    m.view_mut((0, 0), (2, 3)).copy_from(&j_pose.fixed_view::<2, 3>(0, 0));
+                    m.view_mut((0, 3), (2, 1)).copy_from(&(jt * b1));
+                    m.view_mut((0, 4), (2, 1)).copy_from(&(jt * b2));
+                    m
+                } else {
+                    DMatrix::from_iterator(2, 6, j_pose.iter().copied())
+                };
+                let jt_w = j_cam.transpose() * weight;
+                add_block(&mut u, offset, offset, &(&jt_w * &j_cam));
+                let ge = &jt_w * DVector::from_column_slice(e.as_slice());
+                for i in 0..size {
+                    g_c[offset + i] += ge[i];
+                }
+                let jp = DMatrix::from_iterator(2, 3, j_point.iter().copied());
+                add_block(&mut w[r.point], offset, 0, &(&jt_w * jp));
+            }
+            let mut accepted = false;
+            for _ in 0..12 {
+                let mut s = u.clone();
+                for i in 0..reduced {
+                    s[(i, i)] += lambda * (u[(i, i)] + 1e-9);
+                }
+                let mut rhs = -g_c.clone();
+                let mut v_inv = Vec::with_capacity(points.len());
+                let mut ok = true;
+                for p in 0..points.len() {
+                    let mut vp = v[p];
+                    for i in 0..3 {
+                        vp[(i, i)] += lambda * (v[p][(i, i)] + 1e-9);
+                    }
+                    let Some(inv) = vp.try_inverse() else {
+                        ok = false;
+                        break;
+                    };
+                    let wv = &w[p] * DMatrix::from_iterator(3, 3, inv.iter().copied());
+                    s -= &wv * w[p].transpose();
+                    rhs += &wv * DVector::from_column_slice(g_p[p].as_slice());
+                    v_inv.push(inv);
+                }
+                if !ok {
+                    lambda *= 10.0;
+                    continue;
+                }
+                let Some(chol) = s.clone().cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let dc = chol.solve(&rhs);
+                let mut new_poses = poses.clone();
+                for (k, pose) in new_poses.iter_mut().enumerate().skip(1) {
+                    let (offset, _) = camera_block(k);
+                    let omega = Vector3::new(dc[offset], dc[offset + 1], dc[offset + 2]);
+                    let rotation = UnitQuaternion::from_scaled_axis(omega) * pose.rotation;
+                    let t = if k == 1 {
+                        let (b1, b2) = bases[0];
+                        (pose.translation.vector + b1 * dc[offset + 3] + b2 * dc[offset + 4]).normalize()
+                    } else {
+                        pose.translation.vector + Vector3::new(dc[offset + 3], dc[offset + 4], dc[offset + 5])
+                    };
+                    *pose = Isometry3::from_parts(Translation3::from(t), rotation);
+                }
+                let new_points: Vec<Point3<f64>> = (0..points.len())
+                    .map(|p| {
+                        let wt_dc = w[p].transpose() * &dc;
+                        let dp = -(v_inv[p] * (g_p[p] + Vector3::new(wt_dc[0], wt_dc[1], wt_dc[2])));
+                        points[p] + dp
+                    })
+                    .collect();
+                let new_cost = cost_of(&new_poses, &new_points);
+                if new_cost.is_finite() && new_cost < cost {
+                    let relative = (cost - new_cost) / cost.max(1e-300);
+                    poses = new_poses;
+                    points = new_points;
+                    cost = new_cost;
+                    lambda = (lambda / 3.0).max(1e-12);
+                    accepted = relative > 1e-10;
+                    break;
+                }
+                lambda *= 4.0;
+            }
+            if !accepted {
+                break;
+            }
+        }
+    }
+    let mut joints: Vec<Skeleton3> = vec![[None; JOINT_COUNT]; frames.len()];
+    for ((f, j), p) in point_ids.iter().zip(&points) {
+        joints[*f][*j] = Some(*p);
+    }
+    BundleResult { camera_from_cam0: poses, joints, initial_cost, final_cost: cost, iterations }
+}
+
+fn add_block(target: &mut DMatrix<f64>, row: usize, col: usize, block: &DMatrix<f64>) {
+    for c in 0..block.ncols() {
+        for r in 0..block.nrows() {
+            target[(row + r, col + c)] += block[(r, c)];
+        }
+    }
+}

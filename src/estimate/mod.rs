@@ -1,0 +1,65 @@
+//! Estimators. Each takes a window of frames (cameras are static over it) in normalised
+//! coordinates and returns the cameras in the normalised gauge (camera 0 = world,
+//! `‖t₁‖ = 1`) and the 3D joints of every frame of the window in that gauge.
+
+pub mod baselines;
+pub mod bundle;
+
+use nalgebra::Isometry3;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::GeometryError;
+use crate::scene::Skeleton3;
+
+pub use baselines::{run_baseline, BaselineOptions};
+
+/// What a method found for one window.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// `camera_from_cam0` per camera, normalised gauge.
+    pub camera_from_cam0: Vec<Isometry3<f64>>,
+    /// 3D joints per frame of the window, normalised gauge.
+    pub joints: Vec<Skeleton3>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Method {
+    /// Ground-truth cameras and confidence-weighted DLT: the upper bound.
+    Calibrated,
+    /// Eight-point RANSAC on cameras 0–1, triangulation, PnP for the others.
+    Ransac8,
+    /// Bundle adjustment from the identity (the paper's "BA").
+    Ba,
+    /// Bundle adjustment from `ransac8`.
+    BaRansac,
+    /// Bundle adjustment from the ground truth: the best the 2D evidence allows.
+    BaGt,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Calibrated => "calibrated",
+            Self::Ransac8 => "ransac8",
+            Self::Ba => "ba",
+            Self::BaRansac => "ba-ransac",
+            Self::BaGt => "ba-gt",
+        }
+    }
+
+    pub fn needs_ground_truth(self) -> bool {
+        matches!(self, Self::Calibrated | Self::BaGt)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EstimateError {
+    #[error("{method} needs ground-truth cameras, and this scene has none")]
+    NeedsGroundTruth { method: &'static str },
+    #[error("cameras 0 and 1 share {got} joints in this window; the eight-point algorithm needs 8")]
+    TooFewCorrespondences { got: usize },
+    #[error("camera {camera}: {source}")]
+    Camera { camera: usize, source: GeometryError },
+    #[error("{0}")]
+    Geometry(#[from] GeometryError),
+}

@@ -1,0 +1,319 @@
+//! Runs methods over the frames or windows of a scene, computes the metrics of BRIEF §3 and
+//! formats them as a table or JSON.
+//!
+//! Units of estimation: per frame (`window = 1`, the paper's setting), per window of N frames,
+//! or the whole clip. Camera metrics are averaged over estimates (one per window); `e_2d_px`
+//! and `mpjpe_mm` over every joint of every frame. `failures` counts estimates with no answer
+//! or a camera more than 10° off.
+//!
+//! Determinism: window `w` of method `m` draws from ChaCha8 seeded with `seed`, stream
+//! `w · 64 + m`, whatever thread runs it.
+
+use std::time::Instant;
+
+use nalgebra::Isometry3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
+use crate::geometry::metrics::{camera_error, CameraError};
+use crate::geometry::Gauge;
+use crate::scene::{Frame, Scene};
+
+/// Frames per estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Window {
+    Frames(usize),
+    All,
+}
+
+impl std::str::FromStr for Window {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "all" {
+            return Ok(Self::All);
+        }
+        match s.parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(Self::Frames(n)),
+            _ => Err(format!("window must be a positive number of frames or `all`, got {s:?}")),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    pub methods: Vec<Method>,
+    pub window: Window,
+    pub seed: u64,
+    pub baseline: BaselineOptions,
+}
+
+/// A camera rotation error above this counts the estimate as a failure.
+pub const FAILURE_DEG: f64 = 10.0;
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct CameraReport {
+    pub camera: String,
+    pub rot_err_deg: f64,
+    pub trans_dir_err_deg: f64,
+    pub e_t_mm: f64,
+    pub rot_err_deg_median: f64,
+    pub e_2d_px: f64,
+    pub e_2d_px_median: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct MethodReport {
+    pub name: String,
+    pub rot_err_deg: f64,
+    pub trans_dir_err_deg: f64,
+    pub e_r: f64,
+    pub e_t_mm: f64,
+    pub e_2d_px: f64,
+    pub mpjpe_mm: f64,
+    /// Mean wall time per estimate.
+    pub seconds: f64,
+    pub failures: usize,
+    pub per_camera: Vec<CameraReport>,
+    /// Estimates made (windows).
+    pub estimates: usize,
+    /// Median over estimates of the worst camera's rotation error.
+    pub worst_rot_err_deg_median: f64,
+    /// Why estimates failed: each distinct reason once, with its count.
+    pub notes: Vec<String>,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct EvalReport {
+    pub dataset: String,
+    pub frames: usize,
+    pub window: String,
+    pub reference_3d: String,
+    pub methods: Vec<MethodReport>,
+}
+
+/// One method's result on one window, with its metrics inputs.
+pub struct WindowResult {
+    pub result: Result<Estimate, EstimateError>,
+    pub seconds: f64,
+}
+
+fn windows(frames: usize, window: Window) -> Vec<std::ops::Range<usize>> {
+    let size = match window {
+        Window::All => frames.max(1),
+        Window::Frames(n) => n,
+    };
+    (0..frames).step_by(size).map(|s| s..(s + size).min(frames)).collect()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+pub fn median(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+/// Reprojection errors (pixels) of an estimate's joints through its cameras, per camera.
+pub fn reprojection_errors(scene: &Scene, frames: &[Frame], estimate: &Estimate) -> Vec<Vec<f64>> {
+    let mut out = vec![Vec::new(); scene.cameras.len()];
+    for (frame, joints) in frames.iter().zip(&estimate.joints) {
+        for (k, (view, camera)) in frame.views.iter().zip(&scene.cameras).enumerate() {
+            for (obs, joint) in view.iter().zip(joints) {
+                let (Some(o), Some(p)) = (obs, joint) else { continue };
+                if let Some(pixel) = camera.project_to_pixel(&estimate.camera_from_cam0[k], p) {
+                    out[k].push((pixel - o.pixel).norm());
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Runs every method on every window; results by method, then window.
+pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> Vec<Vec<WindowResult>> {
+    let gauge_truth: Option<Vec<Isometry3<f64>>> = scene.camera_from_world.as_ref().and_then(|poses| {
+        let gauge = Gauge::from_poses(poses).ok()?;
+        Some(poses.iter().map(|p| gauge.normalize_pose(p)).collect())
+    });
+    let focal: Vec<f64> = scene.cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
+    let ranges = windows(scene.frames.len(), options.window);
+    options
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(m, &method)| {
+            ranges
+                .par_iter()
+                .enumerate()
+                .map(|(w, range)| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+                    rng.set_stream((w as u64) * 64 + m as u64);
+                    let start = Instant::now();
+                    let result = run_baseline(method, &scene.frames[range.clone()], &focal, gauge_truth.as_deref(), &options.baseline, &mut rng);
+                    let seconds = start.elapsed().as_secs_f64();
+                    progress();
+                    WindowResult { result, seconds }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Number of method × window runs an evaluation makes (for progress bars).
+pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
+    options.methods.len() * windows(scene.frames.len(), options.window).len()
+}
+
+/// Evaluates methods on a scene.
+pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> EvalReport {
+    let results = run_methods(scene, options, progress);
+    let ranges = windows(scene.frames.len(), options.window);
+    let truth = scene.camera_from_world.as_ref().and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
+    let methods = options
+        .methods
+        .iter()
+        .zip(&results)
+        .map(|(&method, per_window)| summarize(scene, method, &ranges, per_window, truth.as_ref().map(|(g, p)| (g, p.as_slice()))))
+        .collect();
+    EvalReport {
+        dataset: scene.name.clone(),
+        frames: scene.frames.len(),
+        window: match options.window {
+            Window::All => "all".into(),
+            Window::Frames(n) => n.to_string(),
+        },
+        reference_3d: format!("{:?}", scene.reference),
+        methods,
+    }
+}
+
+fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], per_window: &[WindowResult], truth: Option<(&Gauge, &[Isometry3<f64>])>) -> MethodReport {
+    let cameras = scene.cameras.len();
+    let scale_mm = truth.map_or(f64::NAN, |(g, _)| g.scale * scene.mm_per_unit);
+    let truth_normalized: Option<Vec<Isometry3<f64>>> = truth.map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
+    let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
+    let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
+    let mut joint_errors = Vec::new();
+    let mut worst = Vec::new();
+    let mut failures = 0;
+    let mut reasons: Vec<(String, usize)> = Vec::new();
+    for (range, w) in ranges.iter().zip(per_window) {
+        let frames = &scene.frames[range.clone()];
+        let estimate = match &w.result {
+            Ok(e) => e,
+            Err(err) => {
+                failures += 1;
+                let reason = err.to_string();
+                match reasons.iter_mut().find(|(r, _)| *r == reason) {
+                    Some((_, n)) => *n += 1,
+                    None => reasons.push((reason, 1)),
+                }
+                continue;
+            }
+        };
+        for (k, errors) in reprojection_errors(scene, frames, estimate).into_iter().enumerate() {
+            reprojection[k].extend(errors);
+        }
+        if let (Some(truth_poses), Some((gauge, _))) = (&truth_normalized, truth) {
+            let errors: Vec<CameraError> = (0..cameras).map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k])).collect();
+            let worst_here = errors.iter().skip(1).map(|e| e.rot_err_deg).fold(0.0, f64::max);
+            if worst_here > FAILURE_DEG || worst_here.is_nan() {
+                failures += 1;
+            }
+            worst.push(worst_here);
+            for (k, e) in errors.into_iter().enumerate() {
+                per_camera_errors[k].push(e);
+            }
+            for (frame, joints) in frames.iter().zip(&estimate.joints) {
+                let Some(reference) = &frame.joints_world else { continue };
+                for (est, refp) in joints.iter().zip(reference) {
+                    if let (Some(e), Some(r)) = (est, refp) {
+                        joint_errors.push((e - gauge.normalize_point(r)).norm() * scale_mm);
+                    }
+                }
+            }
+        }
+    }
+    let field = |k: usize, f: &dyn Fn(&CameraError) -> f64| -> Vec<f64> { per_camera_errors[k].iter().map(f).collect() };
+    let per_camera: Vec<CameraReport> = (0..cameras)
+        .map(|k| CameraReport {
+            camera: scene.cameras[k].name.clone(),
+            rot_err_deg: mean(&field(k, &|e| e.rot_err_deg)),
+            trans_dir_err_deg: mean(&field(k, &|e| e.trans_dir_err_deg)),
+            e_t_mm: mean(&field(k, &|e| e.translation_distance * scale_mm)),
+            rot_err_deg_median: median(&field(k, &|e| e.rot_err_deg)),
+            e_2d_px: mean(&reprojection[k]),
+            e_2d_px_median: median(&reprojection[k]),
+        })
+        .collect();
+    let all_cameras = |f: &dyn Fn(&CameraError) -> f64| -> f64 { mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>()) };
+    let seconds: Vec<f64> = per_window.iter().map(|w| w.seconds).collect();
+    MethodReport {
+        name: method.name().to_string(),
+        rot_err_deg: all_cameras(&|e| e.rot_err_deg),
+        trans_dir_err_deg: all_cameras(&|e| e.trans_dir_err_deg),
+        e_r: all_cameras(&|e| e.quaternion_distance),
+        e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
+        e_2d_px: mean(&reprojection.concat()),
+        mpjpe_mm: mean(&joint_errors),
+        seconds: mean(&seconds),
+        failures,
+        per_camera,
+        estimates: per_window.len(),
+        worst_rot_err_deg_median: median(&worst),
+        notes: reasons.into_iter().map(|(r, n)| format!("{n}× {r}")).collect(),
+    }
+}
+
+fn cell(v: f64, precision: usize) -> String {
+    if v.is_nan() { "-".into() } else { format!("{v:.precision$}") }
+}
+
+/// The report as an aligned table, one method per row, then per-camera rows.
+pub fn format_table(report: &EvalReport) -> String {
+    let mut out = format!("{}: {} frames, window {}, 3D reference: {}\n", report.dataset, report.frames, report.window, report.reference_3d);
+    out += &format!(
+        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>8}\n",
+        "method", "rot°", "worst°md", "E_R", "E_t mm", "tdir°", "E_2D px", "MPJPE mm", "s/est", "fail"
+    );
+    for m in &report.methods {
+        out += &format!(
+            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>4}/{:<3}\n",
+            m.name,
+            cell(m.rot_err_deg, 3),
+            cell(m.worst_rot_err_deg_median, 3),
+            cell(m.e_r, 4),
+            cell(m.e_t_mm, 1),
+            cell(m.trans_dir_err_deg, 2),
+            cell(m.e_2d_px, 2),
+            cell(m.mpjpe_mm, 1),
+            cell(m.seconds, 4),
+            m.failures,
+            m.estimates,
+        );
+    }
+    out += "\nper camera: rotation error ° (mean / median), E_2D px (mean / median)\n";
+    for m in &report.methods {
+        let cams: Vec<String> = m
+            .per_camera
+            .iter()
+            .map(|c| format!("{} {}/{} {}/{}", c.camera, cell(c.rot_err_deg, 2), cell(c.rot_err_deg_median, 2), cell(c.e_2d_px, 1), cell(c.e_2d_px_median, 1)))
+            .collect();
+        out += &format!("{:<11} {}\n", m.name, cams.join("  "));
+    }
+    for m in &report.methods {
+        for n in &m.notes {
+            out += &format!("note: {}: {n}\n", m.name);
+        }
+    }
+    out
+}

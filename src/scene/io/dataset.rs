@@ -1,0 +1,297 @@
+//! The Pose2Sim folder layout:
+//!
+//! ```text
+//! DIR/pose/camNN_json/*.json     OpenPose detections, one file per frame
+//! DIR/calibration/*.toml         Pose2Sim calibration (intrinsics required, extrinsics = truth)
+//! ```
+//!
+//! Frames are matched across cameras by the number in the file name (the last run of digits).
+//! Within a camera folder the file names follow one pattern (`cam01.0042.json`); files that do
+//! not (the demo's `del_000000_0.json`) are skipped with a warning, and so are unequal frame
+//! counts: a frame a camera lacks is an empty view there.
+//!
+//! **Choosing the subject.** A file may list several people: the subject, spurious detections
+//! near the edge, a passer-by, or the subject split in two. Per camera, the subject is seeded
+//! in the frame where one person scores highest on `box height × summed confidence` (large and
+//! complete: the person the camera was set up for), then tracked forwards and backwards in
+//! time: every detection whose keypoints lie close to the previous frame's subject (median
+//! distance under 15% of its height over ≥ 3 shared keypoints) is a part of the subject, and
+//! each keypoint is taken from the part that puts it nearest to where it was. That keeps a
+//! split subject whole and never jumps to a background person because it is more confident.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector2;
+
+use super::calibration::{read_calibration, CalibratedCamera};
+use super::openpose::{read_people, Person};
+use super::LoadError;
+use crate::geometry::triangulate::{triangulate, RayObservation};
+use crate::scene::skeleton::{map_keypoints, SourceLayout, JOINT_COUNT};
+use crate::scene::{Frame, Observation, Reference3d, Scene, View};
+
+fn digits_runs(stem: &str) -> (String, Option<i64>) {
+    let pattern: String = stem.chars().map(|c| if c.is_ascii_digit() { '#' } else { c }).collect();
+    let last = stem.rsplit(|c: char| !c.is_ascii_digit()).find(|s| !s.is_empty()).and_then(|s| s.parse().ok());
+    (pattern, last)
+}
+
+fn number_in(name: &str) -> Option<i64> {
+    name.split(|c: char| !c.is_ascii_digit()).find(|s| !s.is_empty()).and_then(|s| s.parse().ok())
+}
+
+fn list_dir(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let entries = std::fs::read_dir(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+    let mut out: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    out.sort();
+    Ok(out)
+}
+
+/// The detections of one camera folder, by frame number.
+struct CameraDetections {
+    folder: PathBuf,
+    layout: SourceLayout,
+    frames: BTreeMap<i64, Vec<Person>>,
+}
+
+fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<CameraDetections, LoadError> {
+    let files: Vec<PathBuf> = list_dir(folder)?.into_iter().filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+    if files.is_empty() {
+        return Err(LoadError::invalid(folder, "empty camera folder: no .json files"));
+    }
+    let mut patterns: BTreeMap<String, usize> = BTreeMap::new();
+    let stems: Vec<(PathBuf, String, Option<i64>)> = files
+        .iter()
+        .map(|p| {
+            let stem = p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let (pattern, number) = digits_runs(&stem);
+            *patterns.entry(pattern.clone()).or_default() += 1;
+            (p.clone(), pattern, number)
+        })
+        .collect();
+    let dominant = patterns.iter().max_by_key(|(_, &n)| n).map(|(p, _)| p.clone()).unwrap_or_default();
+    let mut frames = BTreeMap::new();
+    let mut layout = None;
+    for (path, pattern, number) in stems {
+        let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let Some(number) = number.filter(|_| pattern == dominant) else {
+            warnings.push(format!("{}: skipped `{name}`: its name does not follow the folder's pattern", folder.display()));
+            continue;
+        };
+        let (file_layout, people) = read_people(&path)?;
+        if !people.is_empty() {
+            if layout.is_some_and(|l| l != file_layout) {
+                return Err(LoadError::invalid(&path, "keypoint layout differs from the folder's other files"));
+            }
+            layout = Some(file_layout);
+        }
+        if frames.insert(number, people).is_some() {
+            warnings.push(format!("{}: frame {number} appears twice; the later file wins", folder.display()));
+        }
+    }
+    Ok(CameraDetections { folder: folder.to_path_buf(), layout: layout.unwrap_or(SourceLayout::Body25b), frames })
+}
+
+type Keypoints = Vec<[f64; 3]>;
+
+fn keypoint_box_height(k: &Keypoints) -> f64 {
+    Person { keypoints: k.clone() }.box_height()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Assembles the subject in one frame from the detections that lie near `previous`.
+fn track(people: &[Person], previous: &Keypoints) -> Option<Keypoints> {
+    let scale = keypoint_box_height(previous).max(50.0);
+    let parts: Vec<&Person> = people
+        .iter()
+        .filter(|p| {
+            let d: Vec<f64> = p
+                .keypoints
+                .iter()
+                .zip(previous)
+                .filter(|(a, b)| a[2] > 0.0 && b[2] > 0.0)
+                .map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt())
+                .collect();
+            d.len() >= 3 && median(d) < 0.15 * scale
+        })
+        .collect();
+    if parts.is_empty() {
+        return None;
+    }
+    let mut out = vec![[0.0; 3]; previous.len()];
+    for (j, slot) in out.iter_mut().enumerate() {
+        let candidates = parts.iter().filter_map(|p| p.keypoints.get(j)).filter(|k| k[2] > 0.0);
+        let best = if previous[j][2] > 0.0 {
+            let prev = previous[j];
+            candidates.min_by(|a, b| {
+                let da = (a[0] - prev[0]).powi(2) + (a[1] - prev[1]).powi(2);
+                let db = (b[0] - prev[0]).powi(2) + (b[1] - prev[1]).powi(2);
+                da.total_cmp(&db)
+            })
+        } else {
+            candidates.max_by(|a, b| a[2].total_cmp(&b[2]))
+        };
+        if let Some(k) = best {
+            *slot = *k;
+        }
+    }
+    Some(out)
+}
+
+/// The subject's keypoints per frame of one camera (see the module docs).
+pub fn choose_subject(frames: &[(i64, &[Person])], warnings: &mut Vec<String>, camera: &str) -> Vec<Option<Keypoints>> {
+    let score = |p: &Person| p.box_height() * p.confidence_sum();
+    let seed = frames
+        .iter()
+        .enumerate()
+        .flat_map(|(f, (_, people))| people.iter().map(move |p| (f, p)))
+        .max_by(|a, b| score(a.1).total_cmp(&score(b.1)));
+    let mut out: Vec<Option<Keypoints>> = vec![None; frames.len()];
+    let Some((seed_frame, seed_person)) = seed else { return out };
+    let seed_score = score(seed_person);
+    out[seed_frame] = Some(seed_person.keypoints.clone());
+    let mut run = |order: Vec<usize>, out: &mut Vec<Option<Keypoints>>| {
+        let mut previous = seed_person.keypoints.clone();
+        for f in order {
+            let (number, people) = frames[f];
+            let found = track(people, &previous).or_else(|| {
+                // Lost: re-acquire only a person as prominent as the seed.
+                let best = people.iter().max_by(|a, b| score(a).total_cmp(&score(b)))?;
+                (score(best) >= 0.5 * seed_score).then(|| {
+                    warnings.push(format!("{camera}: frame {number}: subject lost and re-acquired by size"));
+                    best.keypoints.clone()
+                })
+            });
+            if let Some(k) = &found {
+                previous = k.clone();
+            } else if !people.is_empty() {
+                warnings.push(format!("{camera}: frame {number}: no detection matches the subject; view left empty"));
+            }
+            out[f] = found;
+        }
+    };
+    run((seed_frame + 1..frames.len()).collect(), &mut out);
+    run((0..seed_frame).rev().collect(), &mut out);
+    out
+}
+
+/// Loads a Pose2Sim-style dataset folder.
+pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
+    if !dir.is_dir() {
+        return Err(LoadError::invalid(dir, "not a folder (expected a Pose2Sim dataset with pose/ and calibration/)"));
+    }
+    let pose_dir = dir.join("pose");
+    if !pose_dir.is_dir() {
+        return Err(LoadError::invalid(dir, "no pose/ folder (expected pose/camNN_json/*.json)"));
+    }
+    let camera_folders: Vec<PathBuf> = list_dir(&pose_dir)?.into_iter().filter(|p| p.is_dir()).collect();
+    match camera_folders.len() {
+        0 => return Err(LoadError::invalid(&pose_dir, "no camera folders (expected camNN_json)")),
+        1 => return Err(LoadError::invalid(&pose_dir, "only one camera folder: at least 2 cameras are needed")),
+        _ => {}
+    }
+    let mut warnings = Vec::new();
+    let detections = camera_folders.iter().map(|f| read_camera_folder(f, &mut warnings)).collect::<Result<Vec<_>, _>>()?;
+
+    let calibration_dir = dir.join("calibration");
+    let calibration_path = if calibration_dir.is_dir() {
+        list_dir(&calibration_dir)?.into_iter().find(|p| p.extension().is_some_and(|e| e == "toml"))
+    } else {
+        None
+    };
+    let calibration_path = calibration_path.ok_or_else(|| LoadError::invalid(dir, "no calibration/*.toml: camera intrinsics are required"))?;
+    let calibration = read_calibration(&calibration_path)?;
+    let calibrated = match_calibration(&calibration_path, &calibration, &detections, &mut warnings)?;
+
+    // Frames: the union of all cameras' frame numbers.
+    let numbers: std::collections::BTreeSet<i64> = detections.iter().flat_map(|d| d.frames.keys().copied()).collect();
+    for d in &detections {
+        if d.frames.len() != numbers.len() {
+            warnings.push(format!("{}: {} frames of {}; missing frames are empty views", d.folder.display(), d.frames.len(), numbers.len()));
+        }
+    }
+    let numbers: Vec<i64> = numbers.into_iter().collect();
+    let empty: Vec<Person> = Vec::new();
+    let mut per_camera_views: Vec<Vec<View>> = Vec::with_capacity(detections.len());
+    for (d, cal) in detections.iter().zip(&calibrated) {
+        let frames: Vec<(i64, &[Person])> = numbers.iter().map(|n| (*n, d.frames.get(n).map_or(empty.as_slice(), |v| v.as_slice()))).collect();
+        let name = d.folder.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let subject = choose_subject(&frames, &mut warnings, &name);
+        let views = subject
+            .into_iter()
+            .map(|k| match k {
+                Some(k) => {
+                    let mapped = map_keypoints(d.layout, &k);
+                    std::array::from_fn(|j| mapped[j].and_then(|m| Observation::from_pixel(&cal.camera, Vector2::new(m[0], m[1]), m[2])))
+                }
+                None => [None; JOINT_COUNT],
+            })
+            .collect();
+        per_camera_views.push(views);
+    }
+    let poses: Vec<_> = calibrated.iter().map(|c| c.camera_from_world).collect();
+    let frames: Vec<Frame> = numbers
+        .iter()
+        .enumerate()
+        .map(|(f, &number)| {
+            let views: Vec<View> = per_camera_views.iter().map(|v| v[f]).collect();
+            let joints_world = std::array::from_fn(|j| {
+                let rays: Vec<RayObservation> = views
+                    .iter()
+                    .zip(&poses)
+                    .filter_map(|(v, p)| v[j].map(|o| RayObservation { camera_from_world: p, normalized: o.normalized, weight: o.confidence }))
+                    .collect();
+                triangulate(&rays).map(|t| t.point)
+            });
+            Frame { number, views, joints_world: Some(joints_world) }
+        })
+        .collect();
+    let shared: usize = frames.iter().map(|f| Scene::shared_joints(f, 0, 1)).sum();
+    if shared < 8 {
+        return Err(LoadError::invalid(dir, format!("only {shared} joints are seen by both of the first two cameras over the whole clip; at least 8 are needed")));
+    }
+    Ok(Scene {
+        name: dir.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| dir.display().to_string()),
+        cameras: calibrated.iter().map(|c| c.camera.clone()).collect(),
+        camera_from_world: Some(poses),
+        frames,
+        reference: Reference3d::TriangulatedWithCalibration,
+        mm_per_unit: 1000.0,
+        warnings,
+    })
+}
+
+fn match_calibration(
+    path: &Path,
+    calibration: &[CalibratedCamera],
+    detections: &[CameraDetections],
+    warnings: &mut Vec<String>,
+) -> Result<Vec<CalibratedCamera>, LoadError> {
+    let folder_names: Vec<String> = detections.iter().map(|d| d.folder.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()).collect();
+    let folder_numbers: Vec<Option<i64>> = folder_names.iter().map(|n| number_in(n)).collect();
+    let cal_numbers: Vec<Option<i64>> = calibration.iter().map(|c| number_in(&c.section).or_else(|| number_in(&c.camera.name))).collect();
+    let unique = |v: &[Option<i64>]| v.iter().all(|n| n.is_some()) && v.iter().collect::<std::collections::BTreeSet<_>>().len() == v.len();
+    let mut out = Vec::with_capacity(detections.len());
+    if unique(&folder_numbers) && unique(&cal_numbers) {
+        for (name, number) in folder_names.iter().zip(&folder_numbers) {
+            let i = cal_numbers.iter().position(|n| n == number).ok_or_else(|| {
+                LoadError::field(path, format!("cam_{:02}", number.unwrap_or(0)), format!("missing: camera folder `{name}` has no calibration"))
+            })?;
+            out.push(calibration[i].clone());
+        }
+    } else {
+        if calibration.len() < detections.len() {
+            return Err(LoadError::invalid(path, format!("{} cameras calibrated for {} camera folders", calibration.len(), detections.len())));
+        }
+        out.extend(calibration.iter().take(detections.len()).cloned());
+    }
+    if calibration.len() > detections.len() {
+        warnings.push(format!("{}: {} cameras calibrated, {} have detections; the others are ignored", path.display(), calibration.len(), detections.len()));
+    }
+    Ok(out)
+}

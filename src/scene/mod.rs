@@ -1,0 +1,95 @@
+//! Scenes: cameras, per-view 2D joints over frames, and what is known about the truth.
+//! A scene is what every estimator reads; it is built by a loader ([`io::dataset`]) or a
+//! generator ([`synthetic`]).
+
+pub mod heatmap;
+pub mod io;
+pub mod skeleton;
+pub mod synthetic;
+
+use nalgebra::{Isometry3, Point3, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::Camera;
+pub use skeleton::JOINT_COUNT;
+
+/// One detected joint in one view.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    pub pixel: Vector2<f64>,
+    /// Undistorted normalised coordinates (`K⁻¹` and undistortion applied).
+    pub normalized: Vector2<f64>,
+    pub confidence: f64,
+}
+
+impl Observation {
+    /// `None` where the pixel cannot be undistorted.
+    pub fn from_pixel(camera: &Camera, pixel: Vector2<f64>, confidence: f64) -> Option<Self> {
+        Some(Self { pixel, normalized: camera.normalized_from_pixel(pixel)?, confidence })
+    }
+}
+
+/// The 17 joints of one view in one frame.
+pub type View = [Option<Observation>; JOINT_COUNT];
+
+/// 3D joints of one frame, world coordinates.
+pub type Skeleton3 = [Option<Point3<f64>>; JOINT_COUNT];
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// The frame's number in its source (file names, synthetic index).
+    pub number: i64,
+    /// One view per camera, in camera order.
+    pub views: Vec<View>,
+    /// Reference 3D joints (world), when known.
+    pub joints_world: Option<Skeleton3>,
+}
+
+/// Where a scene's reference 3D joints come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Reference3d {
+    None,
+    /// Exact, as generated.
+    Exact,
+    /// Triangulated from the 2D evidence with the ground-truth calibration.
+    TriangulatedWithCalibration,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    pub name: String,
+    pub cameras: Vec<Camera>,
+    /// Ground-truth `camera_from_world` per camera (world units), when known.
+    pub camera_from_world: Option<Vec<Isometry3<f64>>>,
+    pub frames: Vec<Frame>,
+    pub reference: Reference3d,
+    /// Millimetres per world unit (1000 for metres).
+    pub mm_per_unit: f64,
+    /// Problems found while loading that did not stop it.
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Joints seen in both of two cameras in a frame.
+    pub fn shared_joints(frame: &Frame, a: usize, b: usize) -> usize {
+        frame.views[a].iter().zip(&frame.views[b]).filter(|(x, y)| x.is_some() && y.is_some()).count()
+    }
+
+    /// Keeps frames `range` (indices into `frames`).
+    pub fn select_frames(&mut self, range: std::ops::Range<usize>) {
+        let end = range.end.min(self.frames.len());
+        let start = range.start.min(end);
+        self.frames = self.frames.drain(start..end).collect();
+    }
+
+    /// Keeps the first `count` cameras.
+    pub fn keep_cameras(&mut self, count: usize) {
+        self.cameras.truncate(count);
+        if let Some(poses) = &mut self.camera_from_world {
+            poses.truncate(count);
+        }
+        for frame in &mut self.frames {
+            frame.views.truncate(count);
+        }
+    }
+}
