@@ -37,7 +37,9 @@ impl std::str::FromStr for Window {
         }
         match s.parse::<usize>() {
             Ok(n) if n >= 1 => Ok(Self::Frames(n)),
-            _ => Err(format!("window must be a positive number of frames or `all`, got {s:?}")),
+            _ => Err(format!(
+                "window must be a positive number of frames or `all`, got {s:?}"
+            )),
         }
     }
 }
@@ -109,7 +111,11 @@ fn windows(frames: usize, window: Window) -> Vec<std::ops::Range<usize>> {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 pub fn median(v: &[f64]) -> f64 {
@@ -119,7 +125,11 @@ pub fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
     let n = s.len();
-    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
 }
 
 /// Reprojection errors (pixels) of an estimate's joints through its cameras, per camera.
@@ -128,7 +138,9 @@ pub fn reprojection_errors(scene: &Scene, frames: &[Frame], estimate: &Estimate)
     for (frame, joints) in frames.iter().zip(&estimate.joints) {
         for (k, (view, camera)) in frame.views.iter().zip(&scene.cameras).enumerate() {
             for (obs, joint) in view.iter().zip(joints) {
-                let (Some(o), Some(p)) = (obs, joint) else { continue };
+                let (Some(o), Some(p)) = (obs, joint) else {
+                    continue;
+                };
                 if let Some(pixel) = camera.project_to_pixel(&estimate.camera_from_cam0[k], p) {
                     out[k].push((pixel - o.pixel).norm());
                 }
@@ -158,7 +170,14 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
                     rng.set_stream((w as u64) * 64 + m as u64);
                     let start = Instant::now();
-                    let result = run_baseline(method, &scene.frames[range.clone()], &focal, gauge_truth.as_deref(), &options.baseline, &mut rng);
+                    let result = run_baseline(
+                        method,
+                        &scene.frames[range.clone()],
+                        &focal,
+                        gauge_truth.as_deref(),
+                        &options.baseline,
+                        &mut rng,
+                    );
                     let seconds = start.elapsed().as_secs_f64();
                     progress();
                     WindowResult { result, seconds }
@@ -177,12 +196,23 @@ pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
 pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> EvalReport {
     let results = run_methods(scene, options, progress);
     let ranges = windows(scene.frames.len(), options.window);
-    let truth = scene.camera_from_world.as_ref().and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
+    let truth = scene
+        .camera_from_world
+        .as_ref()
+        .and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
     let methods = options
         .methods
         .iter()
         .zip(&results)
-        .map(|(&method, per_window)| summarize(scene, method, &ranges, per_window, truth.as_ref().map(|(g, p)| (g, p.as_slice()))))
+        .map(|(&method, per_window)| {
+            summarize(
+                scene,
+                method,
+                &ranges,
+                per_window,
+                truth.as_ref().map(|(g, p)| (g, p.as_slice())),
+            )
+        })
         .collect();
     EvalReport {
         dataset: scene.name.clone(),
@@ -196,10 +226,17 @@ pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Syn
     }
 }
 
-fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], per_window: &[WindowResult], truth: Option<(&Gauge, &[Isometry3<f64>])>) -> MethodReport {
+fn summarize(
+    scene: &Scene,
+    method: Method,
+    ranges: &[std::ops::Range<usize>],
+    per_window: &[WindowResult],
+    truth: Option<(&Gauge, &[Isometry3<f64>])>,
+) -> MethodReport {
     let cameras = scene.cameras.len();
     let scale_mm = truth.map_or(f64::NAN, |(g, _)| g.scale * scene.mm_per_unit);
-    let truth_normalized: Option<Vec<Isometry3<f64>>> = truth.map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
+    let truth_normalized: Option<Vec<Isometry3<f64>>> =
+        truth.map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
     let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
     let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     let mut joint_errors = Vec::new();
@@ -224,7 +261,9 @@ fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], p
             reprojection[k].extend(errors);
         }
         if let (Some(truth_poses), Some((gauge, _))) = (&truth_normalized, truth) {
-            let errors: Vec<CameraError> = (0..cameras).map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k])).collect();
+            let errors: Vec<CameraError> = (0..cameras)
+                .map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k]))
+                .collect();
             let worst_here = errors.iter().skip(1).map(|e| e.rot_err_deg).fold(0.0, f64::max);
             if worst_here > FAILURE_DEG || worst_here.is_nan() {
                 failures += 1;
@@ -234,7 +273,9 @@ fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], p
                 per_camera_errors[k].push(e);
             }
             for (frame, joints) in frames.iter().zip(&estimate.joints) {
-                let Some(reference) = &frame.joints_world else { continue };
+                let Some(reference) = &frame.joints_world else {
+                    continue;
+                };
                 for (est, refp) in joints.iter().zip(reference) {
                     if let (Some(e), Some(r)) = (est, refp) {
                         joint_errors.push((e - gauge.normalize_point(r)).norm() * scale_mm);
@@ -243,7 +284,8 @@ fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], p
             }
         }
     }
-    let field = |k: usize, f: &dyn Fn(&CameraError) -> f64| -> Vec<f64> { per_camera_errors[k].iter().map(f).collect() };
+    let field =
+        |k: usize, f: &dyn Fn(&CameraError) -> f64| -> Vec<f64> { per_camera_errors[k].iter().map(f).collect() };
     let per_camera: Vec<CameraReport> = (0..cameras)
         .map(|k| CameraReport {
             camera: scene.cameras[k].name.clone(),
@@ -255,7 +297,8 @@ fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], p
             e_2d_px_median: median(&reprojection[k]),
         })
         .collect();
-    let all_cameras = |f: &dyn Fn(&CameraError) -> f64| -> f64 { mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>()) };
+    let all_cameras =
+        |f: &dyn Fn(&CameraError) -> f64| -> f64 { mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>()) };
     let seconds: Vec<f64> = per_window.iter().map(|w| w.seconds).collect();
     MethodReport {
         name: method.name().to_string(),
@@ -275,12 +318,19 @@ fn summarize(scene: &Scene, method: Method, ranges: &[std::ops::Range<usize>], p
 }
 
 fn cell(v: f64, precision: usize) -> String {
-    if v.is_nan() { "-".into() } else { format!("{v:.precision$}") }
+    if v.is_nan() {
+        "-".into()
+    } else {
+        format!("{v:.precision$}")
+    }
 }
 
 /// The report as an aligned table, one method per row, then per-camera rows.
 pub fn format_table(report: &EvalReport) -> String {
-    let mut out = format!("{}: {} frames, window {}, 3D reference: {}\n", report.dataset, report.frames, report.window, report.reference_3d);
+    let mut out = format!(
+        "{}: {} frames, window {}, 3D reference: {}\n",
+        report.dataset, report.frames, report.window, report.reference_3d
+    );
     out += &format!(
         "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>8}\n",
         "method", "rot°", "worst°md", "E_R", "E_t mm", "tdir°", "E_2D px", "MPJPE mm", "s/est", "fail"
@@ -306,7 +356,16 @@ pub fn format_table(report: &EvalReport) -> String {
         let cams: Vec<String> = m
             .per_camera
             .iter()
-            .map(|c| format!("{} {}/{} {}/{}", c.camera, cell(c.rot_err_deg, 2), cell(c.rot_err_deg_median, 2), cell(c.e_2d_px, 1), cell(c.e_2d_px_median, 1)))
+            .map(|c| {
+                format!(
+                    "{} {}/{} {}/{}",
+                    c.camera,
+                    cell(c.rot_err_deg, 2),
+                    cell(c.rot_err_deg_median, 2),
+                    cell(c.e_2d_px, 1),
+                    cell(c.e_2d_px_median, 1)
+                )
+            })
             .collect();
         out += &format!("{:<11} {}\n", m.name, cams.join("  "));
     }

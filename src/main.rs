@@ -16,7 +16,11 @@ use triscope::scene::Scene;
 const BUNDLED_DATASET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/pose2sim-balancing");
 
 #[derive(Parser)]
-#[command(name = "triscope", version, about = "Uncalibrated multi-view 3D human pose: Probabilistic Triangulation and its baselines")]
+#[command(
+    name = "triscope",
+    version,
+    about = "Uncalibrated multi-view 3D human pose: Probabilistic Triangulation and its baselines"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -88,8 +92,17 @@ enum Format {
 }
 
 fn parse_range(text: &str, len: usize) -> Result<std::ops::Range<usize>, String> {
-    let (a, b) = text.split_once(':').ok_or_else(|| format!("--frames must be A:B, got {text:?}"))?;
-    let parse = |s: &str, default: usize| if s.is_empty() { Ok(default) } else { s.parse::<usize>().map_err(|_| format!("--frames: {s:?} is not a frame index")) };
+    let (a, b) = text
+        .split_once(':')
+        .ok_or_else(|| format!("--frames must be A:B, got {text:?}"))?;
+    let parse = |s: &str, default: usize| {
+        if s.is_empty() {
+            Ok(default)
+        } else {
+            s.parse::<usize>()
+                .map_err(|_| format!("--frames: {s:?} is not a frame index"))
+        }
+    };
     let (a, b) = (parse(a, 0)?, parse(b, len)?);
     if a >= b {
         return Err(format!("--frames {text}: empty range"));
@@ -108,7 +121,12 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
             cameras: args.cameras,
             frames,
             seed: args.seed,
-            noise: NoiseModel { noise_px: args.noise_px, outliers: args.outliers, missing: args.missing, swaps: args.swaps },
+            noise: NoiseModel {
+                noise_px: args.noise_px,
+                outliers: args.outliers,
+                missing: args.missing,
+                swaps: args.swaps,
+            },
             motion: args.motion,
         };
         generate(&options).map_err(|e| e.to_string())?
@@ -121,7 +139,10 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
         let mut scene = load_pose2sim(&dir).map_err(|e| e.to_string())?;
         if let Some(k) = args.cameras {
             if k < 2 || k > scene.cameras.len() {
-                return Err(format!("--cameras {k}: the dataset has {} cameras and at least 2 are needed", scene.cameras.len()));
+                return Err(format!(
+                    "--cameras {k}: the dataset has {} cameras and at least 2 are needed",
+                    scene.cameras.len()
+                ));
             }
             scene.keep_cameras(k);
         }
@@ -151,10 +172,25 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let methods = if args.methods.is_empty() { default_methods(&scene) } else { args.methods.clone() };
-    let options = EvalOptions { methods, window: args.window, seed: args.scene.seed, baseline: BaselineOptions { robust: args.robust, ..Default::default() } };
+    let methods = if args.methods.is_empty() {
+        default_methods(&scene)
+    } else {
+        args.methods.clone()
+    };
+    let options = EvalOptions {
+        methods,
+        window: args.window,
+        seed: args.scene.seed,
+        baseline: BaselineOptions {
+            robust: args.robust,
+            ..Default::default()
+        },
+    };
     let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} estimates, {elapsed}").expect("the template is valid"));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} estimates, {elapsed}")
+            .expect("the template is valid"),
+    );
     let report = evaluate(&scene, &options, &|| bar.inc(1));
     bar.finish_and_clear();
     match args.format {
@@ -171,10 +207,24 @@ fn eval(args: EvalArgs) -> Result<(), String> {
 
 fn info(args: SceneArgs) -> Result<(), String> {
     let scene = load_scene(&args)?;
-    println!("{}: {} cameras, {} frames, ground truth: {}, 3D reference: {:?}", scene.name, scene.cameras.len(), scene.frames.len(), scene.camera_from_world.is_some(), scene.reference);
+    println!(
+        "{}: {} cameras, {} frames, ground truth: {}, 3D reference: {:?}",
+        scene.name,
+        scene.cameras.len(),
+        scene.frames.len(),
+        scene.camera_from_world.is_some(),
+        scene.reference
+    );
     for (k, c) in scene.cameras.iter().enumerate() {
         let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();
-        println!("  {}: {}×{} px, f = {:.1} px, {} joint detections", c.name, c.image_size[0], c.image_size[1], c.intrinsics.mean_focal(), detected);
+        println!(
+            "  {}: {}×{} px, f = {:.1} px, {} joint detections",
+            c.name,
+            c.image_size[0],
+            c.image_size[1],
+            c.intrinsics.mean_focal(),
+            detected
+        );
     }
     for w in &scene.warnings {
         println!("  warning: {w}");

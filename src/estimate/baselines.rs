@@ -25,7 +25,13 @@ pub struct BaselineOptions {
 
 impl Default for BaselineOptions {
     fn default() -> Self {
-        Self { essential_threshold_px: 8.0, pnp_threshold_px: 15.0, robust: Robust::Cauchy, robust_scale_px: 10.0, bundle_iterations: 100 }
+        Self {
+            essential_threshold_px: 8.0,
+            pnp_threshold_px: 15.0,
+            robust: Robust::Cauchy,
+            robust_scale_px: 10.0,
+            bundle_iterations: 100,
+        }
     }
 }
 
@@ -40,7 +46,13 @@ pub fn triangulate_frames(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>])
                     .views
                     .iter()
                     .zip(camera_from_cam0)
-                    .filter_map(|(v, p)| v[j].map(|o| RayObservation { camera_from_world: p, normalized: o.normalized, weight: o.confidence }))
+                    .filter_map(|(v, p)| {
+                        v[j].map(|o| RayObservation {
+                            camera_from_world: p,
+                            normalized: o.normalized,
+                            weight: o.confidence,
+                        })
+                    })
                     .collect();
                 triangulate(&rays).filter(|t| t.min_depth > 0.0).map(|t| t.point)
             })
@@ -50,24 +62,42 @@ pub fn triangulate_frames(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>])
 
 /// Eight-point RANSAC on cameras 0–1 over all frames of the window, triangulation, PnP
 /// RANSAC for the other cameras, and re-triangulation with all of them.
-pub fn ransac8(frames: &[Frame], focal_px: &[f64], options: &BaselineOptions, rng: &mut impl Rng) -> Result<Estimate, EstimateError> {
+pub fn ransac8(
+    frames: &[Frame],
+    focal_px: &[f64],
+    options: &BaselineOptions,
+    rng: &mut impl Rng,
+) -> Result<Estimate, EstimateError> {
     let cameras = focal_px.len();
     let mut correspondences = Vec::new();
     let mut ids = Vec::new();
     for (f, frame) in frames.iter().enumerate() {
         for j in 0..JOINT_COUNT {
             if let (Some(a), Some(b)) = (frame.views[0][j], frame.views[1][j]) {
-                correspondences.push(Correspondence { x0: a.normalized, x1: b.normalized, weight: a.confidence.min(b.confidence) });
+                correspondences.push(Correspondence {
+                    x0: a.normalized,
+                    x1: b.normalized,
+                    weight: a.confidence.min(b.confidence),
+                });
                 ids.push((f, j));
             }
         }
     }
     if correspondences.len() < 8 {
-        return Err(EstimateError::TooFewCorrespondences { got: correspondences.len() });
+        return Err(EstimateError::TooFewCorrespondences {
+            got: correspondences.len(),
+        });
     }
     let focal01 = 0.5 * (focal_px[0] + focal_px[1]);
-    let relative = relative_pose_ransac(&correspondences, &RansacOptions { threshold: options.essential_threshold_px / focal01, ..Default::default() }, rng)
-        .map_err(|source| EstimateError::Camera { camera: 1, source })?;
+    let relative = relative_pose_ransac(
+        &correspondences,
+        &RansacOptions {
+            threshold: options.essential_threshold_px / focal01,
+            ..Default::default()
+        },
+        rng,
+    )
+    .map_err(|source| EstimateError::Camera { camera: 1, source })?;
     let mut poses = vec![Isometry3::identity(); cameras];
     poses[1] = relative.camera1_from_camera0;
     // Joints from cameras 0–1 (RANSAC inliers in front of both).
@@ -77,8 +107,16 @@ pub fn ransac8(frames: &[Frame], focal_px: &[f64], options: &BaselineOptions, rn
             continue;
         }
         let rays = [
-            RayObservation { camera_from_world: &poses[0], normalized: c.x0, weight: 1.0 },
-            RayObservation { camera_from_world: &poses[1], normalized: c.x1, weight: 1.0 },
+            RayObservation {
+                camera_from_world: &poses[0],
+                normalized: c.x0,
+                weight: 1.0,
+            },
+            RayObservation {
+                camera_from_world: &poses[1],
+                normalized: c.x1,
+                weight: 1.0,
+            },
         ];
         pair_points[f][j] = triangulate(&rays).filter(|t| t.min_depth > 0.0).map(|t| t.point);
     }
@@ -90,23 +128,47 @@ pub fn ransac8(frames: &[Frame], focal_px: &[f64], options: &BaselineOptions, rn
                 (0..JOINT_COUNT).filter_map(move |j| {
                     let point = skeleton[j]?;
                     let o = frame.views[k][j]?;
-                    Some(PointCorrespondence { point, normalized: o.normalized, weight: o.confidence })
+                    Some(PointCorrespondence {
+                        point,
+                        normalized: o.normalized,
+                        weight: o.confidence,
+                    })
                 })
             })
             .collect();
-        let pnp_options = PnpRansacOptions { threshold: options.pnp_threshold_px / focal_px[k], ..Default::default() };
-        let (pose, _) = pnp_ransac(&points, &pnp_options, rng).map_err(|source| EstimateError::Camera { camera: k, source })?;
+        let pnp_options = PnpRansacOptions {
+            threshold: options.pnp_threshold_px / focal_px[k],
+            ..Default::default()
+        };
+        let (pose, _) =
+            pnp_ransac(&points, &pnp_options, rng).map_err(|source| EstimateError::Camera { camera: k, source })?;
         poses[k] = pose;
     }
     let joints = triangulate_frames(frames, &poses);
-    Ok(Estimate { camera_from_cam0: poses, joints })
+    Ok(Estimate {
+        camera_from_cam0: poses,
+        joints,
+    })
 }
 
-fn bundle(frames: &[Frame], focal_px: &[f64], start: &[Isometry3<f64>], joints: &[Skeleton3], options: &BaselineOptions) -> Estimate {
+fn bundle(
+    frames: &[Frame],
+    focal_px: &[f64],
+    start: &[Isometry3<f64>],
+    joints: &[Skeleton3],
+    options: &BaselineOptions,
+) -> Estimate {
     let mean_focal = focal_px.iter().sum::<f64>() / focal_px.len() as f64;
-    let bundle_options = BundleOptions { max_iterations: options.bundle_iterations, robust: options.robust, robust_scale: options.robust_scale_px / mean_focal };
+    let bundle_options = BundleOptions {
+        max_iterations: options.bundle_iterations,
+        robust: options.robust,
+        robust_scale: options.robust_scale_px / mean_focal,
+    };
     let result = bundle_adjust(frames, start, joints, &bundle_options);
-    Estimate { camera_from_cam0: result.camera_from_cam0, joints: result.joints }
+    Estimate {
+        camera_from_cam0: result.camera_from_cam0,
+        joints: result.joints,
+    }
 }
 
 /// The paper's "BA": every camera starts at the reference camera's orientation, camera
@@ -119,7 +181,11 @@ pub fn identity_start(frames: &[Frame], cameras: usize) -> (Vec<Isometry3<f64>>,
     }
     let joints = frames
         .iter()
-        .map(|frame| std::array::from_fn(|j| frame.views[0][j].map(|o| nalgebra::Point3::new(o.normalized.x, o.normalized.y, 1.0))))
+        .map(|frame| {
+            std::array::from_fn(|j| {
+                frame.views[0][j].map(|o| nalgebra::Point3::new(o.normalized.x, o.normalized.y, 1.0))
+            })
+        })
         .collect();
     (poses, joints)
 }
@@ -138,7 +204,10 @@ pub fn run_baseline(
     match method {
         Method::Calibrated => {
             let truth = truth.ok_or(EstimateError::NeedsGroundTruth { method: method.name() })?;
-            Ok(Estimate { camera_from_cam0: truth.to_vec(), joints: triangulate_frames(frames, truth) })
+            Ok(Estimate {
+                camera_from_cam0: truth.to_vec(),
+                joints: triangulate_frames(frames, truth),
+            })
         }
         Method::Ransac8 => ransac8(frames, focal_px, options, rng),
         Method::Ba => {
@@ -147,7 +216,13 @@ pub fn run_baseline(
         }
         Method::BaRansac => {
             let start = ransac8(frames, focal_px, options, rng)?;
-            Ok(bundle(frames, focal_px, &start.camera_from_cam0, &start.joints, options))
+            Ok(bundle(
+                frames,
+                focal_px,
+                &start.camera_from_cam0,
+                &start.joints,
+                options,
+            ))
         }
         Method::BaGt => {
             let truth = truth.ok_or(EstimateError::NeedsGroundTruth { method: method.name() })?;

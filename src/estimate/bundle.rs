@@ -20,7 +20,9 @@
 //!   paper reports and the evaluation shows; it is not a bug to be hidden.
 //! - A joint seen by one camera only has no depth; it is left out, not guessed.
 
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix2x3, Matrix3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{
+    DMatrix, DVector, Isometry3, Matrix2x3, Matrix3, Point3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::pnp::projection_jacobian;
@@ -43,7 +45,11 @@ pub struct BundleOptions {
 
 impl Default for BundleOptions {
     fn default() -> Self {
-        Self { max_iterations: 100, robust: Robust::Cauchy, robust_scale: 0.01 }
+        Self {
+            max_iterations: 100,
+            robust: Robust::Cauchy,
+            robust_scale: 0.01,
+        }
     }
 }
 
@@ -71,7 +77,11 @@ fn rho(robust: Robust, c2: f64, e2: f64) -> (f64, f64) {
         Robust::Huber => {
             let c = c2.sqrt();
             let e = e2.sqrt();
-            if e <= c { (e2, 1.0) } else { (2.0 * c * e - c2, c / e) }
+            if e <= c {
+                (e2, 1.0)
+            } else {
+                (2.0 * c * e - c2, c / e)
+            }
         }
         Robust::Cauchy => (c2 * (1.0 + e2 / c2).ln(), 1.0 / (1.0 + e2 / c2)),
     }
@@ -87,11 +97,20 @@ fn tangent_basis(t: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
 
 /// Offset and size of camera `k`'s parameters in the reduced system (`k ≥ 1`).
 fn camera_block(k: usize) -> (usize, usize) {
-    if k == 1 { (0, 5) } else { (5 + 6 * (k - 2), 6) }
+    if k == 1 {
+        (0, 5)
+    } else {
+        (5 + 6 * (k - 2), 6)
+    }
 }
 
 /// Adjusts `camera_from_cam0` (normalised gauge, camera 0 = identity) and the joints.
-pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial_joints: &[Skeleton3], options: &BundleOptions) -> BundleResult {
+pub fn bundle_adjust(
+    frames: &[Frame],
+    initial_poses: &[Isometry3<f64>],
+    initial_joints: &[Skeleton3],
+    options: &BundleOptions,
+) -> BundleResult {
     let cameras = initial_poses.len();
     let mut poses = initial_poses.to_vec();
     poses[0] = Isometry3::identity();
@@ -104,8 +123,12 @@ pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial
     let mut residuals: Vec<Residual> = Vec::new();
     for (f, frame) in frames.iter().enumerate() {
         for j in 0..JOINT_COUNT {
-            let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else { continue };
-            let seen: Vec<usize> = (0..cameras).filter(|&k| frame.views[k][j].is_some_and(|o| o.confidence > 0.0)).collect();
+            let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else {
+                continue;
+            };
+            let seen: Vec<usize> = (0..cameras)
+                .filter(|&k| frame.views[k][j].is_some_and(|o| o.confidence > 0.0))
+                .collect();
             if seen.len() < 2 {
                 continue;
             }
@@ -114,7 +137,12 @@ pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial
             points.push(start);
             for k in seen {
                 let o = frame.views[k][j].expect("filtered to observed joints");
-                residuals.push(Residual { point: id, camera: k, observed: o.normalized, confidence: o.confidence });
+                residuals.push(Residual {
+                    point: id,
+                    camera: k,
+                    observed: o.normalized,
+                    confidence: o.confidence,
+                });
             }
         }
     }
@@ -125,7 +153,11 @@ pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial
             .iter()
             .map(|r| {
                 let p = poses[r.camera] * points[r.point];
-                let e2 = if p.z > 1e-12 { (Vector2::new(p.x / p.z, p.y / p.z) - r.observed).norm_squared() } else { 1e2 };
+                let e2 = if p.z > 1e-12 {
+                    (Vector2::new(p.x / p.z, p.y / p.z) - r.observed).norm_squared()
+                } else {
+                    1e2
+                };
                 r.confidence * rho(options.robust, c2, e2).0
             })
             .sum()
@@ -144,7 +176,9 @@ pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial
             let mut g_p = vec![Vector3::<f64>::zeros(); points.len()];
             let mut w: Vec<DMatrix<f64>> = (0..points.len()).map(|_| DMatrix::zeros(reduced, 3)).collect();
             for r in &residuals {
-                let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else { continue };
+                let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else {
+                    continue;
+                };
                 let e = proj - r.observed;
                 let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
                 v[r.point] += weight * j_point.transpose() * j_point;
@@ -246,7 +280,13 @@ pub fn bundle_adjust(frames: &[Frame], initial_poses: &[Isometry3<f64>], initial
     for ((f, j), p) in point_ids.iter().zip(&points) {
         joints[*f][*j] = Some(*p);
     }
-    BundleResult { camera_from_cam0: poses, joints, initial_cost, final_cost: cost, iterations }
+    BundleResult {
+        camera_from_cam0: poses,
+        joints,
+        initial_cost,
+        final_cost: cost,
+        iterations,
+    }
 }
 
 fn add_block(target: &mut DMatrix<f64>, row: usize, col: usize, block: &DMatrix<f64>) {

@@ -23,7 +23,10 @@ use super::GeometryError;
 /// The similarity `b ≈ s R a + t` that best maps `a` onto `b`.
 pub fn umeyama(a: &[Point3<f64>], b: &[Point3<f64>], with_scale: bool) -> Result<Similarity3<f64>, GeometryError> {
     if a.len() != b.len() || a.len() < 3 {
-        return Err(GeometryError::TooFewPoints { needed: 3, got: a.len().min(b.len()) });
+        return Err(GeometryError::TooFewPoints {
+            needed: 3,
+            got: a.len().min(b.len()),
+        });
     }
     let n = a.len() as f64;
     let mean_a = a.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
@@ -32,15 +35,24 @@ pub fn umeyama(a: &[Point3<f64>], b: &[Point3<f64>], with_scale: bool) -> Result
     if var_a <= 1e-300 {
         return Err(GeometryError::Degenerate("Umeyama: source points coincide"));
     }
-    let cov = a.iter().zip(b).fold(Matrix3::zeros(), |s, (pa, pb)| s + (pb.coords - mean_b) * (pa.coords - mean_a).transpose()) / n;
+    let cov = a.iter().zip(b).fold(Matrix3::zeros(), |s, (pa, pb)| {
+        s + (pb.coords - mean_b) * (pa.coords - mean_a).transpose()
+    }) / n;
     let svd = cov.svd(true, true);
-    let (u, v_t) = (svd.u.ok_or(GeometryError::Degenerate("Umeyama SVD failed"))?, svd.v_t.ok_or(GeometryError::Degenerate("Umeyama SVD failed"))?);
+    let (u, v_t) = (
+        svd.u.ok_or(GeometryError::Degenerate("Umeyama SVD failed"))?,
+        svd.v_t.ok_or(GeometryError::Degenerate("Umeyama SVD failed"))?,
+    );
     let mut s = Vector3::new(1.0, 1.0, 1.0);
     if u.determinant() * v_t.determinant() < 0.0 {
         s.z = -1.0;
     }
     let r = u * Matrix3::from_diagonal(&s) * v_t;
-    let scale = if with_scale { svd.singular_values.dot(&s) / var_a } else { 1.0 };
+    let scale = if with_scale {
+        svd.singular_values.dot(&s) / var_a
+    } else {
+        1.0
+    };
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let t = mean_b - scale * (rotation * mean_a);
     Ok(Similarity3::from_parts(Translation3::from(t), rotation, scale))
@@ -64,8 +76,10 @@ impl Gauge {
         let cam0_from_world = camera_from_world[0];
         let cam1_from_cam0 = camera_from_world[1] * cam0_from_world.inverse();
         let scale = cam1_from_cam0.translation.vector.norm();
-        if !(scale > 1e-12) {
-            return Err(GeometryError::Degenerate("cameras 0 and 1 share a centre: the gauge has no scale"));
+        if scale.is_nan() || scale <= 1e-12 {
+            return Err(GeometryError::Degenerate(
+                "cameras 0 and 1 share a centre: the gauge has no scale",
+            ));
         }
         Ok(Self { cam0_from_world, scale })
     }
@@ -96,7 +110,10 @@ impl Gauge {
 /// Puts arbitrary poses (any gauge) into the normalised gauge; returns the gauge used.
 pub fn normalize_poses(camera_from_world: &[Isometry3<f64>]) -> Result<(Vec<Isometry3<f64>>, Gauge), GeometryError> {
     let gauge = Gauge::from_poses(camera_from_world)?;
-    Ok((camera_from_world.iter().map(|p| gauge.normalize_pose(p)).collect(), gauge))
+    Ok((
+        camera_from_world.iter().map(|p| gauge.normalize_pose(p)).collect(),
+        gauge,
+    ))
 }
 
 #[cfg(test)]
@@ -114,7 +131,9 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.4, -0.2, 1.1),
             2.5,
         );
-        let a: Vec<_> = (0..20).map(|_| Point3::new(rng.random(), rng.random(), rng.random())).collect();
+        let a: Vec<_> = (0..20)
+            .map(|_| Point3::new(rng.random(), rng.random(), rng.random()))
+            .collect();
         let b: Vec<_> = a.iter().map(|p| truth * p).collect();
         let got = umeyama(&a, &b, true).unwrap();
         assert!((got.scaling() - 2.5).abs() < 1e-10);

@@ -37,7 +37,13 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     pub fn from_matrix(k: &Matrix3<f64>) -> Self {
-        Self { fx: k[(0, 0)], fy: k[(1, 1)], cx: k[(0, 2)], cy: k[(1, 2)], skew: k[(0, 1)] }
+        Self {
+            fx: k[(0, 0)],
+            fy: k[(1, 1)],
+            cx: k[(0, 2)],
+            cy: k[(1, 2)],
+            skew: k[(0, 1)],
+        }
     }
 
     pub fn matrix(&self) -> Matrix3<f64> {
@@ -159,7 +165,8 @@ pub fn look_at(center: Point3<f64>, target: Point3<f64>, up: nalgebra::Vector3<f
     let x = z.cross(&up).normalize();
     let y = z.cross(&x);
     let rotation = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
-    let rotation = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rotation));
+    let rotation =
+        nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rotation));
     let translation = -(rotation * center.coords);
     Isometry3::from_parts(translation.into(), rotation)
 }
@@ -173,8 +180,19 @@ mod tests {
         Camera {
             name: "c".into(),
             image_size: [1000.0, 1000.0],
-            intrinsics: Intrinsics { fx: 1150.0, fy: 1148.0, cx: 501.0, cy: 498.0, skew: 0.0 },
-            distortion: Distortion { k1: -0.2, k2: 0.05, p1: 0.001, p2: -0.0005 },
+            intrinsics: Intrinsics {
+                fx: 1150.0,
+                fy: 1148.0,
+                cx: 501.0,
+                cy: 498.0,
+                skew: 0.0,
+            },
+            distortion: Distortion {
+                k1: -0.2,
+                k2: 0.05,
+                p1: 0.001,
+                p2: -0.0005,
+            },
         }
     }
 

@@ -41,7 +41,11 @@ fn hartley(points: impl Iterator<Item = Vector2<f64>> + Clone) -> Matrix3<f64> {
     let n = points.clone().count().max(1) as f64;
     let mean = points.clone().fold(Vector2::zeros(), |a, p| a + p) / n;
     let spread = points.map(|p| (p - mean).norm()).sum::<f64>() / n;
-    let s = if spread > 1e-15 { std::f64::consts::SQRT_2 / spread } else { 1.0 };
+    let s = if spread > 1e-15 {
+        std::f64::consts::SQRT_2 / spread
+    } else {
+        1.0
+    };
     Matrix3::new(s, 0.0, -s * mean.x, 0.0, s, -s * mean.y, 0.0, 0.0, 1.0)
 }
 
@@ -60,7 +64,10 @@ pub fn closest_essential(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
 pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, GeometryError> {
     let usable: Vec<_> = correspondences.iter().filter(|c| c.weight > 0.0).collect();
     if usable.len() < 8 {
-        return Err(GeometryError::TooFewPoints { needed: 8, got: usable.len() });
+        return Err(GeometryError::TooFewPoints {
+            needed: 8,
+            got: usable.len(),
+        });
     }
     let t0 = hartley(usable.iter().map(|c| c.x0));
     let t1 = hartley(usable.iter().map(|c| c.x1));
@@ -131,8 +138,16 @@ pub fn count_in_front(pose: &Isometry3<f64>, correspondences: &[Correspondence])
         .iter()
         .filter(|c| {
             let views = [
-                RayObservation { camera_from_world: &identity, normalized: c.x0, weight: 1.0 },
-                RayObservation { camera_from_world: pose, normalized: c.x1, weight: 1.0 },
+                RayObservation {
+                    camera_from_world: &identity,
+                    normalized: c.x0,
+                    weight: 1.0,
+                },
+                RayObservation {
+                    camera_from_world: pose,
+                    normalized: c.x1,
+                    weight: 1.0,
+                },
             ];
             triangulate(&views).is_some_and(|p| p.min_depth > 0.0)
         })
@@ -148,23 +163,141 @@ pub fn pose_from_essential(
     let scored = candidates.map(|pose| (count_in_front(&pose, correspondences), pose));
     let best = scored.iter().max_by_key(|(count, _)| *count).expect("four candidates");
     if best.0 == 0 {
-        return Err(GeometryError::Degenerate("no decomposition puts points in front of both cameras"));
+        return Err(GeometryError::Degenerate(
+            "no decomposition puts points in front of both cameras",
+        ));
     }
     Ok(best.1)
 }
+
+/// `E = [t]ₓ R` of a relative pose.
+pub fn essential_from_pose(pose: &Isometry3<f64>) -> Matrix3<f64> {
+    pose.translation.vector.cross_matrix() * pose.rotation.to_rotation_matrix().matrix()
+}
+
+fn signed_sampson(e: &Matrix3<f64>, c: &Correspondence) -> f64 {
+    let x0 = homogeneous(c.x0);
+    let x1 = homogeneous(c.x1);
+    let ex0 = e * x0;
+    let etx1 = e.transpose() * x1;
+    let den = ex0.x * ex0.x + ex0.y * ex0.y + etx1.x * etx1.x + etx1.y * etx1.y;
+    if den <= 0.0 {
+        0.0
+    } else {
+        x1.dot(&ex0) / den.sqrt()
+    }
+}
+
+fn perturb(pose: &Isometry3<f64>, d: &[f64; 5], basis: &(Vector3<f64>, Vector3<f64>)) -> Isometry3<f64> {
+    let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2])) * pose.rotation;
+    let t = (pose.translation.vector + basis.0 * d[3] + basis.1 * d[4]).normalize();
+    Isometry3::from_parts(Translation3::from(t), rotation)
+}
+
+/// Gold-standard step: Levenberg–Marquardt on the weighted Sampson error of a relative pose
+/// (5 degrees of freedom: rotation and translation direction), numeric Jacobian. The
+/// eight-point algorithm minimises an algebraic error that is biased with a person's narrow
+/// field of view; this minimises the first-order geometric error instead.
+pub fn refine_relative_pose(
+    pose: &Isometry3<f64>,
+    correspondences: &[Correspondence],
+    iterations: usize,
+) -> Isometry3<f64> {
+    let cost = |p: &Isometry3<f64>| -> f64 {
+        let e = essential_from_pose(p);
+        correspondences
+            .iter()
+            .map(|c| c.weight * signed_sampson(&e, c).powi(2))
+            .sum()
+    };
+    let mut pose = *pose;
+    let mut current = cost(&pose);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        let t = pose.translation.vector.normalize();
+        let helper = if t.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let b1 = t.cross(&helper).normalize();
+        let basis = (b1, t.cross(&b1));
+        let e0 = essential_from_pose(&pose);
+        let r0: Vec<f64> = correspondences
+            .iter()
+            .map(|c| c.weight.sqrt() * signed_sampson(&e0, c))
+            .collect();
+        let h = 1e-7;
+        let columns: Vec<Vec<f64>> = (0..5)
+            .map(|k| {
+                let mut d = [0.0; 5];
+                d[k] = h;
+                let e = essential_from_pose(&perturb(&pose, &d, &basis));
+                correspondences
+                    .iter()
+                    .zip(&r0)
+                    .map(|(c, r)| (c.weight.sqrt() * signed_sampson(&e, c) - r) / h)
+                    .collect()
+            })
+            .collect();
+        let mut jtj = nalgebra::Matrix5::<f64>::zeros();
+        let mut jtr = nalgebra::Vector5::<f64>::zeros();
+        for a in 0..5 {
+            jtr[a] = columns[a].iter().zip(&r0).map(|(j, r)| j * r).sum();
+            for b in 0..5 {
+                jtj[(a, b)] = columns[a].iter().zip(&columns[b]).map(|(x, y)| x * y).sum();
+            }
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut damped = jtj;
+            for i in 0..5 {
+                damped[(i, i)] += lambda * (jtj[(i, i)] + 1e-12);
+            }
+            let Some(step) = damped.cholesky().map(|c| c.solve(&(-jtr))) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let candidate = perturb(&pose, &[step[0], step[1], step[2], step[3], step[4]], &basis);
+            let c = cost(&candidate);
+            if c < current {
+                improved = (current - c) > 1e-12 * current;
+                pose = candidate;
+                current = c;
+                lambda = (lambda * 0.3).max(1e-12);
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    pose
+}
+
+const SAMPLE: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
 pub struct RansacOptions {
     /// Inlier threshold on the Sampson distance, normalised units.
     pub threshold: f64,
+    /// Drawn whatever the inlier ratio says: with a person's narrow field of view even
+    /// all-inlier minimal samples are noisy, so the adaptive stop alone quits too early.
+    pub min_iterations: usize,
     pub max_iterations: usize,
+    /// Correspondences per hypothesis: 8 is minimal; a few more make each least-squares
+    /// hypothesis far less noise-sensitive on a person's narrow spread of points.
+    pub sample_size: usize,
     /// Stop once the probability of having drawn an all-inlier sample exceeds this.
     pub confidence: f64,
 }
 
 impl Default for RansacOptions {
     fn default() -> Self {
-        Self { threshold: 0.005, max_iterations: 2000, confidence: 0.999 }
+        Self {
+            threshold: 0.005,
+            min_iterations: 300,
+            max_iterations: 2000,
+            sample_size: SAMPLE,
+            confidence: 0.999,
+        }
     }
 }
 
@@ -176,8 +309,52 @@ pub struct RelativePose {
     pub inliers: Vec<bool>,
 }
 
-/// RANSAC over minimal eight-point samples, then a least-squares refit on all inliers and
-/// the cheirality-checked decomposition.
+/// Scores a model (MSAC: each inlier in front of both cameras under the model's best
+/// decomposition adds `w (τ² − d²)`, so among models with equal support the tighter fit wins),
+/// with that decomposition and mask.
+fn verify(e: &Matrix3<f64>, usable: &[Correspondence], threshold: f64) -> Option<(f64, Isometry3<f64>, Vec<bool>)> {
+    let distances: Vec<f64> = usable.iter().map(|c| sampson_distance(e, c)).collect();
+    let mask: Vec<bool> = distances.iter().map(|&d| d < threshold).collect();
+    let inliers = select(usable, &mask);
+    if inliers.len() < 8 {
+        return None;
+    }
+    let pose = pose_from_essential(e, &inliers).ok()?;
+    let identity = Isometry3::identity();
+    let mut score = 0.0;
+    let mask: Vec<bool> = usable
+        .iter()
+        .zip(&mask)
+        .zip(&distances)
+        .map(|((c, &inlier), &d)| {
+            let front = inlier && {
+                let views = [
+                    RayObservation {
+                        camera_from_world: &identity,
+                        normalized: c.x0,
+                        weight: 1.0,
+                    },
+                    RayObservation {
+                        camera_from_world: &pose,
+                        normalized: c.x1,
+                        weight: 1.0,
+                    },
+                ];
+                triangulate(&views).is_some_and(|p| p.min_depth > 0.0)
+            };
+            if front {
+                score += c.weight * (threshold * threshold - d * d);
+            }
+            front
+        })
+        .collect();
+    Some((score, pose, mask))
+}
+
+/// LO-RANSAC over minimal eight-point samples: each model that beats the best MSAC score
+/// is verified by cheirality (only inliers in front of both cameras count, which rejects the
+/// degenerate models that fit many points with an epipole inside the person) and then
+/// locally optimised by least-squares refits on its inliers.
 pub fn relative_pose_ransac(
     correspondences: &[Correspondence],
     options: &RansacOptions,
@@ -188,45 +365,96 @@ pub fn relative_pose_ransac(
     if n < 8 {
         return Err(GeometryError::TooFewPoints { needed: 8, got: n });
     }
-    let inliers_of = |e: &Matrix3<f64>| -> Vec<bool> {
-        usable.iter().map(|c| sampson_distance(e, c) < options.threshold).collect()
+    let t2 = options.threshold * options.threshold;
+    let quick_score = |e: &Matrix3<f64>| -> f64 {
+        usable
+            .iter()
+            .map(|c| c.weight * (t2 - sampson_distance(e, c).powi(2)).max(0.0))
+            .sum()
     };
-    let score = |mask: &[bool]| -> f64 { usable.iter().zip(mask).filter(|(_, &m)| m).map(|(c, _)| c.weight).sum() };
 
-    let mut best: Option<(f64, Vec<bool>)> = None;
+    // (score, E, pose, inlier mask)
+    type Best = (f64, Matrix3<f64>, Isometry3<f64>, Vec<bool>);
+    let mut best: Option<Best> = None;
     let mut needed = options.max_iterations;
     let mut iteration = 0;
-    while iteration < needed.min(options.max_iterations) {
+    while iteration < needed.max(options.min_iterations).min(options.max_iterations) {
         iteration += 1;
-        let picked: Vec<Correspondence> = sample(rng, n, 8).into_iter().map(|i| usable[i]).collect();
-        let Ok(e) = eight_point(&picked) else { continue };
-        let mask = inliers_of(&e);
-        let s = score(&mask);
-        if best.as_ref().is_none_or(|(b, _)| s > *b) {
-            let ratio = mask.iter().filter(|&&m| m).count() as f64 / n as f64;
-            let all_inlier = ratio.powi(8);
-            if all_inlier > 1.0 - 1e-12 {
-                needed = iteration;
-            } else if all_inlier > 0.0 {
-                needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
-            }
-            best = Some((s, mask));
+        // The first hypothesis is the least-squares fit to everything: with few outliers it
+        // is the best start there is, and it costs one sample.
+        let picked: Vec<Correspondence> = if iteration == 1 {
+            usable.clone()
+        } else {
+            sample(rng, n, options.sample_size.clamp(8, n))
+                .into_iter()
+                .map(|i| usable[i])
+                .collect()
+        };
+        let Ok(e) = eight_point(&picked) else {
+            continue;
+        };
+        let best_score = best.as_ref().map_or(0.0, |b| b.0);
+        if quick_score(&e) <= best_score {
+            continue;
         }
+        let Some((mut score, mut pose, mut mask)) = verify(&e, &usable, options.threshold) else {
+            continue;
+        };
+        if score <= best_score {
+            continue;
+        }
+        let mut e = e;
+        // Local optimisation (LO-RANSAC's iterative scheme): least-squares refits on the
+        // inliers of a shrinking threshold, each judged at the real threshold. Minimal
+        // samples of a person's joints are badly conditioned; the refits carry a rough
+        // model into the basin of the all-inlier least-squares fit.
+        let mut current = e;
+        for factor in [4.0, 3.0, 2.0, 1.5, 1.0, 1.0] {
+            let Some((_, _, wide_mask)) = verify(&current, &usable, options.threshold * factor) else {
+                break;
+            };
+            let Ok(refit) = eight_point(&select(&usable, &wide_mask)) else {
+                break;
+            };
+            current = refit;
+            if let Some((s, p, m)) = verify(&refit, &usable, options.threshold) {
+                if s > score {
+                    (score, pose, mask, e) = (s, p, m, refit);
+                }
+            }
+        }
+        // Then the geometric refinement on the (widened) inliers, judged the same way.
+        if let Some((_, _, wide_mask)) = verify(&e, &usable, options.threshold * 2.0) {
+            let refined = refine_relative_pose(&pose, &select(&usable, &wide_mask), 20);
+            if let Some((s, p, m)) = verify(&essential_from_pose(&refined), &usable, options.threshold) {
+                if s > score {
+                    (score, pose, mask, e) = (s, p, m, essential_from_pose(&refined));
+                }
+            }
+        }
+        let ratio = mask.iter().filter(|&&m| m).count() as f64 / n as f64;
+        let all_inlier = ratio.powi(options.sample_size.clamp(8, n) as i32);
+        if all_inlier > 1.0 - 1e-12 {
+            needed = iteration;
+        } else if all_inlier > 0.0 {
+            needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
+        }
+        best = Some((score, e, pose, mask));
     }
-    let (_, mut mask) = best.ok_or(GeometryError::Degenerate("no RANSAC sample gave an essential matrix"))?;
-    // Refit on the inliers; one more round of inlier selection with the refined model.
-    let mut essential = eight_point(&select(&usable, &mask))?;
-    let refined_mask = inliers_of(&essential);
-    if refined_mask.iter().filter(|&&m| m).count() >= 8 {
-        mask = refined_mask;
-        essential = eight_point(&select(&usable, &mask))?;
-    }
-    let inlier_points = select(&usable, &mask);
-    let pose = pose_from_essential(&essential, &inlier_points)?;
+    let (_, essential, pose, mask) = best.ok_or(GeometryError::Degenerate(
+        "no RANSAC sample gave an essential matrix with points in front of both cameras",
+    ))?;
     // Report the mask in terms of the caller's slice.
     let mut it = mask.into_iter();
-    let inliers = correspondences.iter().map(|c| c.weight > 0.0 && it.next().unwrap_or(false)).collect();
-    Ok(RelativePose { camera1_from_camera0: pose, essential, inliers })
+    let inliers = correspondences
+        .iter()
+        .map(|c| c.weight > 0.0 && it.next().unwrap_or(false))
+        .collect();
+    Ok(RelativePose {
+        camera1_from_camera0: pose,
+        essential,
+        inliers,
+    })
 }
 
 fn select(points: &[Correspondence], mask: &[bool]) -> Vec<Correspondence> {
@@ -247,7 +475,17 @@ mod tests {
         let scale = pose.translation.vector.norm();
         pose.translation.vector /= scale;
         let points = (0..40)
-            .map(|_| Point3::from((target.coords + nalgebra::Vector3::new(rng.random_range(-0.6..0.6), rng.random_range(-0.9..0.9), rng.random_range(-0.4..0.4))) / scale))
+            .map(|_| {
+                Point3::from(
+                    (target.coords
+                        + nalgebra::Vector3::new(
+                            rng.random_range(-0.6..0.6),
+                            rng.random_range(-0.9..0.9),
+                            rng.random_range(-0.4..0.4),
+                        ))
+                        / scale,
+                )
+            })
             .collect();
         (pose, points)
     }
@@ -262,7 +500,11 @@ mod tests {
         let (pose, points) = scene(&mut rng);
         let corr: Vec<_> = points
             .iter()
-            .map(|p| Correspondence { x0: project(&Isometry3::identity(), p).unwrap(), x1: project(&pose, p).unwrap(), weight: 1.0 })
+            .map(|p| Correspondence {
+                x0: project(&Isometry3::identity(), p).unwrap(),
+                x1: project(&pose, p).unwrap(),
+                weight: 1.0,
+            })
             .collect();
         let e = eight_point(&corr).unwrap();
         let got = pose_from_essential(&e, &corr).unwrap();
@@ -279,12 +521,19 @@ mod tests {
         let (pose, points) = scene(&mut rng);
         let mut corr: Vec<_> = points
             .iter()
-            .map(|p| Correspondence { x0: project(&Isometry3::identity(), p).unwrap(), x1: project(&pose, p).unwrap(), weight: 1.0 })
+            .map(|p| Correspondence {
+                x0: project(&Isometry3::identity(), p).unwrap(),
+                x1: project(&pose, p).unwrap(),
+                weight: 1.0,
+            })
             .collect();
         for c in corr.iter_mut().step_by(5) {
             c.x1 += Vector2::new(0.1, -0.07);
         }
-        let options = RansacOptions { threshold: 1e-4, ..Default::default() };
+        let options = RansacOptions {
+            threshold: 1e-4,
+            ..Default::default()
+        };
         let a = relative_pose_ransac(&corr, &options, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
         let b = relative_pose_ransac(&corr, &options, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
         assert_eq!(a.camera1_from_camera0, b.camera1_from_camera0);
@@ -295,7 +544,11 @@ mod tests {
 
     #[test]
     fn too_few_points_is_an_error() {
-        let c = Correspondence { x0: Vector2::zeros(), x1: Vector2::zeros(), weight: 1.0 };
+        let c = Correspondence {
+            x0: Vector2::zeros(),
+            x1: Vector2::zeros(),
+            weight: 1.0,
+        };
         assert!(matches!(eight_point(&[c; 7]), Err(GeometryError::TooFewPoints { .. })));
     }
 }

@@ -32,7 +32,11 @@ pub fn camera_error(estimated: &Isometry3<f64>, truth: &Isometry3<f64>) -> Camer
     let q_hat = if q_hat.dot(&q) < 0.0 { -q_hat } else { q_hat };
     let t_hat = estimated.translation.vector;
     let t = truth.translation.vector;
-    let direction = if t_hat.norm() > 1e-15 && t.norm() > 1e-15 { t_hat.angle(&t).to_degrees() } else { f64::NAN };
+    let direction = match (t_hat.norm() > 1e-15, t.norm() > 1e-15) {
+        (true, true) => t_hat.angle(&t).to_degrees(),
+        (false, false) => 0.0,
+        _ => f64::NAN,
+    };
     CameraError {
         quaternion_distance: (q_hat - q).norm(),
         rot_err_deg: estimated.rotation.angle_to(&truth.rotation).to_degrees(),
@@ -43,7 +47,12 @@ pub fn camera_error(estimated: &Isometry3<f64>, truth: &Isometry3<f64>) -> Camer
 
 /// Per-camera errors for cameras `1..K`, all poses normalised.
 pub fn camera_errors(estimated: &[Isometry3<f64>], truth: &[Isometry3<f64>]) -> Vec<CameraError> {
-    estimated.iter().zip(truth).skip(1).map(|(e, t)| camera_error(e, t)).collect()
+    estimated
+        .iter()
+        .zip(truth)
+        .skip(1)
+        .map(|(e, t)| camera_error(e, t))
+        .collect()
 }
 
 #[cfg(test)]

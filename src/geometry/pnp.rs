@@ -17,7 +17,10 @@
 //! - The linear solution is only defined up to sign; fixing it by `det > 0` is what makes the
 //!   points land in front of the camera. A result with most points behind is rejected.
 
-use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix4, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
+use nalgebra::{
+    DMatrix, Isometry3, Matrix3, Matrix4, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+    Vector6,
+};
 use rand::seq::index::sample;
 use rand::Rng;
 
@@ -46,7 +49,10 @@ fn normalize_points(points: &[PointCorrespondence]) -> Matrix4<f64> {
 pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, GeometryError> {
     let usable: Vec<_> = points.iter().copied().filter(|c| c.weight > 0.0).collect();
     if usable.len() < 6 {
-        return Err(GeometryError::TooFewPoints { needed: 6, got: usable.len() });
+        return Err(GeometryError::TooFewPoints {
+            needed: 6,
+            got: usable.len(),
+        });
     }
     let t3 = normalize_points(&usable);
     let mut a = DMatrix::<f64>::zeros(2 * usable.len(), 12);
@@ -77,7 +83,10 @@ pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, Geom
         m = -m;
     }
     let svd = m.svd(true, true);
-    let (u, v_t) = (svd.u.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?, svd.v_t.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?);
+    let (u, v_t) = (
+        svd.u.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?,
+        svd.v_t.ok_or(GeometryError::Degenerate("PnP rotation SVD failed"))?,
+    );
     let scale = svd.singular_values.mean();
     if scale <= 1e-15 {
         return Err(GeometryError::Degenerate("PnP matrix has no rotation part"));
@@ -115,7 +124,10 @@ pub fn apply_update(pose: &Isometry3<f64>, omega: &Vector3<f64>, delta: &Vector3
 
 /// Jacobian rows of the normalised projection of `point` with respect to `(ω, δ)`; also
 /// returns the projection. `None` behind the camera.
-pub fn projection_jacobian(pose: &Isometry3<f64>, point: &Point3<f64>) -> Option<(Vector2<f64>, nalgebra::Matrix2x6<f64>, nalgebra::Matrix2x3<f64>)> {
+pub fn projection_jacobian(
+    pose: &Isometry3<f64>,
+    point: &Point3<f64>,
+) -> Option<(Vector2<f64>, nalgebra::Matrix2x6<f64>, nalgebra::Matrix2x3<f64>)> {
     let rotated = pose.rotation * point.coords;
     let pc = rotated + pose.translation.vector;
     if pc.z <= 1e-12 {
@@ -141,7 +153,9 @@ pub fn refine_pose(pose: &Isometry3<f64>, points: &[PointCorrespondence], iterat
         let mut h = Matrix6::zeros();
         let mut g = Vector6::zeros();
         for c in points.iter().filter(|c| c.weight > 0.0) {
-            let Some((proj, j, _)) = projection_jacobian(&pose, &c.point) else { continue };
+            let Some((proj, j, _)) = projection_jacobian(&pose, &c.point) else {
+                continue;
+            };
             let r = proj - c.normalized;
             h += c.weight * j.transpose() * j;
             g += c.weight * j.transpose() * r;
@@ -156,7 +170,11 @@ pub fn refine_pose(pose: &Isometry3<f64>, points: &[PointCorrespondence], iterat
                 lambda *= 10.0;
                 continue;
             };
-            let candidate = apply_update(&pose, &step.fixed_rows::<3>(0).into_owned(), &step.fixed_rows::<3>(3).into_owned());
+            let candidate = apply_update(
+                &pose,
+                &step.fixed_rows::<3>(0).into_owned(),
+                &step.fixed_rows::<3>(3).into_owned(),
+            );
             let candidate_cost = reprojection_cost(&candidate, points);
             if candidate_cost < cost {
                 let gain = cost - candidate_cost;
@@ -185,7 +203,11 @@ pub struct PnpRansacOptions {
 
 impl Default for PnpRansacOptions {
     fn default() -> Self {
-        Self { threshold: 0.01, max_iterations: 500, confidence: 0.999 }
+        Self {
+            threshold: 0.01,
+            max_iterations: 500,
+            confidence: 0.999,
+        }
     }
 }
 
@@ -214,8 +236,13 @@ pub fn pnp_ransac(
     while iteration < needed.min(options.max_iterations) {
         iteration += 1;
         let picked: Vec<_> = sample(rng, n, 6).into_iter().map(|i| usable[i]).collect();
-        let Ok(pose) = pnp_linear(&picked) else { continue };
-        let inliers: Vec<_> = usable.iter().filter(|c| reprojection_error(&pose, c) < options.threshold).collect();
+        let Ok(pose) = pnp_linear(&picked) else {
+            continue;
+        };
+        let inliers: Vec<_> = usable
+            .iter()
+            .filter(|c| reprojection_error(&pose, c) < options.threshold)
+            .collect();
         let score: f64 = inliers.iter().map(|c| c.weight).sum();
         if best.as_ref().is_none_or(|(b, _)| score > *b) {
             let ratio = inliers.len() as f64 / n as f64;
@@ -230,7 +257,11 @@ pub fn pnp_ransac(
     }
     let (_, mut pose) = best.ok_or(GeometryError::Degenerate("no PnP sample gave a pose"))?;
     for _ in 0..2 {
-        let inliers: Vec<_> = usable.iter().copied().filter(|c| reprojection_error(&pose, c) < options.threshold).collect();
+        let inliers: Vec<_> = usable
+            .iter()
+            .copied()
+            .filter(|c| reprojection_error(&pose, c) < options.threshold)
+            .collect();
         if inliers.len() < 6 {
             break;
         }
@@ -241,7 +272,10 @@ pub fn pnp_ransac(
         }
         pose = refine_pose(&pose, &inliers, 30);
     }
-    let mask = points.iter().map(|c| c.weight > 0.0 && reprojection_error(&pose, c) < options.threshold).collect();
+    let mask = points
+        .iter()
+        .map(|c| c.weight > 0.0 && reprojection_error(&pose, c) < options.threshold)
+        .collect();
     Ok((pose, mask))
 }
 
@@ -255,8 +289,16 @@ mod tests {
     fn correspondences(pose: &Isometry3<f64>, rng: &mut ChaCha8Rng) -> Vec<PointCorrespondence> {
         (0..30)
             .map(|_| {
-                let point = Point3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(0.0..1.8));
-                PointCorrespondence { point, normalized: project(pose, &point).unwrap(), weight: 1.0 }
+                let point = Point3::new(
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(0.0..1.8),
+                );
+                PointCorrespondence {
+                    point,
+                    normalized: project(pose, &point).unwrap(),
+                    weight: 1.0,
+                }
             })
             .collect()
     }
@@ -290,7 +332,8 @@ mod tests {
         for c in corr.iter_mut().step_by(4) {
             c.normalized += Vector2::new(0.2, 0.1);
         }
-        let (got, inliers) = pnp_ransac(&corr, &PnpRansacOptions::default(), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let (got, inliers) =
+            pnp_ransac(&corr, &PnpRansacOptions::default(), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
         assert!(got.rotation.angle_to(&pose.rotation) < 1e-8);
         assert!(inliers.iter().step_by(4).all(|&m| !m));
     }

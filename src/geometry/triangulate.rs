@@ -55,11 +55,7 @@ fn accumulate(views: &[RayObservation], weights: impl Iterator<Item = f64>) -> M
 
 fn solve(ata: Matrix4<f64>, views: &[RayObservation]) -> Option<TriangulatedPoint> {
     let eigen = SymmetricEigen::new(ata);
-    let (index, _) = eigen
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))?;
+    let (index, _) = eigen.eigenvalues.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
     let h = eigen.eigenvectors.column(index);
     if h[3].abs() < 1e-12 * h.norm() {
         return None;
@@ -86,11 +82,7 @@ pub fn triangulate(views: &[RayObservation]) -> Option<TriangulatedPoint> {
 
 /// Weighted DLT followed by `passes` Cauchy re-weightings with scale `cauchy_scale`
 /// (normalised units).
-pub fn triangulate_robust(
-    views: &[RayObservation],
-    cauchy_scale: f64,
-    passes: usize,
-) -> Option<TriangulatedPoint> {
+pub fn triangulate_robust(views: &[RayObservation], cauchy_scale: f64, passes: usize) -> Option<TriangulatedPoint> {
     let mut current = triangulate(views)?;
     let c2 = cauchy_scale * cauchy_scale;
     for _ in 0..passes {
@@ -126,7 +118,11 @@ mod tests {
         let truth = Point3::new(0.3, -0.2, 0.9);
         let views: Vec<_> = poses
             .iter()
-            .map(|p| RayObservation { camera_from_world: p, normalized: project(p, &truth).unwrap(), weight: 0.7 })
+            .map(|p| RayObservation {
+                camera_from_world: p,
+                normalized: project(p, &truth).unwrap(),
+                weight: 0.7,
+            })
             .collect();
         let t = triangulate(&views).unwrap();
         assert!((t.point - truth).norm() < 1e-9);
@@ -139,13 +135,21 @@ mod tests {
         let poses: Vec<_> = (0..4)
             .map(|i| {
                 let a = i as f64 * std::f64::consts::FRAC_PI_2;
-                look_at(Point3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5), Point3::origin(), Vector3::z())
+                look_at(
+                    Point3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5),
+                    Point3::origin(),
+                    Vector3::z(),
+                )
             })
             .collect();
         let truth = Point3::new(0.1, 0.2, 1.0);
         let mut views: Vec<_> = poses
             .iter()
-            .map(|p| RayObservation { camera_from_world: p, normalized: project(p, &truth).unwrap(), weight: 1.0 })
+            .map(|p| RayObservation {
+                camera_from_world: p,
+                normalized: project(p, &truth).unwrap(),
+                weight: 1.0,
+            })
             .collect();
         views[2].normalized += Vector2::new(0.08, -0.05);
         let plain = triangulate(&views).unwrap();

@@ -56,7 +56,11 @@ pub struct HeatmapOptions {
 
 impl Default for HeatmapOptions {
     fn default() -> Self {
-        Self { size: 64, sigma_cells: 1.5, margin: 0.25 }
+        Self {
+            size: 64,
+            sigma_cells: 1.5,
+            margin: 0.25,
+        }
     }
 }
 
@@ -75,7 +79,10 @@ impl Heatmaps {
         let side = (hi - lo).max().max(32.0) * (1.0 + 2.0 * options.margin);
         let centre = (lo + hi) / 2.0;
         let scale = side / (options.size - 1) as f64;
-        let mapping = PixelMapping { scale, offset: centre - Vector2::repeat(side / 2.0) };
+        let mapping = PixelMapping {
+            scale,
+            offset: centre - Vector2::repeat(side / 2.0),
+        };
         let n = options.size;
         let mut values = vec![0f32; JOINT_COUNT * n * n];
         for (j, obs) in view.iter().enumerate() {
@@ -92,7 +99,13 @@ impl Heatmaps {
                 }
             }
         }
-        Some(Self { joints: JOINT_COUNT, width: n, height: n, values, image_from_heatmap: mapping })
+        Some(Self {
+            joints: JOINT_COUNT,
+            width: n,
+            height: n,
+            values,
+            image_from_heatmap: mapping,
+        })
     }
 
     pub fn joint(&self, j: usize) -> &[f32] {
@@ -106,7 +119,10 @@ impl Heatmaps {
         if !(c.x >= 0.0 && c.y >= 0.0 && c.x <= w - 1.0 && c.y <= h - 1.0) {
             return 0.0;
         }
-        let (x0, y0) = ((c.x.floor() as usize).min(self.width - 2), (c.y.floor() as usize).min(self.height - 2));
+        let (x0, y0) = (
+            (c.x.floor() as usize).min(self.width - 2),
+            (c.y.floor() as usize).min(self.height - 2),
+        );
         let (fx, fy) = ((c.x - x0 as f64) as f32, (c.y - y0 as f64) as f32);
         let map = self.joint(j);
         let at = |x: usize, y: usize| map[y * self.width + x];
@@ -118,7 +134,16 @@ impl Heatmaps {
     /// Grid cell of joint `j`'s maximum and its value.
     pub fn argmax(&self, j: usize) -> (usize, usize, f32) {
         let map = self.joint(j);
-        let (i, v) = map.iter().enumerate().fold((0, f32::NEG_INFINITY), |(bi, bv), (i, &v)| if v > bv { (i, v) } else { (bi, bv) });
+        let (i, v) = map.iter().enumerate().fold(
+            (0, f32::NEG_INFINITY),
+            |(bi, bv), (i, &v)| {
+                if v > bv {
+                    (i, v)
+                } else {
+                    (bi, bv)
+                }
+            },
+        );
         (i % self.width, i / self.width, v)
     }
 }
@@ -132,20 +157,41 @@ mod tests {
     fn peak_sits_at_the_keypoint_and_width_follows_confidence() {
         let mut view: View = [None; JOINT_COUNT];
         let pixel = Vector2::new(400.0, 300.0);
-        view[0] = Some(Observation { pixel, normalized: Vector2::zeros(), confidence: 1.0 });
-        view[1] = Some(Observation { pixel, normalized: Vector2::zeros(), confidence: 0.2 });
-        view[2] = Some(Observation { pixel: Vector2::new(500.0, 600.0), normalized: Vector2::zeros(), confidence: 1.0 });
+        view[0] = Some(Observation {
+            pixel,
+            normalized: Vector2::zeros(),
+            confidence: 1.0,
+        });
+        view[1] = Some(Observation {
+            pixel,
+            normalized: Vector2::zeros(),
+            confidence: 0.2,
+        });
+        view[2] = Some(Observation {
+            pixel: Vector2::new(500.0, 600.0),
+            normalized: Vector2::zeros(),
+            confidence: 1.0,
+        });
         let maps = Heatmaps::render(&view, &HeatmapOptions::default()).unwrap();
         // Bilinear between cell centres: at most half a cell off in x and y, σ = 1.5 cells,
         // so no less than exp(-0.5 / (2 · 1.5²)) ≈ 0.895.
         let peak = maps.sample(0, pixel);
-        assert!(peak > 0.89, "peak {peak} at {:?}", maps.image_from_heatmap.cell_from_pixel(pixel));
+        assert!(
+            peak > 0.89,
+            "peak {peak} at {:?}",
+            maps.image_from_heatmap.cell_from_pixel(pixel)
+        );
         let off = pixel + Vector2::new(3.0 * maps.image_from_heatmap.scale, 0.0);
-        assert!(maps.sample(1, off) > 2.0 * maps.sample(0, off), "low confidence spreads wider");
+        assert!(
+            maps.sample(1, off) > 2.0 * maps.sample(0, off),
+            "low confidence spreads wider"
+        );
         assert_eq!(maps.sample(3, pixel), 0.0);
         assert_eq!(maps.sample(0, Vector2::new(-1e4, 0.0)), 0.0);
         let (col, row, v) = maps.argmax(2);
-        let centre = maps.image_from_heatmap.pixel_from_cell(Vector2::new(col as f64, row as f64));
+        let centre = maps
+            .image_from_heatmap
+            .pixel_from_cell(Vector2::new(col as f64, row as f64));
         assert!((centre - Vector2::new(500.0, 600.0)).norm() <= maps.image_from_heatmap.scale && v > 0.5);
     }
 }

@@ -25,7 +25,11 @@ pub struct Observation {
 impl Observation {
     /// `None` where the pixel cannot be undistorted.
     pub fn from_pixel(camera: &Camera, pixel: Vector2<f64>, confidence: f64) -> Option<Self> {
-        Some(Self { pixel, normalized: camera.normalized_from_pixel(pixel)?, confidence })
+        Some(Self {
+            pixel,
+            normalized: camera.normalized_from_pixel(pixel)?,
+            confidence,
+        })
     }
 }
 
@@ -72,7 +76,11 @@ pub struct Scene {
 impl Scene {
     /// Joints seen in both of two cameras in a frame.
     pub fn shared_joints(frame: &Frame, a: usize, b: usize) -> usize {
-        frame.views[a].iter().zip(&frame.views[b]).filter(|(x, y)| x.is_some() && y.is_some()).count()
+        frame.views[a]
+            .iter()
+            .zip(&frame.views[b])
+            .filter(|(x, y)| x.is_some() && y.is_some())
+            .count()
     }
 
     /// Keeps frames `range` (indices into `frames`).

@@ -26,13 +26,42 @@
 pub const JOINT_COUNT: usize = 17;
 
 pub const JOINT_NAMES: [&str; JOINT_COUNT] = [
-    "pelvis", "r_hip", "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "spine", "thorax", "neck_nose", "head",
-    "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
+    "pelvis",
+    "r_hip",
+    "r_knee",
+    "r_ankle",
+    "l_hip",
+    "l_knee",
+    "l_ankle",
+    "spine",
+    "thorax",
+    "neck_nose",
+    "head",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
 ];
 
 pub const BONES: [(usize, usize); 16] = [
-    (0, 1), (1, 2), (2, 3), (0, 4), (4, 5), (5, 6), (0, 7), (7, 8),
-    (8, 9), (9, 10), (8, 11), (11, 12), (12, 13), (8, 14), (14, 15), (15, 16),
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (0, 4),
+    (4, 5),
+    (5, 6),
+    (0, 7),
+    (7, 8),
+    (8, 9),
+    (9, 10),
+    (8, 11),
+    (11, 12),
+    (12, 13),
+    (8, 14),
+    (14, 15),
+    (15, 16),
 ];
 
 /// Joint pairs that trade places under a left/right swap.
@@ -67,15 +96,47 @@ impl SourceLayout {
             Self::Body25b => &[18],
             Self::Coco17 => &[3, 4],
         };
-        [&[11, 12], &[12], &[14], &[16], &[11], &[13], &[15], &[5, 6, 11, 12], &[5, 6], &[0], head, &[5], &[7], &[9], &[6], &[8], &[10]]
+        [
+            &[11, 12],
+            &[12],
+            &[14],
+            &[16],
+            &[11],
+            &[13],
+            &[15],
+            &[5, 6, 11, 12],
+            &[5, 6],
+            &[0],
+            head,
+            &[5],
+            &[7],
+            &[9],
+            &[6],
+            &[8],
+            &[10],
+        ]
     }
 }
 
 /// For each of the 17 joints, the TRC marker names it is the mean of (Pose2Sim's names).
 pub const TRC_SOURCES: [&[&str]; JOINT_COUNT] = [
-    &["LHip", "RHip"], &["RHip"], &["RKnee"], &["RAnkle"], &["LHip"], &["LKnee"], &["LAnkle"],
-    &["LShoulder", "RShoulder", "LHip", "RHip"], &["LShoulder", "RShoulder"], &["Nose"], &["Head"],
-    &["LShoulder"], &["LElbow"], &["LWrist"], &["RShoulder"], &["RElbow"], &["RWrist"],
+    &["LHip", "RHip"],
+    &["RHip"],
+    &["RKnee"],
+    &["RAnkle"],
+    &["LHip"],
+    &["LKnee"],
+    &["LAnkle"],
+    &["LShoulder", "RShoulder", "LHip", "RHip"],
+    &["LShoulder", "RShoulder"],
+    &["Nose"],
+    &["Head"],
+    &["LShoulder"],
+    &["LElbow"],
+    &["LWrist"],
+    &["RShoulder"],
+    &["RElbow"],
+    &["RWrist"],
 ];
 
 /// Maps one source keypoint list `(x, y, confidence)` to the 17 joints: mean position,
@@ -87,7 +148,7 @@ pub fn map_keypoints(layout: SourceLayout, keypoints: &[[f64; 3]]) -> [Option<[f
         let mut confidence = f64::INFINITY;
         for &s in sources[j] {
             let k = keypoints.get(s)?;
-            if !(k[2] > 0.0) {
+            if k[2].is_nan() || k[2] <= 0.0 {
                 return None;
             }
             sum[0] += k[0];

@@ -63,7 +63,14 @@ pub struct SyntheticOptions {
 
 impl Default for SyntheticOptions {
     fn default() -> Self {
-        Self { preset: Preset::H36m, cameras: None, frames: 50, seed: 0, noise: NoiseModel::default(), motion: Motion::Walk }
+        Self {
+            preset: Preset::H36m,
+            cameras: None,
+            frames: 50,
+            seed: 0,
+            noise: NoiseModel::default(),
+            motion: Motion::Walk,
+        }
     }
 }
 
@@ -74,15 +81,22 @@ pub enum SyntheticError {
     #[error("a synthetic scene needs at least 1 frame")]
     NoFrames,
     #[error("noise parameter `{name}` = {value} is out of range ({range})")]
-    BadParameter { name: &'static str, value: f64, range: &'static str },
+    BadParameter {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
 }
 
 const BUNDLED_TRC: &str = include_str!("../../assets/pose2sim-balancing/reference/Balancing_for_IK.trc");
 
 /// The bundled reference motion, parsed.
 pub fn bundled_trc() -> Trc {
-    parse_trc(std::path::Path::new("assets/pose2sim-balancing/reference/Balancing_for_IK.trc"), BUNDLED_TRC)
-        .expect("the bundled TRC is valid: it is parsed by a test")
+    parse_trc(
+        std::path::Path::new("assets/pose2sim-balancing/reference/Balancing_for_IK.trc"),
+        BUNDLED_TRC,
+    )
+    .expect("the bundled TRC is valid: it is parsed by a test")
 }
 
 /// Pose2Sim writes TRC with y up (OpenSim); this is the z-up world: `(x, y, z) = (Z, X, Y)`.
@@ -92,7 +106,10 @@ pub fn zup_from_trc(p: &Point3<f64>) -> Point3<f64> {
 
 /// The 17 joints of every TRC row (file axes, metres); `None` where a source marker is blank.
 pub fn trc_skeletons(trc: &Trc) -> Vec<Skeleton3> {
-    let indices: Vec<Vec<Option<usize>>> = TRC_SOURCES.iter().map(|names| names.iter().map(|n| trc.marker_index(n)).collect()).collect();
+    let indices: Vec<Vec<Option<usize>>> = TRC_SOURCES
+        .iter()
+        .map(|names| names.iter().map(|n| trc.marker_index(n)).collect())
+        .collect();
     trc.frames
         .iter()
         .map(|(_, markers)| {
@@ -128,7 +145,14 @@ fn walk_skeleton(t: f64) -> Skeleton3 {
     let r_hip = pelvis - left * 0.12;
     let knee_bend = |p: f64| -0.6 * (p + std::f64::consts::FRAC_PI_2).sin().max(0.0);
     let (l_knee, l_ankle) = limb(l_hip, 0.45, 0.43, 0.4 * phase.sin(), knee_bend(phase), 0.02);
-    let (r_knee, r_ankle) = limb(r_hip, 0.45, 0.43, -0.4 * phase.sin(), knee_bend(phase + std::f64::consts::PI), -0.02);
+    let (r_knee, r_ankle) = limb(
+        r_hip,
+        0.45,
+        0.43,
+        -0.4 * phase.sin(),
+        knee_bend(phase + std::f64::consts::PI),
+        -0.02,
+    );
     let thorax = pelvis + up * 0.5 + forward * 0.03;
     let spine = (pelvis + thorax) / 2.0;
     let neck_nose = thorax + up * 0.13 + forward * 0.09;
@@ -137,7 +161,10 @@ fn walk_skeleton(t: f64) -> Skeleton3 {
     let r_shoulder = thorax - left * 0.18;
     let (l_elbow, l_wrist) = limb(l_shoulder, 0.29, 0.26, -0.35 * phase.sin(), 0.35, 0.15);
     let (r_elbow, r_wrist) = limb(r_shoulder, 0.29, 0.26, 0.35 * phase.sin(), 0.35, -0.15);
-    let joints = [pelvis, r_hip, r_knee, r_ankle, l_hip, l_knee, l_ankle, spine, thorax, neck_nose, head, l_shoulder, l_elbow, l_wrist, r_shoulder, r_elbow, r_wrist];
+    let joints = [
+        pelvis, r_hip, r_knee, r_ankle, l_hip, l_knee, l_ankle, spine, thorax, neck_nose, head, l_shoulder, l_elbow,
+        l_wrist, r_shoulder, r_elbow, r_wrist,
+    ];
     joints.map(|p| Some(Point3::from(p)))
 }
 
@@ -145,7 +172,10 @@ fn motion(options: &SyntheticOptions) -> Vec<Skeleton3> {
     match options.motion {
         Motion::Walk => (0..options.frames).map(|f| walk_skeleton(f as f64 / 50.0)).collect(),
         Motion::Trc => {
-            let source: Vec<Skeleton3> = trc_skeletons(&bundled_trc()).iter().map(|s| s.map(|p| p.map(|p| zup_from_trc(&p)))).collect();
+            let source: Vec<Skeleton3> = trc_skeletons(&bundled_trc())
+                .iter()
+                .map(|s| s.map(|p| p.map(|p| zup_from_trc(&p))))
+                .collect();
             let points: Vec<Point3<f64>> = source.iter().flat_map(|s| s.iter().flatten().copied()).collect();
             let mean = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len().max(1) as f64;
             let floor = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
@@ -206,7 +236,11 @@ fn rig(options: &SyntheticOptions, rng: &mut ChaCha8Rng) -> (Vec<Camera>, Vec<Is
             ),
         };
         let center = Point3::new(distance * azimuth.cos(), distance * azimuth.sin(), height);
-        let target = Point3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(0.8..1.1));
+        let target = Point3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            rng.random_range(0.8..1.1),
+        );
         poses.push(look_at(center, target, Vector3::z()));
         cameras.push(Camera {
             name: format!("cam{:02}", k + 1),
@@ -218,13 +252,24 @@ fn rig(options: &SyntheticOptions, rng: &mut ChaCha8Rng) -> (Vec<Camera>, Vec<Is
                 cy: size[1] / 2.0 + rng.random_range(-4.0..4.0),
                 skew: 0.0,
             },
-            distortion: Distortion { k1, k2: 0.0, p1: 0.0, p2: 0.0 },
+            distortion: Distortion {
+                k1,
+                k2: 0.0,
+                p1: 0.0,
+                p2: 0.0,
+            },
         });
     }
     (cameras, poses)
 }
 
-fn observe(camera: &Camera, pose: &Isometry3<f64>, skeleton: &Skeleton3, noise: &NoiseModel, rng: &mut ChaCha8Rng) -> View {
+fn observe(
+    camera: &Camera,
+    pose: &Isometry3<f64>,
+    skeleton: &Skeleton3,
+    noise: &NoiseModel,
+    rng: &mut ChaCha8Rng,
+) -> View {
     let mut view: View = [None; JOINT_COUNT];
     let [w, h] = camera.image_size;
     for (j, joint) in skeleton.iter().enumerate() {
@@ -233,18 +278,26 @@ fn observe(camera: &Camera, pose: &Isometry3<f64>, skeleton: &Skeleton3, noise: 
         let u_missing: f64 = rng.random();
         let u_outlier: f64 = rng.random();
         let sigma = noise.noise_px * rng.random_range(0.5..1.5);
-        let gauss = Vector2::new(rng.sample::<f64, _>(StandardNormal), rng.sample::<f64, _>(StandardNormal));
+        let gauss = Vector2::new(
+            rng.sample::<f64, _>(StandardNormal),
+            rng.sample::<f64, _>(StandardNormal),
+        );
         let jump = rng.random_range(60.0..250.0);
         let direction: f64 = rng.random_range(0.0..std::f64::consts::TAU);
         let confidence_inlier = rng.random_range(0.85..1.0) / (1.0 + (sigma / 8.0).powi(2));
         let confidence_outlier = rng.random_range(0.1..0.5);
         let Some(point) = joint else { continue };
-        let Some(pixel) = camera.project_to_pixel(pose, point) else { continue };
+        let Some(pixel) = camera.project_to_pixel(pose, point) else {
+            continue;
+        };
         if u_missing < noise.missing {
             continue;
         }
         let (pixel, confidence) = if u_outlier < noise.outliers {
-            (pixel + Vector2::new(direction.cos(), direction.sin()) * jump, confidence_outlier)
+            (
+                pixel + Vector2::new(direction.cos(), direction.sin()) * jump,
+                confidence_outlier,
+            )
         } else {
             (pixel + gauss * sigma, confidence_inlier)
         };
@@ -267,11 +320,19 @@ pub fn generate(options: &SyntheticOptions) -> Result<Scene, SyntheticError> {
     let n = &options.noise;
     for (name, value) in [("outliers", n.outliers), ("missing", n.missing), ("swaps", n.swaps)] {
         if !(0.0..=1.0).contains(&value) {
-            return Err(SyntheticError::BadParameter { name, value, range: "0 to 1" });
+            return Err(SyntheticError::BadParameter {
+                name,
+                value,
+                range: "0 to 1",
+            });
         }
     }
     if !(n.noise_px >= 0.0 && n.noise_px.is_finite()) {
-        return Err(SyntheticError::BadParameter { name: "noise_px", value: n.noise_px, range: "≥ 0" });
+        return Err(SyntheticError::BadParameter {
+            name: "noise_px",
+            value: n.noise_px,
+            range: "≥ 0",
+        });
     }
     if options.frames == 0 {
         return Err(SyntheticError::NoFrames);
@@ -289,7 +350,11 @@ pub fn generate(options: &SyntheticOptions) -> Result<Scene, SyntheticError> {
         .enumerate()
         .map(|(f, skeleton)| Frame {
             number: f as i64,
-            views: cameras.iter().zip(&poses).map(|(c, p)| observe(c, p, skeleton, &options.noise, &mut noise_rng)).collect(),
+            views: cameras
+                .iter()
+                .zip(&poses)
+                .map(|(c, p)| observe(c, p, skeleton, &options.noise, &mut noise_rng))
+                .collect(),
             joints_world: Some(*skeleton),
         })
         .collect();
@@ -315,7 +380,16 @@ mod tests {
 
     #[test]
     fn same_seed_same_scene_and_different_seed_differs() {
-        let options = SyntheticOptions { noise: NoiseModel { noise_px: 3.0, outliers: 0.1, missing: 0.1, swaps: 0.05 }, frames: 5, ..Default::default() };
+        let options = SyntheticOptions {
+            noise: NoiseModel {
+                noise_px: 3.0,
+                outliers: 0.1,
+                missing: 0.1,
+                swaps: 0.05,
+            },
+            frames: 5,
+            ..Default::default()
+        };
         let a = generate(&options).unwrap();
         let b = generate(&options).unwrap();
         assert_eq!(a, b);
@@ -326,7 +400,12 @@ mod tests {
     #[test]
     fn noise_free_observations_are_exact_projections() {
         for preset in [Preset::H36m, Preset::Panoptic, Preset::Random] {
-            let scene = generate(&SyntheticOptions { preset, frames: 3, ..Default::default() }).unwrap();
+            let scene = generate(&SyntheticOptions {
+                preset,
+                frames: 3,
+                ..Default::default()
+            })
+            .unwrap();
             let poses = scene.camera_from_world.as_ref().unwrap();
             let mut seen = 0;
             for frame in &scene.frames {

@@ -33,17 +33,26 @@ pub struct CalibratedCamera {
 
 fn numbers(path: &Path, field: &str, value: Option<&toml::Value>, count: usize) -> Result<Vec<f64>, LoadError> {
     let value = value.ok_or_else(|| LoadError::field(path, field, "missing"))?;
-    let array = value.as_array().ok_or_else(|| LoadError::field(path, field, "not an array"))?;
+    let array = value
+        .as_array()
+        .ok_or_else(|| LoadError::field(path, field, "not an array"))?;
     let mut out = Vec::with_capacity(array.len());
     for v in array {
-        let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).ok_or_else(|| LoadError::field(path, field, "holds a value that is not a number"))?;
+        let x = v
+            .as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .ok_or_else(|| LoadError::field(path, field, "holds a value that is not a number"))?;
         if !x.is_finite() {
             return Err(LoadError::field(path, field, "holds a non-finite number"));
         }
         out.push(x);
     }
     if out.len() != count {
-        return Err(LoadError::field(path, field, format!("has {} numbers, expected {count}", out.len())));
+        return Err(LoadError::field(
+            path,
+            field,
+            format!("has {} numbers, expected {count}", out.len()),
+        ));
     }
     Ok(out)
 }
@@ -51,15 +60,30 @@ fn numbers(path: &Path, field: &str, value: Option<&toml::Value>, count: usize) 
 fn parse_camera(path: &Path, section: &str, table: &toml::Table) -> Result<CalibratedCamera, LoadError> {
     let f = |name: &str| format!("{section}.{name}");
     if table.get("fisheye").and_then(|v| v.as_bool()) == Some(true) {
-        return Err(LoadError::field(path, f("fisheye"), "fisheye cameras are not supported"));
+        return Err(LoadError::field(
+            path,
+            f("fisheye"),
+            "fisheye cameras are not supported",
+        ));
     }
     let size = numbers(path, &f("size"), table.get("size"), 2)?;
     if !(size[0] > 0.0 && size[1] > 0.0) {
-        return Err(LoadError::field(path, f("size"), format!("width and height must be positive, got {size:?}")));
+        return Err(LoadError::field(
+            path,
+            f("size"),
+            format!("width and height must be positive, got {size:?}"),
+        ));
     }
-    let rows = table.get("matrix").and_then(|m| m.as_array()).ok_or_else(|| LoadError::field(path, f("matrix"), "missing or not a 3×3 array"))?;
+    let rows = table
+        .get("matrix")
+        .and_then(|m| m.as_array())
+        .ok_or_else(|| LoadError::field(path, f("matrix"), "missing or not a 3×3 array"))?;
     if rows.len() != 3 {
-        return Err(LoadError::field(path, f("matrix"), format!("has {} rows, expected 3", rows.len())));
+        return Err(LoadError::field(
+            path,
+            f("matrix"),
+            format!("has {} rows, expected 3", rows.len()),
+        ));
     }
     let mut k = Matrix3::zeros();
     for (r, row) in rows.iter().enumerate() {
@@ -69,44 +93,92 @@ fn parse_camera(path: &Path, section: &str, table: &toml::Table) -> Result<Calib
         }
     }
     let intrinsics = Intrinsics::from_matrix(&k);
-    if !(intrinsics.fx > 0.0 && intrinsics.fy > 0.0) || k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-        return Err(LoadError::field(path, f("matrix"), "not a camera matrix: need fx > 0, fy > 0 and last row [0, 0, 1]"));
+    if !(intrinsics.fx > 0.0 && intrinsics.fy > 0.0)
+        || k[(1, 0)] != 0.0
+        || k[(2, 0)] != 0.0
+        || k[(2, 1)] != 0.0
+        || k[(2, 2)] != 1.0
+    {
+        return Err(LoadError::field(
+            path,
+            f("matrix"),
+            "not a camera matrix: need fx > 0, fy > 0 and last row [0, 0, 1]",
+        ));
     }
     let aspect = intrinsics.fx / intrinsics.fy;
     if !(0.2..=5.0).contains(&aspect) {
-        return Err(LoadError::field(path, f("matrix"), format!("fx/fy = {aspect:.3} is not a plausible pixel aspect")));
+        return Err(LoadError::field(
+            path,
+            f("matrix"),
+            format!("fx/fy = {aspect:.3} is not a plausible pixel aspect"),
+        ));
     }
-    let d = table.get("distortions").map(|v| v.as_array().map_or(0, |a| a.len())).unwrap_or(4);
+    let d = table
+        .get("distortions")
+        .map(|v| v.as_array().map_or(0, |a| a.len()))
+        .unwrap_or(4);
     let distortion = match d {
         4 | 5 => {
             let v = numbers(path, &f("distortions"), table.get("distortions"), d)?;
             if d == 5 && v[4] != 0.0 {
-                return Err(LoadError::field(path, f("distortions"), "k3 is not supported (use k1 k2 p1 p2)"));
+                return Err(LoadError::field(
+                    path,
+                    f("distortions"),
+                    "k3 is not supported (use k1 k2 p1 p2)",
+                ));
             }
-            Distortion { k1: v[0], k2: v[1], p1: v[2], p2: v[3] }
+            Distortion {
+                k1: v[0],
+                k2: v[1],
+                p1: v[2],
+                p2: v[3],
+            }
         }
-        n => return Err(LoadError::field(path, f("distortions"), format!("has {n} numbers, expected 4 (k1 k2 p1 p2)"))),
+        n => {
+            return Err(LoadError::field(
+                path,
+                f("distortions"),
+                format!("has {n} numbers, expected 4 (k1 k2 p1 p2)"),
+            ))
+        }
     };
     let rotation = numbers(path, &f("rotation"), table.get("rotation"), 3)?;
     let translation = numbers(path, &f("translation"), table.get("translation"), 3)?;
-    let name = table.get("name").and_then(|v| v.as_str()).unwrap_or(section).to_string();
+    let name = table
+        .get("name")
+        .and_then(|v| v.as_str())
+        .unwrap_or(section)
+        .to_string();
     let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rotation[0], rotation[1], rotation[2]));
     Ok(CalibratedCamera {
         section: section.to_string(),
-        camera: Camera { name, image_size: [size[0], size[1]], intrinsics, distortion },
-        camera_from_world: Isometry3::from_parts(Translation3::new(translation[0], translation[1], translation[2]), rotation),
+        camera: Camera {
+            name,
+            image_size: [size[0], size[1]],
+            intrinsics,
+            distortion,
+        },
+        camera_from_world: Isometry3::from_parts(
+            Translation3::new(translation[0], translation[1], translation[2]),
+            rotation,
+        ),
     })
 }
 
 /// Parses calibration text; sections other than cameras (`metadata`) are skipped.
 pub fn parse_calibration(path: &Path, text: &str) -> Result<Vec<CalibratedCamera>, LoadError> {
-    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| LoadError::Toml { path: path.to_path_buf(), message: e.to_string() })?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| LoadError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
     let mut cameras = Vec::new();
     for (section, value) in &table {
         if section == "metadata" {
             continue;
         }
-        let Some(inner) = value.as_table() else { continue };
+        let Some(inner) = value.as_table() else {
+            continue;
+        };
         cameras.push(parse_camera(path, section, inner)?);
     }
     if cameras.is_empty() {
@@ -170,7 +242,10 @@ mod tests {
         let err = parse_calibration(p, &bad).unwrap_err().to_string();
         assert!(err.contains("Calib.toml") && err.contains("cam_01.matrix"), "{err}");
         let bad = ONE.replace("translation = [ 0.32, 0.95, 2.89]\n", "");
-        assert!(parse_calibration(p, &bad).unwrap_err().to_string().contains("cam_01.translation"));
+        assert!(parse_calibration(p, &bad)
+            .unwrap_err()
+            .to_string()
+            .contains("cam_01.translation"));
         assert!(matches!(parse_calibration(p, "[cam_01\n"), Err(LoadError::Toml { .. })));
     }
 }

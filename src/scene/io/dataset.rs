@@ -28,21 +28,30 @@ use super::calibration::{read_calibration, CalibratedCamera};
 use super::openpose::{read_people, Person};
 use super::LoadError;
 use crate::geometry::triangulate::{triangulate, RayObservation};
+use crate::geometry::Gauge;
 use crate::scene::skeleton::{map_keypoints, SourceLayout, JOINT_COUNT};
 use crate::scene::{Frame, Observation, Reference3d, Scene, View};
 
 fn digits_runs(stem: &str) -> (String, Option<i64>) {
     let pattern: String = stem.chars().map(|c| if c.is_ascii_digit() { '#' } else { c }).collect();
-    let last = stem.rsplit(|c: char| !c.is_ascii_digit()).find(|s| !s.is_empty()).and_then(|s| s.parse().ok());
+    let last = stem
+        .rsplit(|c: char| !c.is_ascii_digit())
+        .find(|s| !s.is_empty())
+        .and_then(|s| s.parse().ok());
     (pattern, last)
 }
 
 fn number_in(name: &str) -> Option<i64> {
-    name.split(|c: char| !c.is_ascii_digit()).find(|s| !s.is_empty()).and_then(|s| s.parse().ok())
+    name.split(|c: char| !c.is_ascii_digit())
+        .find(|s| !s.is_empty())
+        .and_then(|s| s.parse().ok())
 }
 
 fn list_dir(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
-    let entries = std::fs::read_dir(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+    let entries = std::fs::read_dir(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let mut out: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
     out.sort();
     Ok(out)
@@ -56,7 +65,10 @@ struct CameraDetections {
 }
 
 fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<CameraDetections, LoadError> {
-    let files: Vec<PathBuf> = list_dir(folder)?.into_iter().filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+    let files: Vec<PathBuf> = list_dir(folder)?
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
     if files.is_empty() {
         return Err(LoadError::invalid(folder, "empty camera folder: no .json files"));
     }
@@ -64,33 +76,56 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
     let stems: Vec<(PathBuf, String, Option<i64>)> = files
         .iter()
         .map(|p| {
-            let stem = p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let stem = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
             let (pattern, number) = digits_runs(&stem);
             *patterns.entry(pattern.clone()).or_default() += 1;
             (p.clone(), pattern, number)
         })
         .collect();
-    let dominant = patterns.iter().max_by_key(|(_, &n)| n).map(|(p, _)| p.clone()).unwrap_or_default();
+    let dominant = patterns
+        .iter()
+        .max_by_key(|(_, &n)| n)
+        .map(|(p, _)| p.clone())
+        .unwrap_or_default();
     let mut frames = BTreeMap::new();
     let mut layout = None;
     for (path, pattern, number) in stems {
-        let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
         let Some(number) = number.filter(|_| pattern == dominant) else {
-            warnings.push(format!("{}: skipped `{name}`: its name does not follow the folder's pattern", folder.display()));
+            warnings.push(format!(
+                "{}: skipped `{name}`: its name does not follow the folder's pattern",
+                folder.display()
+            ));
             continue;
         };
         let (file_layout, people) = read_people(&path)?;
         if !people.is_empty() {
             if layout.is_some_and(|l| l != file_layout) {
-                return Err(LoadError::invalid(&path, "keypoint layout differs from the folder's other files"));
+                return Err(LoadError::invalid(
+                    &path,
+                    "keypoint layout differs from the folder's other files",
+                ));
             }
             layout = Some(file_layout);
         }
         if frames.insert(number, people).is_some() {
-            warnings.push(format!("{}: frame {number} appears twice; the later file wins", folder.display()));
+            warnings.push(format!(
+                "{}: frame {number} appears twice; the later file wins",
+                folder.display()
+            ));
         }
     }
-    Ok(CameraDetections { folder: folder.to_path_buf(), layout: layout.unwrap_or(SourceLayout::Body25b), frames })
+    Ok(CameraDetections {
+        folder: folder.to_path_buf(),
+        layout: layout.unwrap_or(SourceLayout::Body25b),
+        frames,
+    })
 }
 
 type Keypoints = Vec<[f64; 3]>;
@@ -152,7 +187,9 @@ pub fn choose_subject(frames: &[(i64, &[Person])], warnings: &mut Vec<String>, c
         .flat_map(|(f, (_, people))| people.iter().map(move |p| (f, p)))
         .max_by(|a, b| score(a.1).total_cmp(&score(b.1)));
     let mut out: Vec<Option<Keypoints>> = vec![None; frames.len()];
-    let Some((seed_frame, seed_person)) = seed else { return out };
+    let Some((seed_frame, seed_person)) = seed else {
+        return out;
+    };
     let seed_score = score(seed_person);
     out[seed_frame] = Some(seed_person.keypoints.clone());
     let mut run = |order: Vec<usize>, out: &mut Vec<Option<Keypoints>>| {
@@ -163,14 +200,18 @@ pub fn choose_subject(frames: &[(i64, &[Person])], warnings: &mut Vec<String>, c
                 // Lost: re-acquire only a person as prominent as the seed.
                 let best = people.iter().max_by(|a, b| score(a).total_cmp(&score(b)))?;
                 (score(best) >= 0.5 * seed_score).then(|| {
-                    warnings.push(format!("{camera}: frame {number}: subject lost and re-acquired by size"));
+                    warnings.push(format!(
+                        "{camera}: frame {number}: subject lost and re-acquired by size"
+                    ));
                     best.keypoints.clone()
                 })
             });
             if let Some(k) = &found {
                 previous = k.clone();
             } else if !people.is_empty() {
-                warnings.push(format!("{camera}: frame {number}: no detection matches the subject; view left empty"));
+                warnings.push(format!(
+                    "{camera}: frame {number}: no detection matches the subject; view left empty"
+                ));
             }
             out[f] = found;
         }
@@ -183,28 +224,45 @@ pub fn choose_subject(frames: &[(i64, &[Person])], warnings: &mut Vec<String>, c
 /// Loads a Pose2Sim-style dataset folder.
 pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
     if !dir.is_dir() {
-        return Err(LoadError::invalid(dir, "not a folder (expected a Pose2Sim dataset with pose/ and calibration/)"));
+        return Err(LoadError::invalid(
+            dir,
+            "not a folder (expected a Pose2Sim dataset with pose/ and calibration/)",
+        ));
     }
     let pose_dir = dir.join("pose");
     if !pose_dir.is_dir() {
-        return Err(LoadError::invalid(dir, "no pose/ folder (expected pose/camNN_json/*.json)"));
+        return Err(LoadError::invalid(
+            dir,
+            "no pose/ folder (expected pose/camNN_json/*.json)",
+        ));
     }
     let camera_folders: Vec<PathBuf> = list_dir(&pose_dir)?.into_iter().filter(|p| p.is_dir()).collect();
     match camera_folders.len() {
         0 => return Err(LoadError::invalid(&pose_dir, "no camera folders (expected camNN_json)")),
-        1 => return Err(LoadError::invalid(&pose_dir, "only one camera folder: at least 2 cameras are needed")),
+        1 => {
+            return Err(LoadError::invalid(
+                &pose_dir,
+                "only one camera folder: at least 2 cameras are needed",
+            ))
+        }
         _ => {}
     }
     let mut warnings = Vec::new();
-    let detections = camera_folders.iter().map(|f| read_camera_folder(f, &mut warnings)).collect::<Result<Vec<_>, _>>()?;
+    let detections = camera_folders
+        .iter()
+        .map(|f| read_camera_folder(f, &mut warnings))
+        .collect::<Result<Vec<_>, _>>()?;
 
     let calibration_dir = dir.join("calibration");
     let calibration_path = if calibration_dir.is_dir() {
-        list_dir(&calibration_dir)?.into_iter().find(|p| p.extension().is_some_and(|e| e == "toml"))
+        list_dir(&calibration_dir)?
+            .into_iter()
+            .find(|p| p.extension().is_some_and(|e| e == "toml"))
     } else {
         None
     };
-    let calibration_path = calibration_path.ok_or_else(|| LoadError::invalid(dir, "no calibration/*.toml: camera intrinsics are required"))?;
+    let calibration_path = calibration_path
+        .ok_or_else(|| LoadError::invalid(dir, "no calibration/*.toml: camera intrinsics are required"))?;
     let calibration = read_calibration(&calibration_path)?;
     let calibrated = match_calibration(&calibration_path, &calibration, &detections, &mut warnings)?;
 
@@ -212,22 +270,36 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
     let numbers: std::collections::BTreeSet<i64> = detections.iter().flat_map(|d| d.frames.keys().copied()).collect();
     for d in &detections {
         if d.frames.len() != numbers.len() {
-            warnings.push(format!("{}: {} frames of {}; missing frames are empty views", d.folder.display(), d.frames.len(), numbers.len()));
+            warnings.push(format!(
+                "{}: {} frames of {}; missing frames are empty views",
+                d.folder.display(),
+                d.frames.len(),
+                numbers.len()
+            ));
         }
     }
     let numbers: Vec<i64> = numbers.into_iter().collect();
     let empty: Vec<Person> = Vec::new();
     let mut per_camera_views: Vec<Vec<View>> = Vec::with_capacity(detections.len());
     for (d, cal) in detections.iter().zip(&calibrated) {
-        let frames: Vec<(i64, &[Person])> = numbers.iter().map(|n| (*n, d.frames.get(n).map_or(empty.as_slice(), |v| v.as_slice()))).collect();
-        let name = d.folder.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let frames: Vec<(i64, &[Person])> = numbers
+            .iter()
+            .map(|n| (*n, d.frames.get(n).map_or(empty.as_slice(), |v| v.as_slice())))
+            .collect();
+        let name = d
+            .folder
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
         let subject = choose_subject(&frames, &mut warnings, &name);
         let views = subject
             .into_iter()
             .map(|k| match k {
                 Some(k) => {
                     let mapped = map_keypoints(d.layout, &k);
-                    std::array::from_fn(|j| mapped[j].and_then(|m| Observation::from_pixel(&cal.camera, Vector2::new(m[0], m[1]), m[2])))
+                    std::array::from_fn(|j| {
+                        mapped[j].and_then(|m| Observation::from_pixel(&cal.camera, Vector2::new(m[0], m[1]), m[2]))
+                    })
                 }
                 None => [None; JOINT_COUNT],
             })
@@ -235,6 +307,11 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
         per_camera_views.push(views);
     }
     let poses: Vec<_> = calibrated.iter().map(|c| c.camera_from_world).collect();
+    // The reference joints are triangulated in the evaluation gauge and mapped back, so that
+    // `calibrated` reproduces them exactly (DLT's algebraic error depends on the frame).
+    let gauge = Gauge::from_poses(&poses)
+        .map_err(|e| LoadError::invalid(&calibration_path, format!("ground-truth cameras: {e}")))?;
+    let gauge_poses: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
     let frames: Vec<Frame> = numbers
         .iter()
         .enumerate()
@@ -243,12 +320,24 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
             let joints_world = std::array::from_fn(|j| {
                 let rays: Vec<RayObservation> = views
                     .iter()
-                    .zip(&poses)
-                    .filter_map(|(v, p)| v[j].map(|o| RayObservation { camera_from_world: p, normalized: o.normalized, weight: o.confidence }))
+                    .zip(&gauge_poses)
+                    .filter_map(|(v, p)| {
+                        v[j].map(|o| RayObservation {
+                            camera_from_world: p,
+                            normalized: o.normalized,
+                            weight: o.confidence,
+                        })
+                    })
                     .collect();
-                triangulate(&rays).map(|t| t.point)
+                triangulate(&rays)
+                    .filter(|t| t.min_depth > 0.0)
+                    .map(|t| gauge.denormalize_point(&t.point))
             });
-            Frame { number, views, joints_world: Some(joints_world) }
+            Frame {
+                number,
+                views,
+                joints_world: Some(joints_world),
+            }
         })
         .collect();
     let shared: usize = frames.iter().map(|f| Scene::shared_joints(f, 0, 1)).sum();
@@ -256,7 +345,10 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
         return Err(LoadError::invalid(dir, format!("only {shared} joints are seen by both of the first two cameras over the whole clip; at least 8 are needed")));
     }
     Ok(Scene {
-        name: dir.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| dir.display().to_string()),
+        name: dir
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| dir.display().to_string()),
         cameras: calibrated.iter().map(|c| c.camera.clone()).collect(),
         camera_from_world: Some(poses),
         frames,
@@ -272,26 +364,55 @@ fn match_calibration(
     detections: &[CameraDetections],
     warnings: &mut Vec<String>,
 ) -> Result<Vec<CalibratedCamera>, LoadError> {
-    let folder_names: Vec<String> = detections.iter().map(|d| d.folder.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()).collect();
+    let folder_names: Vec<String> = detections
+        .iter()
+        .map(|d| {
+            d.folder
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default()
+        })
+        .collect();
     let folder_numbers: Vec<Option<i64>> = folder_names.iter().map(|n| number_in(n)).collect();
-    let cal_numbers: Vec<Option<i64>> = calibration.iter().map(|c| number_in(&c.section).or_else(|| number_in(&c.camera.name))).collect();
-    let unique = |v: &[Option<i64>]| v.iter().all(|n| n.is_some()) && v.iter().collect::<std::collections::BTreeSet<_>>().len() == v.len();
+    let cal_numbers: Vec<Option<i64>> = calibration
+        .iter()
+        .map(|c| number_in(&c.section).or_else(|| number_in(&c.camera.name)))
+        .collect();
+    let unique = |v: &[Option<i64>]| {
+        v.iter().all(|n| n.is_some()) && v.iter().collect::<std::collections::BTreeSet<_>>().len() == v.len()
+    };
     let mut out = Vec::with_capacity(detections.len());
     if unique(&folder_numbers) && unique(&cal_numbers) {
         for (name, number) in folder_names.iter().zip(&folder_numbers) {
             let i = cal_numbers.iter().position(|n| n == number).ok_or_else(|| {
-                LoadError::field(path, format!("cam_{:02}", number.unwrap_or(0)), format!("missing: camera folder `{name}` has no calibration"))
+                LoadError::field(
+                    path,
+                    format!("cam_{:02}", number.unwrap_or(0)),
+                    format!("missing: camera folder `{name}` has no calibration"),
+                )
             })?;
             out.push(calibration[i].clone());
         }
     } else {
         if calibration.len() < detections.len() {
-            return Err(LoadError::invalid(path, format!("{} cameras calibrated for {} camera folders", calibration.len(), detections.len())));
+            return Err(LoadError::invalid(
+                path,
+                format!(
+                    "{} cameras calibrated for {} camera folders",
+                    calibration.len(),
+                    detections.len()
+                ),
+            ));
         }
         out.extend(calibration.iter().take(detections.len()).cloned());
     }
     if calibration.len() > detections.len() {
-        warnings.push(format!("{}: {} cameras calibrated, {} have detections; the others are ignored", path.display(), calibration.len(), detections.len()));
+        warnings.push(format!(
+            "{}: {} cameras calibrated, {} have detections; the others are ignored",
+            path.display(),
+            calibration.len(),
+            detections.len()
+        ));
     }
     Ok(out)
 }

@@ -14,27 +14,48 @@ pub enum LoadError {
     #[error("{path}: cannot read: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: malformed JSON at line {line}, column {column}: {message}")]
-    Json { path: PathBuf, line: usize, column: usize, message: String },
-    #[error("{path}: contains NaN or Infinity, which JSON does not allow; keypoint coordinates must be finite numbers")]
+    Json {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    #[error(
+        "{path}: contains NaN or Infinity, which JSON does not allow; keypoint coordinates must be finite numbers"
+    )]
     NonFinite { path: PathBuf },
     #[error("{path}: malformed TOML: {message}")]
     Toml { path: PathBuf, message: String },
     #[error("{path}: field `{field}`: {problem}")]
-    Field { path: PathBuf, field: String, problem: String },
+    Field {
+        path: PathBuf,
+        field: String,
+        problem: String,
+    },
     #[error("{path}: {problem}")]
     Invalid { path: PathBuf, problem: String },
 }
 
 impl LoadError {
     pub(crate) fn field(path: &std::path::Path, field: impl Into<String>, problem: impl Into<String>) -> Self {
-        Self::Field { path: path.to_path_buf(), field: field.into(), problem: problem.into() }
+        Self::Field {
+            path: path.to_path_buf(),
+            field: field.into(),
+            problem: problem.into(),
+        }
     }
 
     pub(crate) fn invalid(path: &std::path::Path, problem: impl Into<String>) -> Self {
-        Self::Invalid { path: path.to_path_buf(), problem: problem.into() }
+        Self::Invalid {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
     }
 }
 
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })
+    std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }

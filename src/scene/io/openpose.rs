@@ -31,8 +31,14 @@ impl Person {
 
     /// Height of the detected keypoints' bounding box, pixels.
     pub fn box_height(&self) -> f64 {
-        let (lo, hi) = self.detected().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), k| (lo.min(k[1]), hi.max(k[1])));
-        if hi >= lo { hi - lo } else { 0.0 }
+        let (lo, hi) = self.detected().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), k| {
+            (lo.min(k[1]), hi.max(k[1]))
+        });
+        if hi >= lo {
+            hi - lo
+        } else {
+            0.0
+        }
     }
 
     pub fn confidence_sum(&self) -> f64 {
@@ -44,25 +50,52 @@ impl Person {
 pub fn parse_people(path: &Path, text: &str) -> Result<(SourceLayout, Vec<Person>), LoadError> {
     let raw: RawFile = serde_json::from_str(text).map_err(|e| {
         if text.contains("NaN") || text.contains("Infinity") {
-            LoadError::NonFinite { path: path.to_path_buf() }
+            LoadError::NonFinite {
+                path: path.to_path_buf(),
+            }
         } else {
-            LoadError::Json { path: path.to_path_buf(), line: e.line(), column: e.column(), message: e.to_string() }
+            LoadError::Json {
+                path: path.to_path_buf(),
+                line: e.line(),
+                column: e.column(),
+                message: e.to_string(),
+            }
         }
     })?;
-    let people = raw.people.ok_or_else(|| LoadError::field(path, "people", "missing; an OpenPose file lists its detections under \"people\""))?;
+    let people = raw.people.ok_or_else(|| {
+        LoadError::field(
+            path,
+            "people",
+            "missing; an OpenPose file lists its detections under \"people\"",
+        )
+    })?;
     let mut layout = None;
     let mut out = Vec::with_capacity(people.len());
     for (i, person) in people.into_iter().enumerate() {
         let field = format!("people[{i}].pose_keypoints_2d");
-        let values = person.pose_keypoints_2d.ok_or_else(|| LoadError::field(path, &field, "missing"))?;
+        let values = person
+            .pose_keypoints_2d
+            .ok_or_else(|| LoadError::field(path, &field, "missing"))?;
         if values.len() % 3 != 0 {
-            return Err(LoadError::field(path, &field, format!("{} numbers, not a multiple of 3 (x, y, confidence)", values.len())));
+            return Err(LoadError::field(
+                path,
+                &field,
+                format!("{} numbers, not a multiple of 3 (x, y, confidence)", values.len()),
+            ));
         }
         let this_layout = SourceLayout::from_keypoint_count(values.len() / 3).ok_or_else(|| {
-            LoadError::field(path, &field, format!("{} keypoints; expected 25 (BODY_25B) or 17 (COCO)", values.len() / 3))
+            LoadError::field(
+                path,
+                &field,
+                format!("{} keypoints; expected 25 (BODY_25B) or 17 (COCO)", values.len() / 3),
+            )
         })?;
         if layout.is_some_and(|l| l != this_layout) {
-            return Err(LoadError::field(path, &field, "people in one file have different keypoint counts"));
+            return Err(LoadError::field(
+                path,
+                &field,
+                "people in one file have different keypoint counts",
+            ));
         }
         layout = Some(this_layout);
         let mut keypoints = Vec::with_capacity(values.len() / 3);
@@ -71,7 +104,11 @@ pub fn parse_people(path: &Path, text: &str) -> Result<(SourceLayout, Vec<Person
                 return Err(LoadError::field(path, format!("{field}[{k}]"), "non-finite value"));
             }
             if v[2] < 0.0 {
-                return Err(LoadError::field(path, format!("{field}[{k}]"), format!("negative confidence {}", v[2])));
+                return Err(LoadError::field(
+                    path,
+                    format!("{field}[{k}]"),
+                    format!("negative confidence {}", v[2]),
+                ));
             }
             keypoints.push([v[0], v[1], v[2].min(1.0)]);
         }
@@ -92,12 +129,19 @@ mod tests {
     #[test]
     fn reads_people_and_rejects_bad_values() {
         let p = Path::new("x.json");
-        let body = (0..25).map(|i| format!("{i}.0, 2.0, 0.5")).collect::<Vec<_>>().join(",");
-        let (layout, people) = parse_people(p, &format!("{{\"people\": [{{\"pose_keypoints_2d\": [{body}]}}]}}")).unwrap();
+        let body = (0..25)
+            .map(|i| format!("{i}.0, 2.0, 0.5"))
+            .collect::<Vec<_>>()
+            .join(",");
+        let (layout, people) =
+            parse_people(p, &format!("{{\"people\": [{{\"pose_keypoints_2d\": [{body}]}}]}}")).unwrap();
         assert_eq!(layout, SourceLayout::Body25b);
         assert_eq!(people[0].keypoints[3], [3.0, 2.0, 0.5]);
         let err = parse_people(p, "{\"people\": [{\"pose_keypoints_2d\": [1, 2]}]}").unwrap_err();
-        assert!(err.to_string().contains("x.json") && err.to_string().contains("multiple of 3"), "{err}");
+        assert!(
+            err.to_string().contains("x.json") && err.to_string().contains("multiple of 3"),
+            "{err}"
+        );
         let err = parse_people(p, "{\"people\": [{\"pose_keypoints_2d\": [NaN, 2, 1]}]}").unwrap_err();
         assert!(matches!(err, LoadError::NonFinite { .. }));
         let err = parse_people(p, "{\"people\": [").unwrap_err();

@@ -28,7 +28,10 @@ impl Trc {
 pub fn parse_trc(path: &Path, text: &str) -> Result<Trc, LoadError> {
     let lines: Vec<&str> = text.lines().collect();
     if lines.len() < 6 {
-        return Err(LoadError::invalid(path, "too short for a TRC file (5 header lines and data)"));
+        return Err(LoadError::invalid(
+            path,
+            "too short for a TRC file (5 header lines and data)",
+        ));
     }
     let keys: Vec<&str> = lines[1].split('\t').map(str::trim).collect();
     let values: Vec<&str> = lines[2].split('\t').map(str::trim).collect();
@@ -37,10 +40,22 @@ pub fn parse_trc(path: &Path, text: &str) -> Result<Trc, LoadError> {
     let metres_per_unit = match units {
         "m" => 1.0,
         "mm" => 0.001,
-        other => return Err(LoadError::field(path, "Units", format!("unknown unit {other:?} (expected m or mm)"))),
+        other => {
+            return Err(LoadError::field(
+                path,
+                "Units",
+                format!("unknown unit {other:?} (expected m or mm)"),
+            ))
+        }
     };
     let frame_rate = get("DataRate").and_then(|v| v.parse::<f64>().ok()).unwrap_or(60.0);
-    let marker_names: Vec<String> = lines[3].split('\t').skip(2).map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect();
+    let marker_names: Vec<String> = lines[3]
+        .split('\t')
+        .skip(2)
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .collect();
     if marker_names.is_empty() {
         return Err(LoadError::invalid(path, "line 4 names no markers"));
     }
@@ -50,9 +65,15 @@ pub fn parse_trc(path: &Path, text: &str) -> Result<Trc, LoadError> {
             continue;
         }
         let cells: Vec<&str> = line.split('\t').collect();
-        let frame = cells[0].trim().parse::<i64>().map_err(|_| LoadError::field(path, format!("line {} frame number", row + 1), format!("{:?} is not an integer", cells[0])))?;
+        let frame = cells[0].trim().parse::<i64>().map_err(|_| {
+            LoadError::field(
+                path,
+                format!("line {} frame number", row + 1),
+                format!("{:?} is not an integer", cells[0]),
+            )
+        })?;
         let mut markers = Vec::with_capacity(marker_names.len());
-        for m in 0..marker_names.len() {
+        for (m, name) in marker_names.iter().enumerate() {
             let cell = |c: usize| cells.get(2 + 3 * m + c).map(|s| s.trim()).unwrap_or("");
             if cell(0).is_empty() {
                 markers.push(None);
@@ -61,14 +82,23 @@ pub fn parse_trc(path: &Path, text: &str) -> Result<Trc, LoadError> {
             let mut xyz = [0.0; 3];
             for (c, v) in xyz.iter_mut().enumerate() {
                 *v = cell(c).parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                    LoadError::field(path, format!("line {} marker {}", row + 1, marker_names[m]), format!("{:?} is not a finite number", cell(c)))
+                    LoadError::field(
+                        path,
+                        format!("line {} marker {name}", row + 1),
+                        format!("{:?} is not a finite number", cell(c)),
+                    )
                 })?;
             }
             markers.push(Some(Point3::new(xyz[0], xyz[1], xyz[2])));
         }
         frames.push((frame, markers));
     }
-    Ok(Trc { marker_names, metres_per_unit, frame_rate, frames })
+    Ok(Trc {
+        marker_names,
+        metres_per_unit,
+        frame_rate,
+        frames,
+    })
 }
 
 pub fn read_trc(path: &Path) -> Result<Trc, LoadError> {

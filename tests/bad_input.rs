@@ -1,0 +1,176 @@
+//! Bad input gets a clear error that names the file and the problem, never a panic.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use triscope::scene::io::dataset::load_pose2sim;
+
+fn demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing")
+}
+
+/// A fresh copy of the demo with `cameras` cameras and `frames` frames, in a temp folder.
+fn small_dataset(cameras: usize, frames: usize) -> PathBuf {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "triscope-bad-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(dir.join("calibration")).unwrap();
+    fs::copy(
+        demo().join("calibration/Calib.toml"),
+        dir.join("calibration/Calib.toml"),
+    )
+    .unwrap();
+    for k in 1..=cameras {
+        let folder = dir.join(format!("pose/cam{k:02}_json"));
+        fs::create_dir_all(&folder).unwrap();
+        for f in 0..frames {
+            let name = format!("cam{k:02}.{f:04}.json");
+            fs::copy(demo().join(format!("pose/cam{k:02}_json/{name}")), folder.join(name)).unwrap();
+        }
+    }
+    dir
+}
+
+fn error_of(dir: &Path) -> String {
+    load_pose2sim(dir).expect_err("bad input must be an error").to_string()
+}
+
+#[test]
+fn a_clean_small_copy_loads() {
+    let dir = small_dataset(2, 3);
+    let scene = load_pose2sim(&dir).unwrap();
+    assert_eq!((scene.cameras.len(), scene.frames.len()), (2, 3));
+}
+
+#[test]
+fn malformed_json_names_the_file_and_position() {
+    let dir = small_dataset(2, 3);
+    let file = dir.join("pose/cam02_json/cam02.0001.json");
+    let text = fs::read_to_string(&file).unwrap();
+    fs::write(&file, &text[..text.len() / 2]).unwrap();
+    let err = error_of(&dir);
+    assert!(
+        err.contains("cam02.0001.json") && err.contains("malformed JSON at line"),
+        "{err}"
+    );
+}
+
+#[test]
+fn nan_coordinates_are_named() {
+    let dir = small_dataset(2, 3);
+    let file = dir.join("pose/cam01_json/cam01.0002.json");
+    let text = fs::read_to_string(&file).unwrap();
+    let start = text.find("\"pose_keypoints_2d\":[").unwrap() + "\"pose_keypoints_2d\":[".len();
+    let end = start + text[start..].find(',').unwrap();
+    fs::write(&file, format!("{}NaN{}", &text[..start], &text[end..])).unwrap();
+    let err = error_of(&dir);
+    assert!(err.contains("cam01.0002.json") && err.contains("NaN"), "{err}");
+}
+
+#[test]
+fn wrong_keypoint_count_names_the_field() {
+    let dir = small_dataset(2, 2);
+    fs::write(
+        dir.join("pose/cam01_json/cam01.0000.json"),
+        r#"{"people":[{"pose_keypoints_2d":[1,2,0.5,3,4,0.5]}]}"#,
+    )
+    .unwrap();
+    let err = error_of(&dir);
+    assert!(
+        err.contains("cam01.0000.json") && err.contains("people[0].pose_keypoints_2d") && err.contains("2 keypoints"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_empty_camera_folder_is_named() {
+    let dir = small_dataset(3, 2);
+    for entry in fs::read_dir(dir.join("pose/cam03_json")).unwrap() {
+        fs::remove_file(entry.unwrap().path()).unwrap();
+    }
+    let err = error_of(&dir);
+    assert!(
+        err.contains("cam03_json") && err.contains("empty camera folder"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_calibration_missing_a_camera_is_named() {
+    let dir = small_dataset(3, 2);
+    let calib = dir.join("calibration/Calib.toml");
+    let text = fs::read_to_string(&calib).unwrap();
+    let start = text.find("[cam_03]").unwrap();
+    let end = text.find("[cam_04]").unwrap();
+    fs::write(&calib, format!("{}{}", &text[..start], &text[end..])).unwrap();
+    let err = error_of(&dir);
+    assert!(
+        err.contains("Calib.toml") && err.contains("cam03_json") && err.contains("no calibration"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_single_camera_is_refused() {
+    let dir = small_dataset(1, 2);
+    let err = error_of(&dir);
+    assert!(err.contains("pose") && err.contains("only one camera folder"), "{err}");
+}
+
+#[test]
+fn fewer_than_eight_usable_joints_is_refused() {
+    let dir = small_dataset(2, 1);
+    // Keep only the head and shoulders: 5 of the 17 joints.
+    let mut keypoints = vec![0.0; 75];
+    for (i, (x, y)) in [
+        (0, (500.0, 430.0)),
+        (5, (520.0, 500.0)),
+        (6, (450.0, 500.0)),
+        (18, (510.0, 340.0)),
+    ] {
+        keypoints[3 * i] = x;
+        keypoints[3 * i + 1] = y;
+        keypoints[3 * i + 2] = 0.9;
+    }
+    let body = serde_json::json!({"people": [{"pose_keypoints_2d": keypoints}]}).to_string();
+    for k in 1..=2 {
+        fs::write(dir.join(format!("pose/cam{k:02}_json/cam{k:02}.0000.json")), &body).unwrap();
+    }
+    let err = error_of(&dir);
+    assert!(err.contains("at least 8 are needed"), "{err}");
+}
+
+#[test]
+fn a_missing_folder_and_a_missing_calibration_are_named() {
+    let err = error_of(Path::new("/nonexistent/triscope-data"));
+    assert!(
+        err.contains("/nonexistent/triscope-data") && err.contains("not a folder"),
+        "{err}"
+    );
+    let dir = small_dataset(2, 2);
+    fs::remove_file(dir.join("calibration/Calib.toml")).unwrap();
+    let err = error_of(&dir);
+    assert!(err.contains("calibration") && err.contains("intrinsics"), "{err}");
+}
+
+#[test]
+fn the_cli_reports_the_error_and_exits_nonzero() {
+    let dir = small_dataset(1, 2);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args(["eval", "--dataset"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("error:") && stderr.contains("only one camera folder"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

@@ -1,0 +1,114 @@
+//! The bundled Pose2Sim demo: loading, subject choice, and the calibrated reprojection.
+
+use std::path::{Path, PathBuf};
+
+use triscope::estimate::{BaselineOptions, Method};
+use triscope::eval::{evaluate, median, EvalOptions, Window};
+use triscope::scene::io::dataset::load_pose2sim;
+use triscope::scene::io::openpose::read_people;
+
+fn demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing")
+}
+
+#[test]
+fn loads_the_demo_with_warnings_for_stray_files() {
+    let scene = load_pose2sim(&demo()).unwrap();
+    assert_eq!(scene.cameras.len(), 4);
+    assert_eq!(scene.frames.len(), 100);
+    assert_eq!(scene.frames[0].number, 0);
+    assert_eq!(scene.frames[99].number, 99);
+    let stray = scene.warnings.iter().filter(|w| w.contains("del_00000")).count();
+    assert_eq!(stray, 4, "{:?}", scene.warnings);
+    // Nearly every joint is detected in every view.
+    for k in 0..4 {
+        let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();
+        assert!(detected > 1600, "camera {k}: {detected}");
+    }
+}
+
+#[test]
+fn frame_37_of_cam01_keeps_the_split_subject_not_the_background_person() {
+    let scene = load_pose2sim(&demo()).unwrap();
+    let frame = scene.frames.iter().find(|f| f.number == 37).unwrap();
+    let (_, people) = read_people(&demo().join("pose/cam01_json/cam01.0037.json")).unwrap();
+    // The file lists the subject in two parts and a background person at the left edge; the
+    // rule "highest mean confidence over all keypoints" picks the background person.
+    let mean_conf = |p: &triscope::scene::io::openpose::Person| {
+        p.keypoints.iter().map(|k| k[2]).sum::<f64>() / p.keypoints.len() as f64
+    };
+    let naive = people
+        .iter()
+        .max_by(|a, b| mean_conf(a).total_cmp(&mean_conf(b)))
+        .unwrap();
+    let naive_x = naive.detected().map(|k| k[0]).sum::<f64>() / naive.detected().count() as f64;
+    let chosen: Vec<f64> = frame.views[0].iter().flatten().map(|o| o.pixel.x).collect();
+    let chosen_x = chosen.iter().sum::<f64>() / chosen.len() as f64;
+    assert!(
+        naive_x < 150.0,
+        "the naive pick is the background person at x ≈ {naive_x}"
+    );
+    assert!(chosen_x > 300.0, "the chosen subject is at x ≈ {chosen_x}");
+    assert_eq!(chosen.len(), 17, "both halves of the split subject are kept");
+    // And it agrees with the other cameras: its reprojection error is like any other frame's.
+    let poses = scene.camera_from_world.as_ref().unwrap();
+    let joints = frame.joints_world.as_ref().unwrap();
+    let errors: Vec<f64> = frame.views[0]
+        .iter()
+        .zip(joints)
+        .filter_map(|(o, p)| Some((scene.cameras[0].project_to_pixel(&poses[0], &(*p)?)? - o.as_ref()?.pixel).norm()))
+        .collect();
+    assert!(median(&errors) < 30.0, "median reprojection {} px", median(&errors));
+}
+
+#[test]
+fn calibrated_triangulation_reproduces_the_detections() {
+    let scene = load_pose2sim(&demo()).unwrap();
+    let report = evaluate(
+        &scene,
+        &EvalOptions {
+            methods: vec![Method::Calibrated],
+            window: Window::Frames(1),
+            seed: 0,
+            baseline: BaselineOptions::default(),
+        },
+        &|| {},
+    );
+    let m = &report.methods[0];
+    assert_eq!(m.failures, 0);
+    // OpenPose against a marker-system calibration: medians of 8–23 px per camera.
+    for c in &m.per_camera {
+        assert!(
+            c.e_2d_px_median > 5.0 && c.e_2d_px_median < 25.0,
+            "{}: median {} px",
+            c.camera,
+            c.e_2d_px_median
+        );
+    }
+    assert!(
+        m.mpjpe_mm < 1e-6,
+        "the reference is this triangulation: {} mm",
+        m.mpjpe_mm
+    );
+}
+
+#[test]
+fn bundle_adjustment_over_the_clip_reaches_the_floor() {
+    let scene = load_pose2sim(&demo()).unwrap();
+    let report = evaluate(
+        &scene,
+        &EvalOptions {
+            methods: vec![Method::BaRansac, Method::BaGt],
+            window: Window::All,
+            seed: 0,
+            baseline: BaselineOptions::default(),
+        },
+        &|| {},
+    );
+    let (ba, floor) = (&report.methods[0], &report.methods[1]);
+    assert_eq!(ba.failures + floor.failures, 0);
+    for c in floor.per_camera.iter().skip(1) {
+        assert!(c.rot_err_deg < 3.0, "floor {}: {}°", c.camera, c.rot_err_deg);
+    }
+    assert!(ba.rot_err_deg < 5.0, "ba-ransac {}°", ba.rot_err_deg);
+}
