@@ -4,6 +4,7 @@
 
 pub mod baselines;
 pub mod bundle;
+pub mod probtri;
 
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
