@@ -5,3 +5,4 @@ pub mod estimate;
 pub mod eval;
 pub mod geometry;
 pub mod scene;
+pub mod trace;

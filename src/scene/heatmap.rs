@@ -44,7 +44,7 @@ pub struct Heatmaps {
     pub image_from_heatmap: PixelMapping,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HeatmapOptions {
     /// Grid side in cells (the grid is square).
     pub size: usize,

@@ -1,0 +1,344 @@
+//! Likelihoods `p(X²ᴰ | y)` of a camera hypothesis `y` (all K poses, normalised gauge) given
+//! the 2D evidence of a window of frames. All of them first triangulate every joint under the
+//! hypothesis (confidence-weighted DLT, three Cauchy re-weighting passes) and mask hypotheses
+//! that put joints behind a camera that sees them. Then (BRIEF §2):
+//!
+//! - `product` (default of `pt`): `Σⱼ log meanₓ∈cubeⱼ Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, a small
+//!   cube of `n³` points per joint (side 0.2 × body height) centred at the triangulated joint;
+//! - `heatmap-points`: `Σⱼ Σₖ log(ε + (1−ε) Hₖⱼ(proj(Xⱼ, yₖ)))`, no cube;
+//! - `points` (default of `pt-points`): `−Σⱼ Σₖ cₖⱼ log(1 + ‖proj(Xⱼ, yₖ) − xₖⱼ‖² / s²)`;
+//! - `paper`: the paper's term read literally, `x³ᴰ(z) = meanₖ Hₖ(proj(z, yₖ))`,
+//!   `fₖ = Σ_z (x³ᴰ Hₖ)² (Hₖ − x³ᴰ)`, `log p = −Σ |fₖ|`. Kept to show its failure: `fₖ = 0`
+//!   wherever the cube misses the heatmaps, so hypotheses that miss score best.
+//!
+//! Only views that detect a joint contribute to its terms (a view that does not see it would add
+//! the same constant to every hypothesis). Heatmaps are read through an affine map from
+//! undistorted normalised coordinates to heatmap cells, the camera's distortion linearised at
+//! the person's box centre: the hot loop then needs one division per point and view.
+//!
+//! # Pitfalls
+//! - Without the cheirality mask, `t → −t` mirrors every camera and ties the truth exactly.
+//! - With heatmaps that sum to 1 instead of peaking at 1, the product is ~ε everywhere and the
+//!   paper term is ~10⁻⁶ nats: the heatmaps here peak at 1.
+
+use nalgebra::{Isometry3, Point3, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::triangulate::{triangulate_robust, RayObservation};
+use crate::geometry::Camera;
+use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
+use crate::scene::{Frame, JOINT_COUNT};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum LikelihoodKind {
+    Product,
+    HeatmapPoints,
+    Points,
+    Paper,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LikelihoodOptions {
+    pub kind: LikelihoodKind,
+    pub epsilon: f64,
+    /// Cube side in points (n of n³).
+    pub cube_points: usize,
+    /// Cube side as a fraction of the body height.
+    pub cube_fraction: f64,
+    /// Cauchy scale of the point likelihood and the robust DLT, pixels.
+    pub robust_scale_px: f64,
+    pub heatmap: HeatmapOptions,
+}
+
+impl Default for LikelihoodOptions {
+    fn default() -> Self {
+        Self { kind: LikelihoodKind::Product, epsilon: 0.01, cube_points: 6, cube_fraction: 0.2, robust_scale_px: 10.0, heatmap: HeatmapOptions::default() }
+    }
+}
+
+/// A view's heatmaps with the affine map `cell = A · (x, y, 1)` from normalised coordinates.
+#[derive(Clone, Debug)]
+pub struct ViewHeatmaps {
+    pub maps: Heatmaps,
+    pub cell_from_normalized: [f32; 6],
+}
+
+impl ViewHeatmaps {
+    pub fn new(maps: Heatmaps, camera: &Camera) -> Self {
+        // Linearise pixel_from_normalized at the grid centre.
+        let mapping = maps.image_from_heatmap;
+        let centre_cell = Vector2::new((maps.width - 1) as f64 / 2.0, (maps.height - 1) as f64 / 2.0);
+        let centre_pixel = mapping.pixel_from_cell(centre_cell);
+        let n0 = camera.normalized_from_pixel(centre_pixel).unwrap_or_else(|| {
+            let k = camera.intrinsics;
+            Vector2::new((centre_pixel.x - k.cx) / k.fx, (centre_pixel.y - k.cy) / k.fy)
+        });
+        let h = 1e-4;
+        let p0 = camera.pixel_from_normalized(n0);
+        let px = (camera.pixel_from_normalized(n0 + Vector2::new(h, 0.0)) - p0) / h;
+        let py = (camera.pixel_from_normalized(n0 + Vector2::new(0.0, h)) - p0) / h;
+        let s = mapping.scale;
+        // cell = (p0 + J (n − n0) − offset) / s
+        let c0 = (p0 - px * n0.x - py * n0.y - mapping.offset) / s;
+        let a = [px.x / s, py.x / s, c0.x, px.y / s, py.y / s, c0.y];
+        Self { maps, cell_from_normalized: a.map(|v| v as f32) }
+    }
+
+    /// Bilinear value of joint `j` at normalised coordinates `(x, y)`; 0 off the grid.
+    #[inline(always)]
+    pub fn value(&self, j: usize, x: f32, y: f32) -> f32 {
+        let a = &self.cell_from_normalized;
+        let cx = a[0] * x + a[1] * y + a[2];
+        let cy = a[3] * x + a[4] * y + a[5];
+        let (w, h) = (self.maps.width, self.maps.height);
+        if !(cx >= 0.0 && cy >= 0.0 && cx < (w - 1) as f32 && cy < (h - 1) as f32) {
+            return 0.0;
+        }
+        let (x0, y0) = (cx as usize, cy as usize);
+        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+        let base = (j * h + y0) * w + x0;
+        let v = &self.maps.values;
+        let top = v[base] + (v[base + 1] - v[base]) * fx;
+        let bottom = v[base + w] + (v[base + w + 1] - v[base + w]) * fx;
+        top + (bottom - top) * fy
+    }
+}
+
+/// One frame's evidence, prepared once per window.
+#[derive(Clone, Debug)]
+pub struct FrameEvidence {
+    /// `observations[k][j]`: normalised point and confidence.
+    pub observations: Vec<[Option<(Vector2<f64>, f64)>; JOINT_COUNT]>,
+    pub heatmaps: Vec<Option<ViewHeatmaps>>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Evidence {
+    pub frames: Vec<FrameEvidence>,
+    pub cameras: usize,
+    /// Cauchy scale in normalised units.
+    pub robust_scale: f64,
+}
+
+impl Evidence {
+    /// Prepares a window; heatmaps are rendered from the keypoints unless `heatmaps` is given
+    /// (`heatmaps[f][k]`, from a user's network).
+    pub fn new(frames: &[Frame], cameras: &[Camera], options: &LikelihoodOptions, heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>) -> Self {
+        let needs_maps = !matches!(options.kind, LikelihoodKind::Points);
+        let mean_focal = cameras.iter().map(|c| c.intrinsics.mean_focal()).sum::<f64>() / cameras.len() as f64;
+        let frames = frames
+            .iter()
+            .enumerate()
+            .map(|(f, frame)| FrameEvidence {
+                observations: frame.views.iter().map(|v| v.map(|o| o.map(|o| (o.normalized, o.confidence)))).collect(),
+                heatmaps: frame
+                    .views
+                    .iter()
+                    .zip(cameras)
+                    .enumerate()
+                    .map(|(k, (view, camera))| {
+                        if !needs_maps {
+                            return None;
+                        }
+                        let maps = match &heatmaps {
+                            Some(h) => h.get(f).and_then(|v| v.get(k)).cloned().flatten(),
+                            None => Heatmaps::render(view, &options.heatmap),
+                        };
+                        maps.map(|m| ViewHeatmaps::new(m, camera))
+                    })
+                    .collect(),
+            })
+            .collect();
+        Self { frames, cameras: cameras.len(), robust_scale: options.robust_scale_px / mean_focal }
+    }
+}
+
+/// Robust triangulation of every joint of a frame; `None` where fewer than two views see it.
+/// The second value says whether the joint is in front of every camera that sees it.
+pub fn triangulate_frame(frame: &FrameEvidence, poses: &[Isometry3<f64>], robust_scale: f64) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
+    std::array::from_fn(|j| {
+        let rays: Vec<RayObservation> = frame
+            .observations
+            .iter()
+            .zip(poses)
+            .filter_map(|(obs, pose)| obs[j].map(|(n, c)| RayObservation { camera_from_world: pose, normalized: n, weight: c }))
+            .collect();
+        let t = triangulate_robust(&rays, robust_scale, 3)?;
+        Some((t.point, t.min_depth > 0.0))
+    })
+}
+
+/// Fraction of triangulated joints that must be in front of their cameras.
+const MIN_IN_FRONT: f64 = 0.8;
+
+struct ViewF32 {
+    r: [[f32; 3]; 3],
+    t: [f32; 3],
+}
+
+impl ViewF32 {
+    fn new(pose: &Isometry3<f64>) -> Self {
+        let m = pose.rotation.to_rotation_matrix();
+        let m = m.matrix();
+        let t = pose.translation.vector;
+        Self {
+            r: [[m[(0, 0)] as f32, m[(0, 1)] as f32, m[(0, 2)] as f32], [m[(1, 0)] as f32, m[(1, 1)] as f32, m[(1, 2)] as f32], [m[(2, 0)] as f32, m[(2, 1)] as f32, m[(2, 2)] as f32]],
+            t: [t.x as f32, t.y as f32, t.z as f32],
+        }
+    }
+
+    #[inline(always)]
+    fn apply(&self, p: [f32; 3]) -> [f32; 3] {
+        let r = &self.r;
+        [
+            r[0][0] * p[0] + r[0][1] * p[1] + r[0][2] * p[2] + self.t[0],
+            r[1][0] * p[0] + r[1][1] * p[1] + r[1][2] * p[2] + self.t[1],
+            r[2][0] * p[0] + r[2][1] * p[1] + r[2][2] * p[2] + self.t[2],
+        ]
+    }
+
+    #[inline(always)]
+    fn rotate(&self, d: [f32; 3]) -> [f32; 3] {
+        let r = &self.r;
+        [r[0][0] * d[0] + r[0][1] * d[1] + r[0][2] * d[2], r[1][0] * d[0] + r[1][1] * d[1] + r[1][2] * d[2], r[2][0] * d[0] + r[2][1] * d[1] + r[2][2] * d[2]]
+    }
+}
+
+/// Body height under a hypothesis: the largest distance between two triangulated joints.
+fn body_height(joints: &[Option<(Point3<f64>, bool)>; JOINT_COUNT]) -> f64 {
+    let points: Vec<Point3<f64>> = joints.iter().flatten().filter(|(_, front)| *front).map(|(p, _)| *p).collect();
+    let mut best: f64 = 0.0;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            best = best.max((a - b).norm());
+        }
+    }
+    best
+}
+
+/// Per-cube-point values of the views that see joint `j`, visited in order: calls `visit` with
+/// the slice of per-view heatmap values at each of the n³ points.
+fn for_each_cube_point(
+    views: &[(ViewF32, &ViewHeatmaps)],
+    j: usize,
+    centre: Point3<f64>,
+    side: f64,
+    n: usize,
+    mut visit: impl FnMut(&[f32]),
+) {
+    let half = side / 2.0;
+    let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
+    let corner = [(centre.x - half) as f32, (centre.y - half) as f32, (centre.z - half) as f32];
+    let s = step as f32;
+    let prepared: Vec<([f32; 3], [f32; 3], [f32; 3], [f32; 3])> = views
+        .iter()
+        .map(|(v, _)| (v.apply(corner), v.rotate([s, 0.0, 0.0]), v.rotate([0.0, s, 0.0]), v.rotate([0.0, 0.0, s])))
+        .collect();
+    let mut values = vec![0f32; views.len()];
+    for a in 0..n {
+        for b in 0..n {
+            for c in 0..n {
+                let (af, bf, cf) = (a as f32, b as f32, c as f32);
+                for (k, ((_, maps), (base, dx, dy, dz))) in views.iter().zip(&prepared).enumerate() {
+                    let z = base[2] + af * dx[2] + bf * dy[2] + cf * dz[2];
+                    values[k] = if z > 1e-6 {
+                        let inv = 1.0 / z;
+                        let x = (base[0] + af * dx[0] + bf * dy[0] + cf * dz[0]) * inv;
+                        let y = (base[1] + af * dx[1] + bf * dy[1] + cf * dz[1]) * inv;
+                        maps.value(j, x, y)
+                    } else {
+                        0.0
+                    };
+                }
+                visit(&values);
+            }
+        }
+    }
+}
+
+/// Log-likelihood of a hypothesis (`poses[0]` is camera 0 = identity); `−∞` if masked.
+pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &LikelihoodOptions) -> f64 {
+    let eps = options.epsilon as f32;
+    let log_eps = (options.epsilon).ln();
+    let views_f32: Vec<ViewF32> = poses.iter().map(ViewF32::new).collect();
+    let mut total = 0.0;
+    for frame in &evidence.frames {
+        let joints = triangulate_frame(frame, poses, evidence.robust_scale);
+        let triangulated = joints.iter().flatten().count();
+        let in_front = joints.iter().flatten().filter(|(_, f)| *f).count();
+        if triangulated == 0 {
+            continue;
+        }
+        if (in_front as f64) < MIN_IN_FRONT * triangulated as f64 {
+            return f64::NEG_INFINITY;
+        }
+        let height = match options.kind {
+            LikelihoodKind::Product | LikelihoodKind::Paper => body_height(&joints),
+            _ => 0.0,
+        };
+        for (j, joint) in joints.iter().enumerate() {
+            let observing: Vec<usize> = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some()).collect();
+            let Some((point, front)) = joint else { continue };
+            if !front {
+                // A joint behind a camera: the floor in every view that sees it.
+                total += match options.kind {
+                    LikelihoodKind::Points => -(observing.len() as f64) * (1.0 + 1e4f64).ln(),
+                    LikelihoodKind::Paper => 0.0,
+                    _ => observing.len() as f64 * log_eps,
+                };
+                continue;
+            }
+            match options.kind {
+                LikelihoodKind::Points => {
+                    let s2 = evidence.robust_scale * evidence.robust_scale;
+                    for &k in &observing {
+                        let (n, c) = frame.observations[k][j].expect("observing views have the joint");
+                        let p = poses[k] * point;
+                        let e2 = if p.z > 0.0 { (Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared() } else { 1e4 * s2 };
+                        total -= c * (1.0 + e2 / s2).ln();
+                    }
+                }
+                LikelihoodKind::HeatmapPoints => {
+                    for &k in &observing {
+                        let Some(maps) = &frame.heatmaps[k] else { continue };
+                        let p = poses[k] * point;
+                        let v = if p.z > 0.0 { maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32) } else { 0.0 };
+                        total += (eps + (1.0 - eps) * v).ln() as f64;
+                    }
+                }
+                LikelihoodKind::Product | LikelihoodKind::Paper => {
+                    let views: Vec<(ViewF32, &ViewHeatmaps)> = observing
+                        .iter()
+                        .filter_map(|&k| frame.heatmaps[k].as_ref().map(|m| (ViewF32 { r: views_f32[k].r, t: views_f32[k].t }, m)))
+                        .collect();
+                    if views.is_empty() {
+                        continue;
+                    }
+                    let side = options.cube_fraction * height.max(1e-6);
+                    let n = options.cube_points.max(1);
+                    if options.kind == LikelihoodKind::Product {
+                        let mut sum = 0f64;
+                        for_each_cube_point(&views, j, *point, side, n, |values| {
+                            let mut product = 1f32;
+                            for &v in values {
+                                product *= eps + (1.0 - eps) * v;
+                            }
+                            sum += product as f64;
+                        });
+                        total += (sum / (n * n * n) as f64).max(1e-300).ln();
+                    } else {
+                        let mut f = vec![0f64; views.len()];
+                        for_each_cube_point(&views, j, *point, side, n, |values| {
+                            let x3d = values.iter().sum::<f32>() / values.len() as f32;
+                            for (fk, &v) in f.iter_mut().zip(values) {
+                                *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;
+                            }
+                        });
+                        total -= f.iter().map(|v| v.abs()).sum::<f64>();
+                    }
+                }
+            }
+        }
+    }
+    total
+}

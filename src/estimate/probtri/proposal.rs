@@ -1,0 +1,363 @@
+//! Proposals over camera hypotheses: the paper's independent per-camera ACG / Student t, the
+//! initial mixture, and (beyond the paper) a Gaussian on the joint tangent space of all K−1
+//! poses that can follow the ridge where several cameras trade off.
+//!
+//! All densities are with respect to one base measure so that proposals of different kinds can
+//! be mixed: per camera, the uniform measure on `S³` for the rotation (quaternion), Lebesgue on
+//! `R³` for translations, and area on `S²` for camera 1's translation direction.
+//!
+//! Coupled proposal: a hypothesis is `y = centre ⊕ δ`, `δ ∈ R^(6(K−1)−1)`: per camera,
+//! `R = Exp(ω) R_c`, and `t = t_c + δ_t` (camera 1: `t₁ = normalise(t_c + B δ)`, gnomonic).
+//! Its density on the base measure carries the two Jacobians: `p_S³(q) = p_ω(ω) · 2θ² / (1 − cos θ)`
+//! (`θ = ‖ω‖`; the factor 1/4 at θ → 0 is the S³ area element of rotations) and
+//! `p_S²(d) = p_δ(δ) · (1 + ‖δ‖²)^(3/2)`.
+//!
+//! # Pitfalls
+//! - The exponential chart covers rotations up to π; the tangent basis of camera 1 is
+//!   re-chosen at every centre, so tangent coordinates of two proposals are not comparable.
+//! - A hypothesis with `t₁` on the far hemisphere of the centre has no gnomonic preimage: its
+//!   coupled density is 0.
+
+use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+use super::distribution::{mean_rotation, AngularCentralGaussian, StudentT};
+use crate::trace::{DistributionRecord, IndependentCamera};
+
+pub type Hypothesis = Vec<Isometry3<f64>>;
+
+#[derive(Clone, Debug)]
+pub struct CameraProposal {
+    pub rotation: AngularCentralGaussian,
+    pub translation: StudentT,
+}
+
+#[derive(Clone, Debug)]
+pub struct Coupled {
+    pub center: Hypothesis,
+    basis: (Vector3<f64>, Vector3<f64>),
+    mean: DVector<f64>,
+    chol: DMatrix<f64>,
+    inverse: DMatrix<f64>,
+    log_norm: f64,
+    eigenvalues: Vec<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub enum Proposal {
+    Independent(Vec<CameraProposal>),
+    Mixture { local_fraction: f64, local: Option<Vec<CameraProposal>>, broad: Vec<CameraProposal> },
+    Coupled(Coupled),
+}
+
+fn tangent_basis(t: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let n = t.normalize();
+    let helper = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let b1 = n.cross(&helper).normalize();
+    (b1, n.cross(&b1))
+}
+
+fn sample_independent(cameras: &[CameraProposal], rng: &mut impl Rng) -> Hypothesis {
+    let mut poses = vec![Isometry3::identity()];
+    for (i, c) in cameras.iter().enumerate() {
+        let rotation = c.rotation.sample(rng);
+        let mut t = c.translation.sample(rng);
+        if i == 0 {
+            t = t.normalize();
+        }
+        poses.push(Isometry3::from_parts(Translation3::from(t), rotation));
+    }
+    poses
+}
+
+fn log_density_independent(cameras: &[CameraProposal], y: &Hypothesis) -> f64 {
+    cameras
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let pose = &y[i + 1];
+            let t = pose.translation.vector;
+            c.rotation.log_density(&pose.rotation) + if i == 0 { c.translation.log_direction_density(&t.normalize()) } else { c.translation.log_density(&t) }
+        })
+        .sum()
+}
+
+fn log_sum_exp(a: f64, b: f64) -> f64 {
+    let m = a.max(b);
+    if m == f64::NEG_INFINITY {
+        return m;
+    }
+    m + ((a - m).exp() + (b - m).exp()).ln()
+}
+
+impl Coupled {
+    pub fn dimension(cameras: usize) -> usize {
+        6 * (cameras - 1) - 1
+    }
+
+    fn new(center: Hypothesis, mean: DVector<f64>, covariance: DMatrix<f64>) -> Self {
+        let d = mean.len();
+        let sym = (&covariance + covariance.transpose()) * 0.5;
+        let eig = sym.clone().symmetric_eigen();
+        let eigenvalues: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+        let chol = Cholesky::new(sym.clone()).map(|c| c.l()).unwrap_or_else(|| DMatrix::identity(d, d) * 1e-3);
+        let inverse = sym.try_inverse().unwrap_or_else(|| DMatrix::identity(d, d));
+        let log_det: f64 = eigenvalues.iter().map(|v| v.max(1e-300).ln()).sum();
+        let log_norm = -0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det);
+        let basis = tangent_basis(&center[1].translation.vector);
+        Self { center, basis, mean, chol, inverse, log_norm, eigenvalues }
+    }
+
+    fn retract(&self, delta: &DVector<f64>) -> Hypothesis {
+        let mut out = vec![Isometry3::identity()];
+        let mut o = 0;
+        for k in 1..self.center.len() {
+            let c = &self.center[k];
+            let omega = Vector3::new(delta[o], delta[o + 1], delta[o + 2]);
+            o += 3;
+            let rotation = UnitQuaternion::from_scaled_axis(omega) * c.rotation;
+            let t = if k == 1 {
+                let t = c.translation.vector.normalize() + self.basis.0 * delta[o] + self.basis.1 * delta[o + 1];
+                o += 2;
+                t.normalize()
+            } else {
+                let t = c.translation.vector + Vector3::new(delta[o], delta[o + 1], delta[o + 2]);
+                o += 3;
+                t
+            };
+            out.push(Isometry3::from_parts(Translation3::from(t), rotation));
+        }
+        out
+    }
+
+    /// Tangent coordinates of `y` at the centre and the log Jacobian to the base measure;
+    /// `None` where `y` has no preimage.
+    fn local(&self, y: &Hypothesis) -> Option<(DVector<f64>, f64)> {
+        let mut delta = DVector::zeros(self.mean.len());
+        let mut log_jacobian = 0.0;
+        let mut o = 0;
+        for k in 1..self.center.len() {
+            let c = &self.center[k];
+            let omega = (y[k].rotation * c.rotation.inverse()).scaled_axis();
+            let theta = omega.norm();
+            // p_S3 = p_ω · 2θ²/(1 − cos θ); at θ → 0 the factor tends to 4.
+            log_jacobian += if theta > 1e-6 { (2.0 * theta * theta / (1.0 - theta.cos())).ln() } else { 4f64.ln() };
+            delta.fixed_rows_mut::<3>(o).copy_from(&omega);
+            o += 3;
+            if k == 1 {
+                let tc = c.translation.vector.normalize();
+                let d = y[k].translation.vector.normalize();
+                let along = d.dot(&tc);
+                if along <= 1e-9 {
+                    return None;
+                }
+                let g = d / along - tc;
+                let (a, b) = (g.dot(&self.basis.0), g.dot(&self.basis.1));
+                log_jacobian += 1.5 * (1.0 + a * a + b * b).ln();
+                delta[o] = a;
+                delta[o + 1] = b;
+                o += 2;
+            } else {
+                let dt = y[k].translation.vector - c.translation.vector;
+                delta.fixed_rows_mut::<3>(o).copy_from(&dt);
+                o += 3;
+            }
+        }
+        Some((delta, log_jacobian))
+    }
+
+    fn log_density(&self, y: &Hypothesis) -> f64 {
+        let Some((delta, log_jacobian)) = self.local(y) else { return f64::NEG_INFINITY };
+        let d = delta - &self.mean;
+        self.log_norm - 0.5 * (d.transpose() * &self.inverse * &d)[0] + log_jacobian
+    }
+
+    fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
+        let z = DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal));
+        self.retract(&(&self.mean + &self.chol * z))
+    }
+
+    /// Weighted refit: centre at the weighted mean, covariance of the tangent coordinates.
+    pub fn fit(center: &Hypothesis, samples: &[Hypothesis], weights: &[f64], floor: f64) -> Self {
+        let cameras = center.len();
+        let d = Self::dimension(cameras);
+        let at = Self::new(center.clone(), DVector::zeros(d), DMatrix::identity(d, d));
+        let local: Vec<(DVector<f64>, f64)> = samples.iter().zip(weights).filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w))).filter(|(_, w)| *w > 0.0).collect();
+        let total: f64 = local.iter().map(|(_, w)| w).sum();
+        if !(total > 0.0) {
+            return Self::new(center.clone(), DVector::zeros(d), DMatrix::identity(d, d) * floor * floor);
+        }
+        let mean = local.iter().fold(DVector::zeros(d), |a, (x, w)| a + x * *w) / total;
+        let new_center = at.retract(&mean);
+        let mut cov = DMatrix::zeros(d, d);
+        for (x, w) in &local {
+            let e = x - &mean;
+            cov += &e * e.transpose() * *w;
+        }
+        cov /= total;
+        let eig = cov.symmetric_eigen();
+        let values = eig.eigenvalues.map(|v| v.max(floor * floor));
+        let cov = &eig.eigenvectors * DMatrix::from_diagonal(&values) * eig.eigenvectors.transpose();
+        Self::new(new_center, DVector::zeros(d), cov)
+    }
+}
+
+/// Floors of the refits: relative eigenvalue floor of Λ, absolute floor (normalised units) of
+/// translation scales and tangent standard deviations.
+pub const ACG_FLOOR: f64 = 1e-6;
+pub const TRANSLATION_FLOOR: f64 = 1e-3;
+
+impl Proposal {
+    pub fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
+        match self {
+            Self::Independent(c) => sample_independent(c, rng),
+            Self::Mixture { local_fraction, local, broad } => {
+                let u: f64 = rng.random();
+                match local {
+                    Some(l) if u < *local_fraction => sample_independent(l, rng),
+                    _ => sample_independent(broad, rng),
+                }
+            }
+            Self::Coupled(c) => c.sample(rng),
+        }
+    }
+
+    pub fn log_density(&self, y: &Hypothesis) -> f64 {
+        match self {
+            Self::Independent(c) => log_density_independent(c, y),
+            Self::Mixture { local_fraction, local, broad } => match local {
+                Some(l) => log_sum_exp(local_fraction.ln() + log_density_independent(l, y), (1.0 - local_fraction).ln() + log_density_independent(broad, y)),
+                None => log_density_independent(broad, y),
+            },
+            Self::Coupled(c) => c.log_density(y),
+        }
+    }
+
+    /// The broad prior: uniform rotations; camera 1's direction uniform; other cameras'
+    /// translations a wide t around camera 0.
+    pub fn broad(cameras: usize) -> Vec<CameraProposal> {
+        (1..cameras)
+            .map(|k| CameraProposal {
+                rotation: AngularCentralGaussian::uniform(),
+                translation: StudentT::isotropic(Vector3::zeros(), if k == 1 { 1.0 } else { 1.5 }),
+            })
+            .collect()
+    }
+
+    /// Concentrated around a closed-form estimate.
+    pub fn around(estimate: &Hypothesis, rotation_sigma_rad: f64, translation_sigma: f64) -> Vec<CameraProposal> {
+        estimate
+            .iter()
+            .skip(1)
+            .map(|p| CameraProposal { rotation: AngularCentralGaussian::around(&p.rotation, rotation_sigma_rad), translation: StudentT::isotropic(p.translation.vector, translation_sigma) })
+            .collect()
+    }
+
+    /// Weighted refit of independent per-camera distributions, started from `previous`.
+    pub fn fit_independent(samples: &[Hypothesis], weights: &[f64], previous: &[CameraProposal]) -> Vec<CameraProposal> {
+        previous
+            .iter()
+            .enumerate()
+            .map(|(i, prev)| {
+                let rotations: Vec<UnitQuaternion<f64>> = samples.iter().map(|y| y[i + 1].rotation).collect();
+                let translations: Vec<Vector3<f64>> = samples.iter().map(|y| y[i + 1].translation.vector).collect();
+                let rotation = AngularCentralGaussian::fit(&rotations, weights, ACG_FLOOR, &prev.rotation);
+                let translation = StudentT::fit(&translations, weights, TRANSLATION_FLOOR, &prev.translation);
+                CameraProposal { rotation, translation }
+            })
+            .collect()
+    }
+
+    pub fn record(&self) -> DistributionRecord {
+        let cams = |c: &[CameraProposal]| -> Vec<IndependentCamera> {
+            c.iter()
+                .map(|c| IndependentCamera { acg_lambda: c.rotation.lambda, acg_eigenvalues: c.rotation.eigenvalues(), t_mean: c.translation.mean, t_scale: c.translation.scale })
+                .collect()
+        };
+        match self {
+            Self::Independent(c) => DistributionRecord::Independent { cameras: cams(c) },
+            Self::Mixture { local_fraction, local, broad } => DistributionRecord::Initial { local_fraction: *local_fraction, local: local.as_deref().map(cams), broad: cams(broad) },
+            Self::Coupled(c) => DistributionRecord::Coupled { center: c.center.clone(), covariance_eigenvalues: c.eigenvalues.clone() },
+        }
+    }
+}
+
+/// Weighted posterior mean of hypotheses: per camera the principal-eigenvector rotation mean
+/// and the weighted mean translation (camera 1's normalised).
+pub fn posterior_mean(samples: &[Hypothesis], weights: &[f64]) -> Hypothesis {
+    let cameras = samples.first().map_or(0, |s| s.len());
+    let total: f64 = weights.iter().sum();
+    (0..cameras)
+        .map(|k| {
+            if k == 0 {
+                return Isometry3::identity();
+            }
+            let rotations: Vec<UnitQuaternion<f64>> = samples.iter().map(|y| y[k].rotation).collect();
+            let rotation = mean_rotation(&rotations, weights);
+            let mut t = samples.iter().zip(weights).fold(Vector3::zeros(), |a, (y, w)| a + y[k].translation.vector * *w) / total;
+            if k == 1 {
+                t = t.normalize();
+            }
+            Isometry3::from_parts(Translation3::from(t), rotation)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn centre() -> Hypothesis {
+        vec![
+            Isometry3::identity(),
+            Isometry3::from_parts(Translation3::new(0.6, 0.0, 0.8), UnitQuaternion::from_euler_angles(0.1, 1.2, 0.0)),
+            Isometry3::from_parts(Translation3::new(-0.5, 0.2, 2.0), UnitQuaternion::from_euler_angles(-0.2, 2.5, 0.1)),
+        ]
+    }
+
+    /// `E_q[p(y)/q(y)] = 1` for any normalised densities p, q with supp p ⊆ supp q: checks that
+    /// two proposals' densities live on the same base measure and are normalised.
+    fn ratio_mean(p: &Proposal, q: &Proposal, n: usize, rng: &mut ChaCha8Rng) -> f64 {
+        (0..n).map(|_| { let y = q.sample(rng); (p.log_density(&y) - q.log_density(&y)).exp() }).sum::<f64>() / n as f64
+    }
+
+    #[test]
+    fn coupled_and_independent_densities_share_a_base_measure() {
+        // Two cameras (a rotation and a direction): sample the broad prior, whose density is
+        // exactly 1/(2π²) · 1/(4π), and check E_broad[coupled / broad] = 1, which holds only if
+        // the coupled density, Jacobians included, is normalised on the same base measure.
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let c: Hypothesis = centre()[..2].to_vec();
+        let d = Coupled::dimension(2);
+        let coupled = Proposal::Coupled(Coupled::new(c, DVector::zeros(d), DMatrix::identity(d, d) * 0.5f64.powi(2)));
+        let broad = Proposal::Independent(Proposal::broad(2));
+        let y = broad.sample(&mut rng);
+        let exact = -(2.0 * std::f64::consts::PI.powi(2)).ln() - (4.0 * std::f64::consts::PI).ln();
+        assert!((broad.log_density(&y) - exact).abs() < 1e-3, "{} vs {exact}", broad.log_density(&y));
+        let m = ratio_mean(&coupled, &broad, 400_000, &mut rng);
+        assert!((m - 1.0).abs() < 0.08, "E_broad[coupled/broad] = {m}");
+    }
+
+    #[test]
+    fn coupled_refit_recovers_centre_and_spread() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let c = centre();
+        let d = Coupled::dimension(3);
+        let sigma = 0.02;
+        let truth = Coupled::new(c.clone(), DVector::zeros(d), DMatrix::identity(d, d) * sigma * sigma);
+        let samples: Vec<Hypothesis> = (0..20_000).map(|_| truth.sample(&mut rng)).collect();
+        let mut start = c.clone();
+        start[2].translation.vector.x += 0.01;
+        let fit = Coupled::fit(&start, &samples, &vec![1.0; samples.len()], 1e-6);
+        for k in 1..3 {
+            assert!(fit.center[k].rotation.angle_to(&c[k].rotation) < 1e-3);
+            assert!((fit.center[k].translation.vector - c[k].translation.vector).norm() < 2e-3);
+        }
+        for v in &fit.eigenvalues {
+            assert!((v.sqrt() - sigma).abs() < 0.1 * sigma, "{}", v.sqrt());
+        }
+    }
+}
