@@ -17,7 +17,10 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::estimate::probtri::{run_pt, PtOptions};
 use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
+use crate::scene::Skeleton3;
+use crate::trace::Trace;
 use crate::geometry::metrics::{camera_error, CameraError};
 use crate::geometry::Gauge;
 use crate::scene::{Frame, Scene};
@@ -50,6 +53,16 @@ pub struct EvalOptions {
     pub window: Window,
     pub seed: u64,
     pub baseline: BaselineOptions,
+    /// Options of `pt`; `pt-points` uses the same with the point likelihood.
+    pub pt: PtOptions,
+    /// Keep the trace of this window (index) of each PT method.
+    pub trace_window: Option<usize>,
+}
+
+impl EvalOptions {
+    pub fn new(methods: Vec<Method>, window: Window, seed: u64) -> Self {
+        Self { methods, window, seed, baseline: BaselineOptions::default(), pt: PtOptions::default(), trace_window: None }
+    }
 }
 
 /// A camera rotation error above this counts the estimate as a failure.
@@ -75,6 +88,9 @@ pub struct MethodReport {
     pub e_t_mm: f64,
     pub e_2d_px: f64,
     pub mpjpe_mm: f64,
+    /// MPJPE of the volume readout (soft-argmax of the weighted-average 3D heatmap), for
+    /// Probabilistic Triangulation with a heatmap likelihood.
+    pub mpjpe_volume_mm: Option<f64>,
     /// Mean wall time per estimate.
     pub seconds: f64,
     pub failures: usize,
@@ -100,6 +116,8 @@ pub struct EvalReport {
 pub struct WindowResult {
     pub result: Result<Estimate, EstimateError>,
     pub seconds: f64,
+    pub volume_joints: Option<Vec<Skeleton3>>,
+    pub trace: Option<Trace>,
 }
 
 fn windows(frames: usize, window: Window) -> Vec<std::ops::Range<usize>> {
@@ -169,18 +187,24 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                 .map(|(w, range)| {
                     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
                     rng.set_stream((w as u64) * 64 + m as u64);
+                    let frames = &scene.frames[range.clone()];
                     let start = Instant::now();
-                    let result = run_baseline(
-                        method,
-                        &scene.frames[range.clone()],
-                        &focal,
-                        gauge_truth.as_deref(),
-                        &options.baseline,
-                        &mut rng,
-                    );
+                    let (result, volume_joints, trace) = match method {
+                        Method::Pt | Method::PtPoints => {
+                            let pt = if method == Method::Pt { options.pt } else { options.pt.with_point_likelihood() };
+                            match run_pt(frames, &scene.cameras, gauge_truth.as_deref(), None, &pt, &mut rng) {
+                                Ok(r) => {
+                                    let keep = options.trace_window == Some(w);
+                                    (Ok(r.estimate), r.trace.joints_volume.clone(), keep.then_some(r.trace))
+                                }
+                                Err(e) => (Err(e), None, None),
+                            }
+                        }
+                        _ => (run_baseline(method, frames, &focal, gauge_truth.as_deref(), &options.baseline, &mut rng), None, None),
+                    };
                     let seconds = start.elapsed().as_secs_f64();
                     progress();
-                    WindowResult { result, seconds }
+                    WindowResult { result, seconds, volume_joints, trace }
                 })
                 .collect()
         })
@@ -194,7 +218,19 @@ pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
 
 /// Evaluates methods on a scene.
 pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> EvalReport {
-    let results = run_methods(scene, options, progress);
+    evaluate_traced(scene, options, progress).0
+}
+
+/// Evaluates methods on a scene and returns the traces kept (`options.trace_window`), by
+/// method name.
+pub fn evaluate_traced(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> (EvalReport, Vec<(String, Trace)>) {
+    let mut results = run_methods(scene, options, progress);
+    let traces = options
+        .methods
+        .iter()
+        .zip(results.iter_mut())
+        .flat_map(|(m, per_window)| per_window.iter_mut().filter_map(|w| w.trace.take()).map(|t| (m.name().to_string(), t)).collect::<Vec<_>>())
+        .collect();
     let ranges = windows(scene.frames.len(), options.window);
     let truth = scene
         .camera_from_world
@@ -214,7 +250,7 @@ pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Syn
             )
         })
         .collect();
-    EvalReport {
+    let report = EvalReport {
         dataset: scene.name.clone(),
         frames: scene.frames.len(),
         window: match options.window {
@@ -223,7 +259,8 @@ pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Syn
         },
         reference_3d: format!("{:?}", scene.reference),
         methods,
-    }
+    };
+    (report, traces)
 }
 
 fn summarize(
@@ -240,6 +277,7 @@ fn summarize(
     let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
     let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     let mut joint_errors = Vec::new();
+    let mut volume_errors = Vec::new();
     let mut worst = Vec::new();
     let mut failures = 0;
     let mut reasons: Vec<(String, usize)> = Vec::new();
@@ -282,6 +320,16 @@ fn summarize(
                     }
                 }
             }
+            if let Some(volume) = &w.volume_joints {
+                for (frame, joints) in frames.iter().zip(volume) {
+                    let Some(reference) = &frame.joints_world else { continue };
+                    for (est, refp) in joints.iter().zip(reference) {
+                        if let (Some(e), Some(r)) = (est, refp) {
+                            volume_errors.push((e - gauge.normalize_point(r)).norm() * scale_mm);
+                        }
+                    }
+                }
+            }
         }
     }
     let field =
@@ -308,6 +356,7 @@ fn summarize(
         e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
         e_2d_px: mean(&reprojection.concat()),
         mpjpe_mm: mean(&joint_errors),
+        mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
         seconds: mean(&seconds),
         failures,
         per_camera,

@@ -7,7 +7,9 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use triscope::estimate::bundle::Robust;
 use triscope::estimate::{BaselineOptions, Method};
-use triscope::eval::{evaluate, format_table, run_count, EvalOptions, Window};
+use triscope::estimate::probtri::likelihood::LikelihoodKind;
+use triscope::estimate::probtri::{Init, ProposalKind, PtOptions, Strategy};
+use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 use triscope::scene::Scene;
@@ -83,6 +85,30 @@ struct EvalArgs {
     robust: Robust,
     #[arg(long, value_enum, default_value_t = Format::Table)]
     format: Format,
+    /// PT: hypotheses per iteration.
+    #[arg(long, default_value_t = 256)]
+    samples: usize,
+    /// PT: Monte Carlo iterations.
+    #[arg(long, default_value_t = 4)]
+    iterations: usize,
+    /// PT: initial proposal.
+    #[arg(long, value_enum, default_value_t = Init::Mixture)]
+    init: Init,
+    /// PT: update strategy.
+    #[arg(long, value_enum, default_value_t = Strategy::Is)]
+    strategy: Strategy,
+    /// PT: likelihood of `pt` (`pt-points` always uses `points`).
+    #[arg(long, value_enum, default_value_t = LikelihoodKind::Product)]
+    likelihood: LikelihoodKind,
+    /// PT: proposal family after the first iteration.
+    #[arg(long, value_enum, default_value_t = ProposalKind::Independent)]
+    proposal: ProposalKind,
+    /// Write the trace of one window of each PT method as JSON.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// The window (index) whose trace `--trace` writes.
+    #[arg(long, default_value_t = 0)]
+    trace_window: usize,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -177,21 +203,31 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     } else {
         args.methods.clone()
     };
+    if args.samples < 8 || args.iterations < 1 {
+        return Err(format!("--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})", args.samples, args.iterations));
+    }
+    let mut pt = PtOptions { samples: args.samples, iterations: args.iterations, init: args.init, strategy: args.strategy, proposal: args.proposal, ..Default::default() };
+    pt.likelihood.kind = args.likelihood;
     let options = EvalOptions {
         methods,
         window: args.window,
         seed: args.scene.seed,
-        baseline: BaselineOptions {
-            robust: args.robust,
-            ..Default::default()
-        },
+        baseline: BaselineOptions { robust: args.robust, ..Default::default() },
+        pt,
+        trace_window: args.trace.as_ref().map(|_| args.trace_window),
     };
     let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} estimates, {elapsed}")
             .expect("the template is valid"),
     );
-    let report = evaluate(&scene, &options, &|| bar.inc(1));
+    let (report, traces) = evaluate_traced(&scene, &options, &|| bar.inc(1));
+    if let Some(path) = &args.trace {
+        let traces: Vec<serde_json::Value> = traces.into_iter().map(|(method, trace)| serde_json::json!({"method": method, "window": args.trace_window, "trace": trace})).collect();
+        let text = serde_json::to_string(&traces).map_err(|e| e.to_string())?;
+        std::fs::write(path, text).map_err(|e| format!("{}: cannot write the trace: {e}", path.display()))?;
+        eprintln!("trace written to {}", path.display());
+    }
     bar.finish_and_clear();
     match args.format {
         Format::Table => print!("{}", format_table(&report)),

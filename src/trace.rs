@@ -16,8 +16,11 @@ pub struct SampleRecord {
     /// Log density of the proposal the weights were computed against (the mixture of all
     /// iterations' proposals so far).
     pub log_proposal: f64,
-    /// Normalised importance weight within its iteration (tempered).
+    /// Normalised importance weight `π L / q̄` over all samples drawn up to its iteration.
     pub weight: f64,
+    /// Weight in the refit of the next proposal (tempered likelihood within the batch; the
+    /// elite indicator for `elite`).
+    pub refit_weight: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -33,7 +36,8 @@ pub struct IndependentCamera {
 pub enum DistributionRecord {
     /// The initial mixture: `local_fraction` around the closed-form estimate, the rest from
     /// the broad prior.
-    Initial { local_fraction: f64, local: Option<Vec<IndependentCamera>>, broad: Vec<IndependentCamera> },
+    /// (`local` holds one component per scale.)
+    Initial { local_fraction: f64, local: Option<Vec<Vec<IndependentCamera>>>, broad: Vec<IndependentCamera> },
     /// Independent ACG / Student-t per non-reference camera.
     Independent { cameras: Vec<IndependentCamera> },
     /// A joint Gaussian on the tangent space of all K−1 poses at `center`.
@@ -44,7 +48,10 @@ pub enum DistributionRecord {
 pub struct IterationRecord {
     pub index: usize,
     pub temperature: f64,
+    /// Effective sample size of the importance weights (all samples so far).
     pub ess: f64,
+    /// Effective sample size of the refit weights.
+    pub refit_ess: f64,
     pub samples: Vec<SampleRecord>,
     pub distribution: DistributionRecord,
     /// Weighted posterior mean after this iteration (all samples so far, at T = 1).

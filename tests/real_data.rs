@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use triscope::estimate::{BaselineOptions, Method};
+use triscope::estimate::Method;
 use triscope::eval::{evaluate, median, EvalOptions, Window};
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::io::openpose::read_people;
@@ -66,12 +66,7 @@ fn calibrated_triangulation_reproduces_the_detections() {
     let scene = load_pose2sim(&demo()).unwrap();
     let report = evaluate(
         &scene,
-        &EvalOptions {
-            methods: vec![Method::Calibrated],
-            window: Window::Frames(1),
-            seed: 0,
-            baseline: BaselineOptions::default(),
-        },
+        &EvalOptions::new(vec![Method::Calibrated], Window::Frames(1), 0),
         &|| {},
     );
     let m = &report.methods[0];
@@ -97,12 +92,7 @@ fn bundle_adjustment_over_the_clip_reaches_the_floor() {
     let scene = load_pose2sim(&demo()).unwrap();
     let report = evaluate(
         &scene,
-        &EvalOptions {
-            methods: vec![Method::BaRansac, Method::BaGt],
-            window: Window::All,
-            seed: 0,
-            baseline: BaselineOptions::default(),
-        },
+        &EvalOptions::new(vec![Method::BaRansac, Method::BaGt], Window::All, 0),
         &|| {},
     );
     let (ba, floor) = (&report.methods[0], &report.methods[1]);

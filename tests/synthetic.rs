@@ -1,16 +1,11 @@
 //! The baselines on seeded synthetic scenes.
 
-use triscope::estimate::{BaselineOptions, Method};
+use triscope::estimate::Method;
 use triscope::eval::{evaluate, EvalOptions, Window};
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 
 fn options(methods: &[Method], window: Window) -> EvalOptions {
-    EvalOptions {
-        methods: methods.to_vec(),
-        window,
-        seed: 3,
-        baseline: BaselineOptions::default(),
-    }
+    EvalOptions::new(methods.to_vec(), window, 3)
 }
 
 #[test]

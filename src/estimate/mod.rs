@@ -35,6 +35,10 @@ pub enum Method {
     BaRansac,
     /// Bundle adjustment from the ground truth: the best the 2D evidence allows.
     BaGt,
+    /// Probabilistic Triangulation (product-form heatmap likelihood by default).
+    Pt,
+    /// Probabilistic Triangulation with the point likelihood.
+    PtPoints,
 }
 
 impl Method {
@@ -45,6 +49,8 @@ impl Method {
             Self::Ba => "ba",
             Self::BaRansac => "ba-ransac",
             Self::BaGt => "ba-gt",
+            Self::Pt => "pt",
+            Self::PtPoints => "pt-points",
         }
     }
 
@@ -61,6 +67,10 @@ pub enum EstimateError {
     TooFewCorrespondences { got: usize },
     #[error("camera {camera}: {source}")]
     Camera { camera: usize, source: GeometryError },
+    #[error("too little evidence: at most {got} joints are seen in two views in any frame, {needed} needed")]
+    TooLittleEvidence { got: usize, needed: usize },
+    #[error("every sampled hypothesis put the person behind a camera")]
+    NoValidHypothesis,
     #[error("{0}")]
     Geometry(#[from] GeometryError),
 }

@@ -96,6 +96,23 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
     closest_essential(&e).ok_or(GeometryError::Degenerate("essential projection SVD failed"))
 }
 
+/// Eight-point on all correspondences, iteratively re-weighted: each pass multiplies the
+/// confidence weights by `1 / (1 + (d / scale)²)` of the previous solution's Sampson distance.
+pub fn eight_point_irls(correspondences: &[Correspondence], scale: f64, passes: usize) -> Result<Matrix3<f64>, GeometryError> {
+    let mut e = eight_point(correspondences)?;
+    for _ in 0..passes {
+        let reweighted: Vec<Correspondence> = correspondences
+            .iter()
+            .map(|c| Correspondence { weight: c.weight / (1.0 + (sampson_distance(&e, c) / scale).powi(2)), ..*c })
+            .collect();
+        match eight_point(&reweighted) {
+            Ok(next) => e = next,
+            Err(_) => break,
+        }
+    }
+    Ok(e)
+}
+
 /// Sampson distance of a correspondence to `E`, normalised units (not squared).
 pub fn sampson_distance(e: &Matrix3<f64>, c: &Correspondence) -> f64 {
     let x0 = homogeneous(c.x0);
@@ -380,17 +397,16 @@ pub fn relative_pose_ransac(
     let mut iteration = 0;
     while iteration < needed.max(options.min_iterations).min(options.max_iterations) {
         iteration += 1;
-        // The first hypothesis is the least-squares fit to everything: with few outliers it
-        // is the best start there is, and it costs one sample.
-        let picked: Vec<Correspondence> = if iteration == 1 {
-            usable.clone()
+        // The first hypothesis is the robust least-squares fit to everything (eight-point
+        // re-weighted by a Cauchy function of the Sampson distance): minimal samples of a
+        // person's joints are badly conditioned, and this one costs a handful of solves.
+        let e = if iteration == 1 {
+            eight_point_irls(&usable, options.threshold, 10)
         } else {
-            sample(rng, n, options.sample_size.clamp(8, n))
-                .into_iter()
-                .map(|i| usable[i])
-                .collect()
+            let picked: Vec<Correspondence> = sample(rng, n, options.sample_size.clamp(8, n)).into_iter().map(|i| usable[i]).collect();
+            eight_point(&picked)
         };
-        let Ok(e) = eight_point(&picked) else {
+        let Ok(e) = e else {
             continue;
         };
         let best_score = best.as_ref().map_or(0.0, |b| b.0);

@@ -193,6 +193,23 @@ pub fn refine_pose(pose: &Isometry3<f64>, points: &[PointCorrespondence], iterat
     pose
 }
 
+/// [`refine_pose`] with Cauchy re-weighting (scale in normalised units), `passes` times.
+pub fn refine_pose_robust(pose: &Isometry3<f64>, points: &[PointCorrespondence], scale: f64, passes: usize) -> Isometry3<f64> {
+    let mut pose = refine_pose(pose, points, 20);
+    for _ in 0..passes {
+        let reweighted: Vec<PointCorrespondence> = points
+            .iter()
+            .map(|c| {
+                let e = reprojection_error(&pose, c);
+                let w = if e.is_finite() { c.weight / (1.0 + (e / scale).powi(2)) } else { 0.0 };
+                PointCorrespondence { weight: w, ..*c }
+            })
+            .collect();
+        pose = refine_pose(&pose, &reweighted, 20);
+    }
+    pose
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct PnpRansacOptions {
     /// Inlier threshold on the reprojection error, normalised units.
@@ -235,8 +252,14 @@ pub fn pnp_ransac(
     let mut iteration = 0;
     while iteration < needed.min(options.max_iterations) {
         iteration += 1;
-        let picked: Vec<_> = sample(rng, n, 6).into_iter().map(|i| usable[i]).collect();
-        let Ok(pose) = pnp_linear(&picked) else {
+        // First hypothesis: linear PnP on everything, then a Cauchy-re-weighted refinement.
+        let pose = if iteration == 1 {
+            pnp_linear(&usable).map(|p| refine_pose_robust(&p, &usable, options.threshold, 4))
+        } else {
+            let picked: Vec<_> = sample(rng, n, 6).into_iter().map(|i| usable[i]).collect();
+            pnp_linear(&picked)
+        };
+        let Ok(pose) = pose else {
             continue;
         };
         let inliers: Vec<_> = usable

@@ -3,9 +3,10 @@
 //! For each view `i` with pose `P_i = [R_i | t_i]` (rows `p1 p2 p3`) and normalised
 //! observation `(x_i, y_i)` of weight `w_i`, the point `X` (homogeneous) satisfies
 //! `w_i (x_i p3 − p1) X = 0` and `w_i (y_i p3 − p2) X = 0`. Stacking all rows into `A`, the
-//! least-squares solution is the eigenvector of the 4×4 matrix `AᵀA` with the smallest
-//! eigenvalue. Working on `AᵀA` rather than the SVD of `A` keeps the cost independent of the
-//! number of views beyond the accumulation.
+//! least-squares solution with `X = (X, Y, Z, 1)` (the inhomogeneous DLT of Hartley and
+//! Zisserman) solves the 3×3 normal equations taken from the 4×4 matrix `AᵀA`. That costs a
+//! 3×3 Cholesky solve instead of an eigen-decomposition, which matters: the estimator
+//! triangulates every joint of every sampled hypothesis.
 //!
 //! [`triangulate_robust`] re-weights the views by a Cauchy function of their reprojection
 //! error (iteratively re-weighted least squares), which keeps one outlying view from
@@ -16,10 +17,12 @@
 //!   data and a good start for refinement otherwise.
 //! - A point triangulated behind some camera is a real answer of the linear system; callers
 //!   that need cheirality must check depths ([`TriangulatedPoint::min_depth`]).
-//! - With two nearly parallel rays the system is ill-conditioned; the result is far away and
-//!   its homogeneous coordinate tiny. Those are rejected.
+//! - With two nearly parallel rays the system is ill-conditioned; the result is far away.
+//!   A singular system (identical rays) is rejected.
+//! - The inhomogeneous form cannot represent points at infinity; for a person in front of the
+//!   cameras that is no loss.
 
-use nalgebra::{Isometry3, Matrix4, Point3, SymmetricEigen, Vector2, Vector4};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector2, Vector3, Vector4};
 
 /// One view of one point: the camera's pose, the normalised observation and its weight.
 #[derive(Clone, Copy, Debug)]
@@ -54,13 +57,14 @@ fn accumulate(views: &[RayObservation], weights: impl Iterator<Item = f64>) -> M
 }
 
 fn solve(ata: Matrix4<f64>, views: &[RayObservation]) -> Option<TriangulatedPoint> {
-    let eigen = SymmetricEigen::new(ata);
-    let (index, _) = eigen.eigenvalues.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
-    let h = eigen.eigenvectors.column(index);
-    if h[3].abs() < 1e-12 * h.norm() {
+    // Inhomogeneous form (X̃ = (X, 1)): (Σ r₃r₃ᵀ) X = −Σ r₃ r₄, a 3×3 Cholesky solve.
+    let a: Matrix3<f64> = ata.fixed_view::<3, 3>(0, 0).into_owned();
+    let b: Vector3<f64> = -ata.fixed_view::<3, 1>(0, 3).into_owned();
+    let scale = a.trace();
+    if !(scale > 0.0) || a.determinant() <= 1e-15 * scale * scale * scale {
         return None;
     }
-    let point = Point3::new(h[0] / h[3], h[1] / h[3], h[2] / h[3]);
+    let point = Point3::from(a.cholesky()?.solve(&b));
     if !point.coords.iter().all(|v| v.is_finite()) {
         return None;
     }

@@ -204,17 +204,42 @@ impl StudentT {
     }
 
     /// Log density of the direction `d` (unit) of a sample: `log ∫₀^∞ f(r d) r² dr`.
+    ///
+    /// With ν = 3 the integrand is `ν³ r² / (a r² − 2 b r + C)³` (`a = dᵀΣ⁻¹d`,
+    /// `b = dᵀΣ⁻¹μ`, `C = ν + μᵀΣ⁻¹μ`), a rational function: completing the square,
+    /// `a r² − 2 b r + C = a((r − r₀)² + h²)`, and the integral has a closed form in
+    /// `atan`. [`Self::log_direction_density_quadrature`] checks it.
     pub fn log_direction_density(&self, d: &Vector3<f64>) -> f64 {
+        const { assert!(NU == 3.0, "the closed form is for ν = 3") };
+        let (_, inverse, log_norm) = self.cache();
+        let a = (d.transpose() * inverse * d)[0];
+        let b = (d.transpose() * inverse * self.mean)[0];
+        let c = NU + (self.mean.transpose() * inverse * self.mean)[0];
+        let r0 = b / a;
+        let h2 = ((a * c - b * b) / (a * a)).max(1e-300);
+        let h = h2.sqrt();
+        let s = -r0;
+        let q = s * s + h2;
+        let f0 = s / (4.0 * h2 * q * q) + 3.0 * s / (8.0 * h2 * h2 * q) + 3.0 / (8.0 * h2 * h2 * h) * (s / h).atan();
+        let pi = std::f64::consts::PI;
+        let j0 = 3.0 * pi / (16.0 * h2 * h2 * h) - f0;
+        let j1 = 1.0 / (4.0 * q * q);
+        let g = s / (2.0 * h2 * q) + (s / h).atan() / (2.0 * h2 * h);
+        let j2 = (pi / (4.0 * h2 * h) - g) - h2 * j0;
+        let integral = (j2 + 2.0 * r0 * j1 + r0 * r0 * j0) / (a * a * a);
+        log_norm + (NU.powi(3) * integral).max(1e-300).ln()
+    }
+
+    /// [`Self::log_direction_density`] by quadrature along the ray (slow; the reference).
+    pub fn log_direction_density_quadrature(&self, d: &Vector3<f64>) -> f64 {
         let (_, inverse, log_norm) = self.cache();
         let a = (d.transpose() * inverse * d)[0];
         let b = (d.transpose() * inverse * self.mean)[0];
         let c = (self.mean.transpose() * inverse * self.mean)[0];
-        // δ(r) = a r² − 2 b r + c, smallest at r₀ = b / a with width 1/√a; the t's tails
-        // are heavy, so integrate over a wide range in a substituted variable.
         let r0 = (b / a).max(0.0);
         let width = 1.0 / a.sqrt();
-        let upper = r0 + 60.0 * width;
-        let n = 400;
+        let upper = r0 + 400.0 * width;
+        let n = 200_000;
         let h = upper / n as f64;
         let mut sum = 0.0;
         for i in 0..=n {
@@ -343,6 +368,16 @@ mod tests {
         let n = 100_000;
         let integral: f64 = (0..n).map(|_| { let t = wide.sample(&mut rng); (truth.log_density(&t) - wide.log_density(&t)).exp() }).sum::<f64>() / n as f64;
         assert!((integral - 1.0).abs() < 0.02, "{integral}");
+    }
+
+    #[test]
+    fn closed_form_direction_density_matches_quadrature() {
+        let t = StudentT::new(Vector3::new(0.8, 0.3, -0.2), Matrix3::new(0.2, 0.05, 0.0, 0.05, 0.1, 0.02, 0.0, 0.02, 0.3));
+        for d in [Vector3::new(1.0, 0.2, 0.0), Vector3::new(-0.3, 1.0, 0.4), Vector3::new(-1.0, -0.2, 0.1), Vector3::new(0.0, 0.0, 1.0)] {
+            let d = d.normalize();
+            let (a, b) = (t.log_direction_density(&d), t.log_direction_density_quadrature(&d));
+            assert!((a - b).abs() < 1e-4, "{d:?}: {a} vs {b}");
+        }
     }
 
     #[test]

@@ -3,3 +3,7 @@
 pub mod distribution;
 pub mod likelihood;
 pub mod proposal;
+pub mod sampler;
+pub mod volume;
+
+pub use sampler::{run_pt, run_pt_from, Init, ProposalKind, PtOptions, PtResult, Strategy};

@@ -47,7 +47,9 @@ pub struct Coupled {
 #[derive(Clone, Debug)]
 pub enum Proposal {
     Independent(Vec<CameraProposal>),
-    Mixture { local_fraction: f64, local: Option<Vec<CameraProposal>>, broad: Vec<CameraProposal> },
+    /// `local_fraction` split equally over the `local` components (several scales around
+    /// the closed-form estimate), the rest from `broad`.
+    Mixture { local_fraction: f64, local: Option<Vec<Vec<CameraProposal>>>, broad: Vec<CameraProposal> },
     Coupled(Coupled),
 }
 
@@ -215,7 +217,10 @@ impl Proposal {
             Self::Mixture { local_fraction, local, broad } => {
                 let u: f64 = rng.random();
                 match local {
-                    Some(l) if u < *local_fraction => sample_independent(l, rng),
+                    Some(l) if u < *local_fraction && !l.is_empty() => {
+                        let i = ((u / local_fraction) * l.len() as f64) as usize;
+                        sample_independent(&l[i.min(l.len() - 1)], rng)
+                    }
                     _ => sample_independent(broad, rng),
                 }
             }
@@ -227,8 +232,15 @@ impl Proposal {
         match self {
             Self::Independent(c) => log_density_independent(c, y),
             Self::Mixture { local_fraction, local, broad } => match local {
-                Some(l) => log_sum_exp(local_fraction.ln() + log_density_independent(l, y), (1.0 - local_fraction).ln() + log_density_independent(broad, y)),
-                None => log_density_independent(broad, y),
+                Some(l) if *local_fraction > 0.0 && !l.is_empty() => {
+                    let share = (local_fraction / l.len() as f64).ln();
+                    let mut total = if *local_fraction < 1.0 { (1.0 - local_fraction).ln() + log_density_independent(broad, y) } else { f64::NEG_INFINITY };
+                    for c in l {
+                        total = log_sum_exp(total, share + log_density_independent(c, y));
+                    }
+                    total
+                }
+                _ => log_density_independent(broad, y),
             },
             Self::Coupled(c) => c.log_density(y),
         }
@@ -277,7 +289,7 @@ impl Proposal {
         };
         match self {
             Self::Independent(c) => DistributionRecord::Independent { cameras: cams(c) },
-            Self::Mixture { local_fraction, local, broad } => DistributionRecord::Initial { local_fraction: *local_fraction, local: local.as_deref().map(cams), broad: cams(broad) },
+            Self::Mixture { local_fraction, local, broad } => DistributionRecord::Initial { local_fraction: *local_fraction, local: local.as_ref().map(|l| l.iter().map(|c| cams(c)).collect()), broad: cams(broad) },
             Self::Coupled(c) => DistributionRecord::Coupled { center: c.center.clone(), covariance_eigenvalues: c.eigenvalues.clone() },
         }
     }

@@ -1,0 +1,419 @@
+//! The Monte Carlo loop of Probabilistic Triangulation: adaptive importance sampling over
+//! camera hypotheses.
+//!
+//! Iteration `i` draws M hypotheses from the proposal `qᵢ` and evaluates their likelihood.
+//! The estimate's weights are importance weights of *all* hypotheses drawn so far against the
+//! mixture of the proposals used, `wₛ ∝ π(yₛ) L(yₛ) / q̄(yₛ)`, `q̄ = (1/(i+1)) Σₗ qₗ`
+//! (deterministic-mixture adaptive importance sampling), self-normalised; `π` is the broad
+//! prior (uniform rotations, wide translations), flat at the scale of any posterior.
+//!
+//! The next proposal is refitted by weighted maximum likelihood on the batch with weights
+//! `L^(1/Tᵢ)`: the refit targets `qᵢ · L^(1/Tᵢ)`, a tempered step from the current proposal
+//! towards the posterior. `Tᵢ ≥ 1` is the smallest temperature that keeps the refit's effective
+//! sample size at least M/6 (inside the M/8–M/4 band of BRIEF §2), so one lucky hypothesis
+//! cannot collapse the proposal; the last iteration is at `T = 1`. (Tempering the full
+//! importance ratio instead cannot hold the ESS: with a single frame the posterior is far
+//! narrower than any proposal, and a hot target is broader than the samples.) The `elite`
+//! strategy of the authors' code refits on the best M/8 hypotheses of the batch with equal
+//! weights and returns the best hypothesis.
+//!
+//! Output: the posterior-mean cameras (`is`) or the best hypothesis (`elite`), the MAP
+//! hypothesis, joints by robust algebraic triangulation with the output cameras, and, when the
+//! likelihood uses heatmaps, the soft-argmax of the weighted-average 3D heatmaps.
+//!
+//! Determinism: hypotheses are drawn sequentially from one seeded generator; likelihoods are
+//! evaluated in parallel but collected in order, so results are identical for any number of
+//! threads.
+
+use nalgebra::{Isometry3, Point3};
+use rand::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::likelihood::{log_likelihood, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions};
+use super::proposal::{posterior_mean, Coupled, Hypothesis, Proposal, ACG_FLOOR, TRANSLATION_FLOOR};
+use crate::estimate::baselines::{ransac8, BaselineOptions};
+use crate::estimate::{Estimate, EstimateError};
+use crate::geometry::metrics::{camera_errors, CameraError};
+use crate::geometry::Camera;
+use crate::scene::heatmap::Heatmaps;
+use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
+use crate::trace::{IterationRecord, SampleRecord, Trace, VolumeRecord};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Init {
+    /// A portion around the eight-point + PnP estimate, the rest from the broad prior.
+    Mixture,
+    /// The broad prior alone.
+    Uniform,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Strategy {
+    /// Importance weights and weighted refits (the paper).
+    Is,
+    /// Refit on the best 1/8 (the authors' code).
+    Elite,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum ProposalKind {
+    /// Independent ACG / Student t per camera (the paper).
+    Independent,
+    /// A joint Gaussian on the tangent space of all poses.
+    Coupled,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PtOptions {
+    pub samples: usize,
+    pub iterations: usize,
+    pub init: Init,
+    pub strategy: Strategy,
+    pub proposal: ProposalKind,
+    pub likelihood: LikelihoodOptions,
+    /// Share of the initial samples drawn around the closed-form estimate.
+    pub local_fraction: f64,
+    /// Scales of the local components, equal shares: rotation (radians) and translation
+    /// (normalised units). Several scales, because a closed-form estimate may be exact or
+    /// 10° off.
+    pub local_scales: [(f64, f64); 3],
+    /// Points per side of the readout volumes.
+    pub volume_points: usize,
+    /// Record the weighted-average volume of every frame of the window (otherwise only the
+    /// first frame's).
+    pub record_all_volumes: bool,
+    /// Also record the volume of each iteration's best sample (first frame).
+    pub record_sample_volumes: bool,
+}
+
+impl Default for PtOptions {
+    fn default() -> Self {
+        Self {
+            samples: 256,
+            iterations: 4,
+            init: Init::Mixture,
+            strategy: Strategy::Is,
+            proposal: ProposalKind::Independent,
+            likelihood: LikelihoodOptions::default(),
+            local_fraction: 0.5,
+            local_scales: [(1f64.to_radians(), 0.01), (4f64.to_radians(), 0.04), (12f64.to_radians(), 0.12)],
+            volume_points: 12,
+            record_all_volumes: false,
+            record_sample_volumes: false,
+        }
+    }
+}
+
+impl PtOptions {
+    /// The `pt-points` configuration: the same with the point likelihood.
+    pub fn with_point_likelihood(mut self) -> Self {
+        self.likelihood.kind = LikelihoodKind::Points;
+        self
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct PtResult {
+    pub estimate: Estimate,
+    pub trace: Trace,
+}
+
+/// Joints seen by at least two views, needed in at least one frame of the window.
+pub const MIN_JOINTS: usize = 6;
+
+fn ess(weights: &[f64]) -> f64 {
+    let s: f64 = weights.iter().sum();
+    let s2: f64 = weights.iter().map(|w| w * w).sum();
+    if s2 > 0.0 { s * s / s2 } else { 0.0 }
+}
+
+/// Normalised weights from log-weights.
+fn normalise(log_w: &[f64]) -> Vec<f64> {
+    let max = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return vec![0.0; log_w.len()];
+    }
+    let w: Vec<f64> = log_w.iter().map(|l| (l - max).exp()).collect();
+    let s: f64 = w.iter().sum();
+    w.into_iter().map(|x| x / s).collect()
+}
+
+/// Weights at temperature `t`, `π L^(1/T) / q̄`, from `log_q = log q̄ − log π`.
+fn tempered(log_l: &[f64], log_q: &[f64], t: f64) -> Vec<f64> {
+    normalise(&log_l.iter().zip(log_q).map(|(l, q)| if l.is_finite() { l / t - q } else { f64::NEG_INFINITY }).collect::<Vec<_>>())
+}
+
+/// The smallest `T ≥ 1` with ESS ≥ `target`; where none reaches it, the `T` of largest ESS.
+/// (ESS is small at both ends: at `T = 1` one hypothesis dominates, and a hot target is broader
+/// than the proposal's samples can represent.)
+fn choose_temperature(log_l: &[f64], log_q: &[f64], target: f64) -> f64 {
+    let mut best = (1.0, f64::NEG_INFINITY);
+    for step in 0..=80 {
+        let t = 10f64.powf(step as f64 * 0.1);
+        let e = ess(&tempered(log_l, log_q, t));
+        if e >= target {
+            return t;
+        }
+        if e > best.1 {
+            best = (t, e);
+        }
+    }
+    best.0
+}
+
+fn log_mean_exp(values: &[f64]) -> f64 {
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + (values.iter().map(|v| (v - max).exp()).sum::<f64>() / values.len() as f64).ln()
+}
+
+/// Runs Probabilistic Triangulation on a window of frames.
+///
+/// `truth` (normalised `camera_from_cam0`) is used only to record errors in the trace.
+pub fn run_pt(
+    frames: &[Frame],
+    cameras: &[Camera],
+    truth: Option<&[Isometry3<f64>]>,
+    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    options: &PtOptions,
+    rng: &mut impl Rng,
+) -> Result<PtResult, EstimateError> {
+    run_pt_from(frames, cameras, truth, heatmaps, options, None, rng)
+}
+
+/// [`run_pt`] with the centre of the initial mixture's local component given (`start`,
+/// normalised) instead of computed by eight-point + PnP; `None` computes it.
+pub fn run_pt_from(
+    frames: &[Frame],
+    cameras: &[Camera],
+    truth: Option<&[Isometry3<f64>]>,
+    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    options: &PtOptions,
+    start: Option<Hypothesis>,
+    rng: &mut impl Rng,
+) -> Result<PtResult, EstimateError> {
+    let k = cameras.len();
+    if k < 2 {
+        return Err(EstimateError::Geometry(crate::geometry::GeometryError::TooFewCameras(k)));
+    }
+    let best_frame_joints = frames
+        .iter()
+        .map(|f| (0..JOINT_COUNT).filter(|&j| f.views.iter().filter(|v| v[j].is_some()).count() >= 2).count())
+        .max()
+        .unwrap_or(0);
+    if best_frame_joints < MIN_JOINTS {
+        return Err(EstimateError::TooLittleEvidence { got: best_frame_joints, needed: MIN_JOINTS });
+    }
+    let evidence = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
+    let m = options.samples.max(8);
+
+    // Initial proposal.
+    let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
+    let (closed_form, closed_form_note) = match (options.init, start) {
+        (Init::Uniform, _) => (None, Some("uniform initialisation: no closed-form estimate used".to_string())),
+        (Init::Mixture, Some(s)) => (Some(s), Some("local component centred on a given start".to_string())),
+        (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::default(), rng) {
+            Ok(e) => (Some(e.camera_from_cam0), None),
+            Err(e) => (None, Some(format!("closed-form estimate failed ({e}); initialised from the broad prior"))),
+        },
+    };
+    let broad = Proposal::broad(k);
+    let initial = Proposal::Mixture {
+        local_fraction: if closed_form.is_some() { options.local_fraction } else { 0.0 },
+        local: closed_form.as_ref().map(|c| options.local_scales.iter().map(|&(r, t)| Proposal::around(c, r, t)).collect()),
+        broad,
+    };
+
+    let mut proposals: Vec<Proposal> = vec![initial];
+    let mut samples: Vec<Hypothesis> = Vec::new();
+    let mut log_l: Vec<f64> = Vec::new();
+    // log qₗ(yₛ) for every sample s and proposal l.
+    let mut log_q: Vec<Vec<f64>> = Vec::new();
+    let mut log_prior: Vec<f64> = Vec::new();
+    let prior = Proposal::Independent(Proposal::broad(k));
+    let mut records = Vec::with_capacity(options.iterations);
+    let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
+
+    for i in 0..options.iterations.max(1) {
+        let proposal = &proposals[i];
+        let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
+        let batch_l: Vec<f64> = batch.par_iter().map(|y| log_likelihood(&evidence, y, &options.likelihood)).collect();
+        // Densities: new samples under every proposal, old samples under the new one.
+        for s in 0..samples.len() {
+            let v = proposal.log_density(&samples[s]);
+            log_q[s].push(v);
+        }
+        for y in &batch {
+            log_q.push(proposals.iter().map(|p| p.log_density(y)).collect());
+            log_prior.push(prior.log_density(y));
+        }
+        samples.extend(batch);
+        log_l.extend(batch_l);
+        // log q̄ − log π, with π the broad prior (proper, flat at the scale of any posterior).
+        let mixture: Vec<f64> = log_q.iter().zip(&log_prior).map(|(q, p)| log_mean_exp(q) - p).collect();
+        let last = i + 1 == options.iterations.max(1);
+        let start = i * m;
+        let (temperature, weights) = match options.strategy {
+            Strategy::Is => {
+                // Refit weights: the batch, tempered likelihood (its proposal is the implicit
+                // prior of the refit). The estimate's weights stay proper IS weights.
+                let batch_l: Vec<f64> = (0..samples.len()).map(|s| if s >= start { log_l[s] } else { f64::NEG_INFINITY }).collect();
+                let zeros = vec![0.0; samples.len()];
+                let t = if last { 1.0 } else { choose_temperature(&batch_l, &zeros, m as f64 / 6.0) };
+                (t, tempered(&batch_l, &zeros, t))
+            }
+            Strategy::Elite => {
+                let mut order: Vec<usize> = (start..samples.len()).collect();
+                order.sort_by(|a, b| log_l[*b].total_cmp(&log_l[*a]));
+                let elite = (m / 8).max(1);
+                let mut w = vec![0.0; samples.len()];
+                for &s in order.iter().take(elite) {
+                    if log_l[s].is_finite() {
+                        w[s] = 1.0;
+                    }
+                }
+                let total: f64 = w.iter().sum();
+                if total > 0.0 {
+                    w.iter_mut().for_each(|x| *x /= total);
+                }
+                (1.0, w)
+            }
+        };
+        let final_weights = tempered(&log_l, &mixture, 1.0);
+        let best = (0..samples.len()).max_by(|a, b| log_l[*a].total_cmp(&log_l[*b])).expect("samples were drawn");
+        let mean = if final_weights.iter().sum::<f64>() > 0.0 { posterior_mean(&samples, &final_weights) } else { samples[best].clone() };
+        records.push(IterationRecord {
+            index: i,
+            temperature,
+            ess: ess(&final_weights),
+            refit_ess: ess(&weights),
+            samples: (start..samples.len())
+                .map(|s| SampleRecord { poses: samples[s].clone(), log_likelihood: log_l[s], log_proposal: mixture[s] + log_prior[s], weight: final_weights[s], refit_weight: weights[s] })
+                .collect(),
+            distribution: proposals[i].record(),
+            mean_errors: errors_of(&mean),
+            best_errors: errors_of(&samples[best]),
+            posterior_mean: mean,
+            best: samples[best].clone(),
+            best_log_likelihood: log_l[best],
+        });
+        if last {
+            break;
+        }
+        if weights.iter().sum::<f64>() <= 0.0 {
+            // Every hypothesis masked: keep exploring with the same proposal.
+            proposals.push(proposals[i].clone());
+            continue;
+        }
+        let next = match options.proposal {
+            ProposalKind::Independent => {
+                let previous = match &proposals[i] {
+                    Proposal::Independent(c) => c.clone(),
+                    Proposal::Mixture { local, broad, .. } => local.as_ref().and_then(|l| l.last().cloned()).unwrap_or_else(|| broad.clone()),
+                    Proposal::Coupled(_) => Proposal::broad(k),
+                };
+                Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
+            }
+            ProposalKind::Coupled => {
+                let centre = posterior_mean(&samples, &weights);
+                Proposal::Coupled(Coupled::fit(&centre, &samples, &weights, TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt())))
+            }
+        };
+        proposals.push(next);
+    }
+
+    let final_weights = tempered(&log_l, &log_q.iter().zip(&log_prior).map(|(q, p)| log_mean_exp(q) - p).collect::<Vec<_>>(), 1.0);
+    let best = (0..samples.len()).max_by(|a, b| log_l[*a].total_cmp(&log_l[*b])).expect("samples were drawn");
+    if !log_l[best].is_finite() {
+        return Err(EstimateError::NoValidHypothesis);
+    }
+    let map = samples[best].clone();
+    let mean = if final_weights.iter().sum::<f64>() > 0.0 { posterior_mean(&samples, &final_weights) } else { map.clone() };
+    let output = match options.strategy {
+        Strategy::Is => mean.clone(),
+        Strategy::Elite => map.clone(),
+    };
+    let joints_algebraic: Vec<Skeleton3> = evidence
+        .frames
+        .iter()
+        .map(|f| triangulate_frame(f, &output, evidence.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p)))
+        .collect();
+
+    // Readout volumes: weighted average over the heaviest hypotheses.
+    let uses_heatmaps = options.likelihood.kind != LikelihoodKind::Points;
+    let mut volumes = Vec::new();
+    let joints_volume = uses_heatmaps.then(|| {
+        let mut order: Vec<usize> = (0..samples.len()).filter(|&s| final_weights[s] > 0.0).collect();
+        order.sort_by(|a, b| final_weights[*b].total_cmp(&final_weights[*a]));
+        let mut kept = Vec::new();
+        let mut mass = 0.0;
+        for &s in order.iter().take(32) {
+            kept.push(s);
+            mass += final_weights[s];
+            if mass > 0.99 {
+                break;
+            }
+        }
+        let hypotheses: Vec<(&Hypothesis, f64)> = if kept.is_empty() { vec![(&output, 1.0)] } else { kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect() };
+        let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..evidence.frames.len())
+            .into_par_iter()
+            .map(|f| {
+                let record = f == 0 || options.record_all_volumes;
+                let (joints, vols) = super::volume::average_volume(&evidence, f, &joints_algebraic[f], &hypotheses, &options.likelihood, options.volume_points, record);
+                (joints, record.then(|| VolumeRecord { frame: f, sample: None, joints: vols }))
+            })
+            .collect();
+        let mut joints = Vec::with_capacity(per_frame.len());
+        for (j, v) in per_frame {
+            joints.push(j);
+            volumes.extend(v);
+        }
+        joints
+    });
+    if uses_heatmaps && options.record_sample_volumes {
+        for (i, r) in records.iter().enumerate() {
+            let (_, vols) = super::volume::average_volume(&evidence, 0, &joints_algebraic[0], &[(&r.best, 1.0)], &options.likelihood, options.volume_points, true);
+            let s = r.samples.iter().position(|s| s.poses == r.best).unwrap_or(0);
+            volumes.push(VolumeRecord { frame: 0, sample: Some((i, s)), joints: vols });
+        }
+    }
+    let trace = Trace {
+        frames: frames.iter().map(|f| f.number).collect(),
+        cameras: k,
+        closed_form,
+        closed_form_note,
+        iterations: records,
+        posterior_mean: mean,
+        map,
+        final_ess: ess(&final_weights),
+        joints_algebraic: joints_algebraic.clone(),
+        joints_volume,
+        volumes,
+    };
+    Ok(PtResult { estimate: Estimate { camera_from_cam0: output, joints: joints_algebraic }, trace })
+}
+
+/// Soft-argmax of a volume: the centroid of the values above their minimum.
+pub fn soft_argmax(corner: &Point3<f64>, side: f64, n: usize, values: &[f32]) -> Point3<f64> {
+    let min = values.iter().copied().fold(f32::INFINITY, f32::min);
+    let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
+    let mut sum = 0.0;
+    let mut acc = nalgebra::Vector3::zeros();
+    for a in 0..n {
+        for b in 0..n {
+            for c in 0..n {
+                let v = (values[(a * n + b) * n + c] - min) as f64;
+                sum += v;
+                acc += nalgebra::Vector3::new(a as f64, b as f64, c as f64) * v;
+            }
+        }
+    }
+    if sum <= 0.0 {
+        return corner + nalgebra::Vector3::repeat(side / 2.0);
+    }
+    corner + acc / sum * step
+}
+

@@ -1,0 +1,66 @@
+//! The explicit 3D heatmap read out at the end: for each joint, a cube in camera 0's frame
+//! (the same under every hypothesis, camera 0 being the world) centred at the joint
+//! triangulated with the output cameras, side 0.4 × body height, `n³` points. Each
+//! hypothesis contributes `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, the product form of the
+//! likelihood; the volume is the weighted average over hypotheses, read by soft-argmax.
+
+use nalgebra::{Point3, Vector3};
+
+use super::likelihood::{Evidence, LikelihoodOptions};
+use super::proposal::Hypothesis;
+use super::sampler::soft_argmax;
+use crate::scene::{Skeleton3, JOINT_COUNT};
+use crate::trace::JointVolume;
+
+fn height(joints: &Skeleton3) -> f64 {
+    let p: Vec<&Point3<f64>> = joints.iter().flatten().collect();
+    let mut best: f64 = 0.0;
+    for (i, a) in p.iter().enumerate() {
+        for b in &p[i + 1..] {
+            best = best.max((*a - *b).norm());
+        }
+    }
+    best
+}
+
+/// Weighted-average volumes of frame `f`; returns the soft-argmax joints and, if `record`,
+/// the volumes.
+pub fn average_volume(evidence: &Evidence, f: usize, centres: &Skeleton3, hypotheses: &[(&Hypothesis, f64)], options: &LikelihoodOptions, n: usize, record: bool) -> (Skeleton3, Vec<JointVolume>) {
+    let frame = &evidence.frames[f];
+    let side = 0.4 * height(centres).max(1e-6);
+    let eps = options.epsilon as f32;
+    let mut joints: Skeleton3 = [None; JOINT_COUNT];
+    let mut volumes = Vec::new();
+    let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
+    for j in 0..JOINT_COUNT {
+        let Some(centre) = centres[j] else { continue };
+        let corner = centre - Vector3::repeat(side / 2.0);
+        let mut values = vec![0f32; n * n * n];
+        for (y, w) in hypotheses {
+            let views: Vec<_> = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some()).filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m))).collect();
+            if views.is_empty() {
+                continue;
+            }
+            for a in 0..n {
+                for b in 0..n {
+                    for c in 0..n {
+                        let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
+                        let mut product = 1f32;
+                        for (pose, maps) in &views {
+                            let p = *pose * z;
+                            let v = if p.z > 0.0 { maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32) } else { 0.0 };
+                            product *= eps + (1.0 - eps) * v;
+                        }
+                        values[(a * n + b) * n + c] += *w as f32 * product;
+                    }
+                }
+            }
+        }
+        let argmax = soft_argmax(&corner, side, n, &values);
+        joints[j] = Some(argmax);
+        if record {
+            volumes.push(JointVolume { joint: j, corner, side, n, values, soft_argmax: argmax });
+        }
+    }
+    (joints, volumes)
+}
