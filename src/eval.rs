@@ -19,11 +19,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::estimate::probtri::{run_pt, PtOptions};
 use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
-use crate::scene::Skeleton3;
-use crate::trace::Trace;
 use crate::geometry::metrics::{camera_error, CameraError};
 use crate::geometry::Gauge;
+use crate::scene::Skeleton3;
 use crate::scene::{Frame, Scene};
+use crate::trace::Trace;
 
 /// Frames per estimate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -61,7 +61,14 @@ pub struct EvalOptions {
 
 impl EvalOptions {
     pub fn new(methods: Vec<Method>, window: Window, seed: u64) -> Self {
-        Self { methods, window, seed, baseline: BaselineOptions::default(), pt: PtOptions::default(), trace_window: None }
+        Self {
+            methods,
+            window,
+            seed,
+            baseline: BaselineOptions::default(),
+            pt: PtOptions::default(),
+            trace_window: None,
+        }
     }
 }
 
@@ -191,7 +198,11 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                     let start = Instant::now();
                     let (result, volume_joints, trace) = match method {
                         Method::Pt | Method::PtPoints => {
-                            let pt = if method == Method::Pt { options.pt } else { options.pt.with_point_likelihood() };
+                            let pt = if method == Method::Pt {
+                                options.pt
+                            } else {
+                                options.pt.with_point_likelihood()
+                            };
                             match run_pt(frames, &scene.cameras, gauge_truth.as_deref(), None, &pt, &mut rng) {
                                 Ok(r) => {
                                     let keep = options.trace_window == Some(w);
@@ -200,11 +211,27 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                                 Err(e) => (Err(e), None, None),
                             }
                         }
-                        _ => (run_baseline(method, frames, &focal, gauge_truth.as_deref(), &options.baseline, &mut rng), None, None),
+                        _ => (
+                            run_baseline(
+                                method,
+                                frames,
+                                &focal,
+                                gauge_truth.as_deref(),
+                                &options.baseline,
+                                &mut rng,
+                            ),
+                            None,
+                            None,
+                        ),
                     };
                     let seconds = start.elapsed().as_secs_f64();
                     progress();
-                    WindowResult { result, seconds, volume_joints, trace }
+                    WindowResult {
+                        result,
+                        seconds,
+                        volume_joints,
+                        trace,
+                    }
                 })
                 .collect()
         })
@@ -223,13 +250,23 @@ pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Syn
 
 /// Evaluates methods on a scene and returns the traces kept (`options.trace_window`), by
 /// method name.
-pub fn evaluate_traced(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> (EvalReport, Vec<(String, Trace)>) {
+pub fn evaluate_traced(
+    scene: &Scene,
+    options: &EvalOptions,
+    progress: &(dyn Fn() + Sync),
+) -> (EvalReport, Vec<(String, Trace)>) {
     let mut results = run_methods(scene, options, progress);
     let traces = options
         .methods
         .iter()
         .zip(results.iter_mut())
-        .flat_map(|(m, per_window)| per_window.iter_mut().filter_map(|w| w.trace.take()).map(|t| (m.name().to_string(), t)).collect::<Vec<_>>())
+        .flat_map(|(m, per_window)| {
+            per_window
+                .iter_mut()
+                .filter_map(|w| w.trace.take())
+                .map(|t| (m.name().to_string(), t))
+                .collect::<Vec<_>>()
+        })
         .collect();
     let ranges = windows(scene.frames.len(), options.window);
     let truth = scene

@@ -6,9 +6,9 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use triscope::estimate::bundle::Robust;
-use triscope::estimate::{BaselineOptions, Method};
 use triscope::estimate::probtri::likelihood::LikelihoodKind;
-use triscope::estimate::probtri::{Init, ProposalKind, PtOptions, Strategy};
+use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
+use triscope::estimate::{BaselineOptions, Method};
 use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
@@ -100,6 +100,9 @@ struct EvalArgs {
     /// PT: likelihood of `pt` (`pt-points` always uses `points`).
     #[arg(long, value_enum, default_value_t = LikelihoodKind::Product)]
     likelihood: LikelihoodKind,
+    /// PT: answer with the posterior mean or the most likely hypothesis.
+    #[arg(long, value_enum, default_value_t = Output::Mean)]
+    output: Output,
     /// PT: proposal family after the first iteration.
     #[arg(long, value_enum, default_value_t = ProposalKind::Independent)]
     proposal: ProposalKind,
@@ -204,15 +207,29 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         args.methods.clone()
     };
     if args.samples < 8 || args.iterations < 1 {
-        return Err(format!("--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})", args.samples, args.iterations));
+        return Err(format!(
+            "--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})",
+            args.samples, args.iterations
+        ));
     }
-    let mut pt = PtOptions { samples: args.samples, iterations: args.iterations, init: args.init, strategy: args.strategy, proposal: args.proposal, ..Default::default() };
+    let mut pt = PtOptions {
+        samples: args.samples,
+        iterations: args.iterations,
+        init: args.init,
+        strategy: args.strategy,
+        proposal: args.proposal,
+        output: args.output,
+        ..Default::default()
+    };
     pt.likelihood.kind = args.likelihood;
     let options = EvalOptions {
         methods,
         window: args.window,
         seed: args.scene.seed,
-        baseline: BaselineOptions { robust: args.robust, ..Default::default() },
+        baseline: BaselineOptions {
+            robust: args.robust,
+            ..Default::default()
+        },
         pt,
         trace_window: args.trace.as_ref().map(|_| args.trace_window),
     };
@@ -223,7 +240,10 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     );
     let (report, traces) = evaluate_traced(&scene, &options, &|| bar.inc(1));
     if let Some(path) = &args.trace {
-        let traces: Vec<serde_json::Value> = traces.into_iter().map(|(method, trace)| serde_json::json!({"method": method, "window": args.trace_window, "trace": trace})).collect();
+        let traces: Vec<serde_json::Value> = traces
+            .into_iter()
+            .map(|(method, trace)| serde_json::json!({"method": method, "window": args.trace_window, "trace": trace}))
+            .collect();
         let text = serde_json::to_string(&traces).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("{}: cannot write the trace: {e}", path.display()))?;
         eprintln!("trace written to {}", path.display());

@@ -37,11 +37,18 @@ pub enum DistributionRecord {
     /// The initial mixture: `local_fraction` around the closed-form estimate, the rest from
     /// the broad prior.
     /// (`local` holds one component per scale.)
-    Initial { local_fraction: f64, local: Option<Vec<Vec<IndependentCamera>>>, broad: Vec<IndependentCamera> },
+    Initial {
+        local_fraction: f64,
+        local: Option<Vec<Vec<IndependentCamera>>>,
+        broad: Vec<IndependentCamera>,
+    },
     /// Independent ACG / Student-t per non-reference camera.
     Independent { cameras: Vec<IndependentCamera> },
     /// A joint Gaussian on the tangent space of all K−1 poses at `center`.
-    Coupled { center: Vec<Isometry3<f64>>, covariance_eigenvalues: Vec<f64> },
+    Coupled {
+        center: Vec<Isometry3<f64>>,
+        covariance_eigenvalues: Vec<f64>,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -224,7 +224,9 @@ pub fn run_baseline(
                 options,
             ))
         }
-        Method::Pt | Method::PtPoints => unreachable!("Probabilistic Triangulation runs through probtri::run_pt, not run_baseline"),
+        Method::Pt | Method::PtPoints => {
+            unreachable!("Probabilistic Triangulation runs through probtri::run_pt, not run_baseline")
+        }
         Method::BaGt => {
             let truth = truth.ok_or(EstimateError::NeedsGroundTruth { method: method.name() })?;
             let joints = triangulate_frames(frames, truth);

@@ -98,12 +98,19 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
 
 /// Eight-point on all correspondences, iteratively re-weighted: each pass multiplies the
 /// confidence weights by `1 / (1 + (d / scale)²)` of the previous solution's Sampson distance.
-pub fn eight_point_irls(correspondences: &[Correspondence], scale: f64, passes: usize) -> Result<Matrix3<f64>, GeometryError> {
+pub fn eight_point_irls(
+    correspondences: &[Correspondence],
+    scale: f64,
+    passes: usize,
+) -> Result<Matrix3<f64>, GeometryError> {
     let mut e = eight_point(correspondences)?;
     for _ in 0..passes {
         let reweighted: Vec<Correspondence> = correspondences
             .iter()
-            .map(|c| Correspondence { weight: c.weight / (1.0 + (sampson_distance(&e, c) / scale).powi(2)), ..*c })
+            .map(|c| Correspondence {
+                weight: c.weight / (1.0 + (sampson_distance(&e, c) / scale).powi(2)),
+                ..*c
+            })
             .collect();
         match eight_point(&reweighted) {
             Ok(next) => e = next,
@@ -403,7 +410,10 @@ pub fn relative_pose_ransac(
         let e = if iteration == 1 {
             eight_point_irls(&usable, options.threshold, 10)
         } else {
-            let picked: Vec<Correspondence> = sample(rng, n, options.sample_size.clamp(8, n)).into_iter().map(|i| usable[i]).collect();
+            let picked: Vec<Correspondence> = sample(rng, n, options.sample_size.clamp(8, n))
+                .into_iter()
+                .map(|i| usable[i])
+                .collect();
             eight_point(&picked)
         };
         let Ok(e) = e else {

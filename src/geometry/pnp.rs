@@ -194,14 +194,23 @@ pub fn refine_pose(pose: &Isometry3<f64>, points: &[PointCorrespondence], iterat
 }
 
 /// [`refine_pose`] with Cauchy re-weighting (scale in normalised units), `passes` times.
-pub fn refine_pose_robust(pose: &Isometry3<f64>, points: &[PointCorrespondence], scale: f64, passes: usize) -> Isometry3<f64> {
+pub fn refine_pose_robust(
+    pose: &Isometry3<f64>,
+    points: &[PointCorrespondence],
+    scale: f64,
+    passes: usize,
+) -> Isometry3<f64> {
     let mut pose = refine_pose(pose, points, 20);
     for _ in 0..passes {
         let reweighted: Vec<PointCorrespondence> = points
             .iter()
             .map(|c| {
                 let e = reprojection_error(&pose, c);
-                let w = if e.is_finite() { c.weight / (1.0 + (e / scale).powi(2)) } else { 0.0 };
+                let w = if e.is_finite() {
+                    c.weight / (1.0 + (e / scale).powi(2))
+                } else {
+                    0.0
+                };
                 PointCorrespondence { weight: w, ..*c }
             })
             .collect();

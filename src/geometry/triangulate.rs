@@ -61,7 +61,7 @@ fn solve(ata: Matrix4<f64>, views: &[RayObservation]) -> Option<TriangulatedPoin
     let a: Matrix3<f64> = ata.fixed_view::<3, 3>(0, 0).into_owned();
     let b: Vector3<f64> = -ata.fixed_view::<3, 1>(0, 3).into_owned();
     let scale = a.trace();
-    if !(scale > 0.0) || a.determinant() <= 1e-15 * scale * scale * scale {
+    if scale.is_nan() || scale <= 0.0 || a.determinant() <= 1e-15 * scale * scale * scale {
         return None;
     }
     let point = Point3::from(a.cholesky()?.solve(&b));

@@ -72,12 +72,17 @@ impl AngularCentralGaussian {
     fn prepare(&mut self) {
         let eig = SymmetricEigen::new(self.lambda);
         let det: f64 = eig.eigenvalues.iter().product();
-        let inverse = eig.eigenvectors * Matrix4::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v)) * eig.eigenvectors.transpose();
-        let chol = Cholesky::new(self.lambda).map(|c| c.l()).unwrap_or_else(|| {
-            eig.eigenvectors * Matrix4::from_diagonal(&eig.eigenvalues.map(|v| v.max(0.0).sqrt()))
-        });
+        let inverse =
+            eig.eigenvectors * Matrix4::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v)) * eig.eigenvectors.transpose();
+        let chol = Cholesky::new(self.lambda)
+            .map(|c| c.l())
+            .unwrap_or_else(|| eig.eigenvectors * Matrix4::from_diagonal(&eig.eigenvalues.map(|v| v.max(0.0).sqrt())));
         let log_norm = -(2.0 * std::f64::consts::PI * std::f64::consts::PI).ln() - 0.5 * det.ln();
-        self.cache = Some(AcgCache { inverse, chol, log_norm });
+        self.cache = Some(AcgCache {
+            inverse,
+            chol,
+            log_norm,
+        });
     }
 
     fn cache(&self) -> &AcgCache {
@@ -101,7 +106,7 @@ impl AngularCentralGaussian {
     pub fn fit(samples: &[UnitQuaternion<f64>], weights: &[f64], floor: f64, start: &Self) -> Self {
         let total: f64 = weights.iter().sum();
         let mut lambda = start.lambda;
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return start.clone();
         }
         for _ in 0..30 {
@@ -133,7 +138,12 @@ impl AngularCentralGaussian {
     /// The principal axis of `Λ`: the distribution's mode.
     pub fn mode(&self) -> UnitQuaternion<f64> {
         let eig = SymmetricEigen::new(self.lambda);
-        let (i, _) = eig.eigenvalues.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("4 eigenvalues");
+        let (i, _) = eig
+            .eigenvalues
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .expect("4 eigenvalues");
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(eig.eigenvectors.column(i).into_owned()))
     }
 
@@ -174,12 +184,19 @@ pub struct StudentT {
 impl StudentT {
     pub fn new(mean: Vector3<f64>, scale: Matrix3<f64>) -> Self {
         let sym = (scale + scale.transpose()) * 0.5;
-        let chol = Cholesky::new(sym).map(|c| c.l()).unwrap_or_else(|| Matrix3::identity() * 1e-6);
+        let chol = Cholesky::new(sym)
+            .map(|c| c.l())
+            .unwrap_or_else(|| Matrix3::identity() * 1e-6);
         let inverse = sym.try_inverse().unwrap_or_else(Matrix3::identity);
         let det = sym.determinant().max(1e-300);
         let ln_gamma = statrs::function::gamma::ln_gamma;
-        let log_norm = ln_gamma((NU + 3.0) / 2.0) - ln_gamma(NU / 2.0) - 1.5 * (NU * std::f64::consts::PI).ln() - 0.5 * det.ln();
-        Self { mean, scale: sym, cache: Some((chol, inverse, log_norm)) }
+        let log_norm =
+            ln_gamma((NU + 3.0) / 2.0) - ln_gamma(NU / 2.0) - 1.5 * (NU * std::f64::consts::PI).ln() - 0.5 * det.ln();
+        Self {
+            mean,
+            scale: sym,
+            cache: Some((chol, inverse, log_norm)),
+        }
     }
 
     pub fn isotropic(mean: Vector3<f64>, sigma: f64) -> Self {
@@ -254,7 +271,7 @@ impl StudentT {
     /// Weighted EM refit (fixed ν); scale eigenvalues floored at `floor²`.
     pub fn fit(samples: &[Vector3<f64>], weights: &[f64], floor: f64, start: &Self) -> Self {
         let total: f64 = weights.iter().sum();
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return start.clone();
         }
         let mut current = start.clone();
@@ -308,10 +325,13 @@ mod tests {
         let uniform = AngularCentralGaussian::uniform();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let n = 200_000;
-        let mean: f64 = (0..n).map(|_| {
-            let q = uniform.sample(&mut rng);
-            (acg.log_density(&q) - uniform.log_density(&q)).exp()
-        }).sum::<f64>() / n as f64;
+        let mean: f64 = (0..n)
+            .map(|_| {
+                let q = uniform.sample(&mut rng);
+                (acg.log_density(&q) - uniform.log_density(&q)).exp()
+            })
+            .sum::<f64>()
+            / n as f64;
         assert!((mean - 1.0).abs() < 0.02, "{mean}");
     }
 
@@ -323,7 +343,12 @@ mod tests {
         let weights = vec![1.0; samples.len()];
         let fit = AngularCentralGaussian::fit(&samples, &weights, 1e-9, &AngularCentralGaussian::uniform());
         let scaled = truth.lambda * (4.0 / truth.lambda.trace());
-        assert!((fit.lambda - scaled).norm() < 0.05 * scaled.norm(), "{:?} vs {:?}", fit.lambda, scaled);
+        assert!(
+            (fit.lambda - scaled).norm() < 0.05 * scaled.norm(),
+            "{:?} vs {:?}",
+            fit.lambda,
+            scaled
+        );
     }
 
     #[test]
@@ -348,7 +373,12 @@ mod tests {
         angles.sort_by(f64::total_cmp);
         reference.sort_by(f64::total_cmp);
         let (a, b) = (angles[n / 2], reference[n / 2]);
-        assert!((a - b).abs() < 0.03 * b, "median {}° vs {}°", a.to_degrees(), b.to_degrees());
+        assert!(
+            (a - b).abs() < 0.03 * b,
+            "median {}° vs {}°",
+            a.to_degrees(),
+            b.to_degrees()
+        );
         assert!(acg.mode().angle_to(&mean) < 1e-9);
     }
 
@@ -361,19 +391,42 @@ mod tests {
         // ν = 3: covariance = Σ ν/(ν−2) = 3Σ.
         let mean = samples.iter().sum::<Vector3<f64>>() / samples.len() as f64;
         assert!((mean - truth.mean).norm() < 0.03, "{mean:?}");
-        let fit = StudentT::fit(&samples, &vec![1.0; samples.len()], 1e-6, &StudentT::isotropic(Vector3::zeros(), 1.0));
-        assert!((fit.mean - truth.mean).norm() < 0.02 && (fit.scale - scale).norm() < 0.03, "{:?}", fit);
+        let fit = StudentT::fit(
+            &samples,
+            &vec![1.0; samples.len()],
+            1e-6,
+            &StudentT::isotropic(Vector3::zeros(), 1.0),
+        );
+        assert!(
+            (fit.mean - truth.mean).norm() < 0.02 && (fit.scale - scale).norm() < 0.03,
+            "{:?}",
+            fit
+        );
         // The density integrates to one (importance sampling from itself vs a wide Gaussian box).
         let wide = StudentT::isotropic(truth.mean, 2.0);
         let n = 100_000;
-        let integral: f64 = (0..n).map(|_| { let t = wide.sample(&mut rng); (truth.log_density(&t) - wide.log_density(&t)).exp() }).sum::<f64>() / n as f64;
+        let integral: f64 = (0..n)
+            .map(|_| {
+                let t = wide.sample(&mut rng);
+                (truth.log_density(&t) - wide.log_density(&t)).exp()
+            })
+            .sum::<f64>()
+            / n as f64;
         assert!((integral - 1.0).abs() < 0.02, "{integral}");
     }
 
     #[test]
     fn closed_form_direction_density_matches_quadrature() {
-        let t = StudentT::new(Vector3::new(0.8, 0.3, -0.2), Matrix3::new(0.2, 0.05, 0.0, 0.05, 0.1, 0.02, 0.0, 0.02, 0.3));
-        for d in [Vector3::new(1.0, 0.2, 0.0), Vector3::new(-0.3, 1.0, 0.4), Vector3::new(-1.0, -0.2, 0.1), Vector3::new(0.0, 0.0, 1.0)] {
+        let t = StudentT::new(
+            Vector3::new(0.8, 0.3, -0.2),
+            Matrix3::new(0.2, 0.05, 0.0, 0.05, 0.1, 0.02, 0.0, 0.02, 0.3),
+        );
+        for d in [
+            Vector3::new(1.0, 0.2, 0.0),
+            Vector3::new(-0.3, 1.0, 0.4),
+            Vector3::new(-1.0, -0.2, 0.1),
+            Vector3::new(0.0, 0.0, 1.0),
+        ] {
             let d = d.normalize();
             let (a, b) = (t.log_direction_density(&d), t.log_direction_density_quadrature(&d));
             assert!((a - b).abs() < 1e-4, "{d:?}: {a} vs {b}");
@@ -386,7 +439,16 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let t = StudentT::isotropic(Vector3::new(0.8, 0.3, 0.1), 0.4);
         let n = 50_000;
-        let mean: f64 = (0..n).map(|_| { let d = t.sample(&mut rng).normalize(); (-t.log_direction_density(&d)).exp() }).sum::<f64>() / n as f64;
-        assert!((mean - 4.0 * std::f64::consts::PI).abs() < 0.05 * 4.0 * std::f64::consts::PI, "{mean}");
+        let mean: f64 = (0..n)
+            .map(|_| {
+                let d = t.sample(&mut rng).normalize();
+                (-t.log_direction_density(&d)).exp()
+            })
+            .sum::<f64>()
+            / n as f64;
+        assert!(
+            (mean - 4.0 * std::f64::consts::PI).abs() < 0.05 * 4.0 * std::f64::consts::PI,
+            "{mean}"
+        );
     }
 }

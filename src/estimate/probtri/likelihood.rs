@@ -52,7 +52,14 @@ pub struct LikelihoodOptions {
 
 impl Default for LikelihoodOptions {
     fn default() -> Self {
-        Self { kind: LikelihoodKind::Product, epsilon: 0.01, cube_points: 6, cube_fraction: 0.2, robust_scale_px: 10.0, heatmap: HeatmapOptions::default() }
+        Self {
+            kind: LikelihoodKind::Product,
+            epsilon: 0.01,
+            cube_points: 6,
+            cube_fraction: 0.2,
+            robust_scale_px: 10.0,
+            heatmap: HeatmapOptions::default(),
+        }
     }
 }
 
@@ -81,7 +88,10 @@ impl ViewHeatmaps {
         // cell = (p0 + J (n − n0) − offset) / s
         let c0 = (p0 - px * n0.x - py * n0.y - mapping.offset) / s;
         let a = [px.x / s, py.x / s, c0.x, px.y / s, py.y / s, c0.y];
-        Self { maps, cell_from_normalized: a.map(|v| v as f32) }
+        Self {
+            maps,
+            cell_from_normalized: a.map(|v| v as f32),
+        }
     }
 
     /// Bilinear value of joint `j` at normalised coordinates `(x, y)`; 0 off the grid.
@@ -104,11 +114,14 @@ impl ViewHeatmaps {
     }
 }
 
+/// A view's joints: normalised point and confidence.
+pub type ViewObservations = [Option<(Vector2<f64>, f64)>; JOINT_COUNT];
+
 /// One frame's evidence, prepared once per window.
 #[derive(Clone, Debug)]
 pub struct FrameEvidence {
     /// `observations[k][j]`: normalised point and confidence.
-    pub observations: Vec<[Option<(Vector2<f64>, f64)>; JOINT_COUNT]>,
+    pub observations: Vec<ViewObservations>,
     pub heatmaps: Vec<Option<ViewHeatmaps>>,
 }
 
@@ -123,14 +136,23 @@ pub struct Evidence {
 impl Evidence {
     /// Prepares a window; heatmaps are rendered from the keypoints unless `heatmaps` is given
     /// (`heatmaps[f][k]`, from a user's network).
-    pub fn new(frames: &[Frame], cameras: &[Camera], options: &LikelihoodOptions, heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>) -> Self {
+    pub fn new(
+        frames: &[Frame],
+        cameras: &[Camera],
+        options: &LikelihoodOptions,
+        heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    ) -> Self {
         let needs_maps = !matches!(options.kind, LikelihoodKind::Points);
         let mean_focal = cameras.iter().map(|c| c.intrinsics.mean_focal()).sum::<f64>() / cameras.len() as f64;
         let frames = frames
             .iter()
             .enumerate()
             .map(|(f, frame)| FrameEvidence {
-                observations: frame.views.iter().map(|v| v.map(|o| o.map(|o| (o.normalized, o.confidence)))).collect(),
+                observations: frame
+                    .views
+                    .iter()
+                    .map(|v| v.map(|o| o.map(|o| (o.normalized, o.confidence))))
+                    .collect(),
                 heatmaps: frame
                     .views
                     .iter()
@@ -149,19 +171,33 @@ impl Evidence {
                     .collect(),
             })
             .collect();
-        Self { frames, cameras: cameras.len(), robust_scale: options.robust_scale_px / mean_focal }
+        Self {
+            frames,
+            cameras: cameras.len(),
+            robust_scale: options.robust_scale_px / mean_focal,
+        }
     }
 }
 
 /// Robust triangulation of every joint of a frame; `None` where fewer than two views see it.
 /// The second value says whether the joint is in front of every camera that sees it.
-pub fn triangulate_frame(frame: &FrameEvidence, poses: &[Isometry3<f64>], robust_scale: f64) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
+pub fn triangulate_frame(
+    frame: &FrameEvidence,
+    poses: &[Isometry3<f64>],
+    robust_scale: f64,
+) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
     std::array::from_fn(|j| {
         let rays: Vec<RayObservation> = frame
             .observations
             .iter()
             .zip(poses)
-            .filter_map(|(obs, pose)| obs[j].map(|(n, c)| RayObservation { camera_from_world: pose, normalized: n, weight: c }))
+            .filter_map(|(obs, pose)| {
+                obs[j].map(|(n, c)| RayObservation {
+                    camera_from_world: pose,
+                    normalized: n,
+                    weight: c,
+                })
+            })
             .collect();
         let t = triangulate_robust(&rays, robust_scale, 3)?;
         Some((t.point, t.min_depth > 0.0))
@@ -182,7 +218,11 @@ impl ViewF32 {
         let m = m.matrix();
         let t = pose.translation.vector;
         Self {
-            r: [[m[(0, 0)] as f32, m[(0, 1)] as f32, m[(0, 2)] as f32], [m[(1, 0)] as f32, m[(1, 1)] as f32, m[(1, 2)] as f32], [m[(2, 0)] as f32, m[(2, 1)] as f32, m[(2, 2)] as f32]],
+            r: [
+                [m[(0, 0)] as f32, m[(0, 1)] as f32, m[(0, 2)] as f32],
+                [m[(1, 0)] as f32, m[(1, 1)] as f32, m[(1, 2)] as f32],
+                [m[(2, 0)] as f32, m[(2, 1)] as f32, m[(2, 2)] as f32],
+            ],
             t: [t.x as f32, t.y as f32, t.z as f32],
         }
     }
@@ -200,13 +240,22 @@ impl ViewF32 {
     #[inline(always)]
     fn rotate(&self, d: [f32; 3]) -> [f32; 3] {
         let r = &self.r;
-        [r[0][0] * d[0] + r[0][1] * d[1] + r[0][2] * d[2], r[1][0] * d[0] + r[1][1] * d[1] + r[1][2] * d[2], r[2][0] * d[0] + r[2][1] * d[1] + r[2][2] * d[2]]
+        [
+            r[0][0] * d[0] + r[0][1] * d[1] + r[0][2] * d[2],
+            r[1][0] * d[0] + r[1][1] * d[1] + r[1][2] * d[2],
+            r[2][0] * d[0] + r[2][1] * d[1] + r[2][2] * d[2],
+        ]
     }
 }
 
 /// Body height under a hypothesis: the largest distance between two triangulated joints.
 fn body_height(joints: &[Option<(Point3<f64>, bool)>; JOINT_COUNT]) -> f64 {
-    let points: Vec<Point3<f64>> = joints.iter().flatten().filter(|(_, front)| *front).map(|(p, _)| *p).collect();
+    let points: Vec<Point3<f64>> = joints
+        .iter()
+        .flatten()
+        .filter(|(_, front)| *front)
+        .map(|(p, _)| *p)
+        .collect();
     let mut best: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
         for b in &points[i + 1..] {
@@ -228,11 +277,24 @@ fn for_each_cube_point(
 ) {
     let half = side / 2.0;
     let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
-    let corner = [(centre.x - half) as f32, (centre.y - half) as f32, (centre.z - half) as f32];
+    let corner = [
+        (centre.x - half) as f32,
+        (centre.y - half) as f32,
+        (centre.z - half) as f32,
+    ];
     let s = step as f32;
-    let prepared: Vec<([f32; 3], [f32; 3], [f32; 3], [f32; 3])> = views
+    // Per view: camera coordinates of the corner and of one step along a, b, c.
+    type Steps = ([f32; 3], [f32; 3], [f32; 3], [f32; 3]);
+    let prepared: Vec<Steps> = views
         .iter()
-        .map(|(v, _)| (v.apply(corner), v.rotate([s, 0.0, 0.0]), v.rotate([0.0, s, 0.0]), v.rotate([0.0, 0.0, s])))
+        .map(|(v, _)| {
+            (
+                v.apply(corner),
+                v.rotate([s, 0.0, 0.0]),
+                v.rotate([0.0, s, 0.0]),
+                v.rotate([0.0, 0.0, s]),
+            )
+        })
         .collect();
     let mut values = vec![0f32; views.len()];
     for a in 0..n {
@@ -256,6 +318,100 @@ fn for_each_cube_point(
     }
 }
 
+/// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. Per cube line
+/// (fixed a, b) every view's camera coordinates advance by a constant step, so each point
+/// costs three additions, a division and a bilinear read per view.
+fn cube_product(
+    views: &[(ViewF32, &ViewHeatmaps)],
+    j: usize,
+    centre: Point3<f64>,
+    side: f64,
+    n: usize,
+    eps: f32,
+) -> f64 {
+    let half = side / 2.0;
+    let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
+    let corner = [
+        (centre.x - half) as f32,
+        (centre.y - half) as f32,
+        (centre.z - half) as f32,
+    ];
+    let s = step as f32;
+    // Camera coordinates composed with the affine map to heatmap cells: (cx·w, cy·w, w).
+    let to_cells = |m: &[f32; 6], p: [f32; 3]| {
+        [
+            m[0] * p[0] + m[1] * p[1] + m[2] * p[2],
+            m[3] * p[0] + m[4] * p[1] + m[5] * p[2],
+            p[2],
+        ]
+    };
+    struct Prepared<'a> {
+        base: [f32; 3],
+        da: [f32; 3],
+        db: [f32; 3],
+        dc: [f32; 3],
+        map: &'a [f32],
+        width: usize,
+        max_x: f32,
+        max_y: f32,
+    }
+    let prepared: Vec<Prepared> = views
+        .iter()
+        .map(|(v, maps)| {
+            let m = &maps.cell_from_normalized;
+            let (w, h) = (maps.maps.width, maps.maps.height);
+            Prepared {
+                base: to_cells(m, v.apply(corner)),
+                da: to_cells(m, v.rotate([s, 0.0, 0.0])),
+                db: to_cells(m, v.rotate([0.0, s, 0.0])),
+                dc: to_cells(m, v.rotate([0.0, 0.0, s])),
+                map: maps.maps.joint(j),
+                width: w,
+                max_x: (w - 1) as f32,
+                max_y: (h - 1) as f32,
+            }
+        })
+        .collect();
+    let one_minus = 1.0 - eps;
+    let mut line = vec![1f32; n];
+    let mut sum = 0f64;
+    for a in 0..n {
+        for b in 0..n {
+            line.iter_mut().for_each(|v| *v = 1.0);
+            for v in &prepared {
+                let (af, bf) = (a as f32, b as f32);
+                let mut p = [
+                    v.base[0] + af * v.da[0] + bf * v.db[0],
+                    v.base[1] + af * v.da[1] + bf * v.db[1],
+                    v.base[2] + af * v.da[2] + bf * v.db[2],
+                ];
+                for value in line.iter_mut() {
+                    let mut h = 0.0;
+                    if p[2] > 1e-6 {
+                        let inv = 1.0 / p[2];
+                        let (cx, cy) = (p[0] * inv, p[1] * inv);
+                        if cx >= 0.0 && cy >= 0.0 && cx < v.max_x && cy < v.max_y {
+                            let (x0, y0) = (cx as usize, cy as usize);
+                            let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+                            let i = y0 * v.width + x0;
+                            let (t0, t1, b0, b1) = (v.map[i], v.map[i + 1], v.map[i + v.width], v.map[i + v.width + 1]);
+                            let top = t0 + (t1 - t0) * fx;
+                            let bottom = b0 + (b1 - b0) * fx;
+                            h = top + (bottom - top) * fy;
+                        }
+                    }
+                    *value *= eps + one_minus * h;
+                    p[0] += v.dc[0];
+                    p[1] += v.dc[1];
+                    p[2] += v.dc[2];
+                }
+            }
+            sum += line.iter().map(|&v| v as f64).sum::<f64>();
+        }
+    }
+    sum / (n * n * n) as f64
+}
+
 /// Log-likelihood of a hypothesis (`poses[0]` is camera 0 = identity); `−∞` if masked.
 pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &LikelihoodOptions) -> f64 {
     let eps = options.epsilon as f32;
@@ -277,7 +433,9 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
             _ => 0.0,
         };
         for (j, joint) in joints.iter().enumerate() {
-            let observing: Vec<usize> = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some()).collect();
+            let observing: Vec<usize> = (0..evidence.cameras)
+                .filter(|&k| frame.observations[k][j].is_some())
+                .collect();
             let Some((point, front)) = joint else { continue };
             if !front {
                 // A joint behind a camera: the floor in every view that sees it.
@@ -294,7 +452,11 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
                     for &k in &observing {
                         let (n, c) = frame.observations[k][j].expect("observing views have the joint");
                         let p = poses[k] * point;
-                        let e2 = if p.z > 0.0 { (Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared() } else { 1e4 * s2 };
+                        let e2 = if p.z > 0.0 {
+                            (Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared()
+                        } else {
+                            1e4 * s2
+                        };
                         total -= c * (1.0 + e2 / s2).ln();
                     }
                 }
@@ -302,14 +464,28 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
                     for &k in &observing {
                         let Some(maps) = &frame.heatmaps[k] else { continue };
                         let p = poses[k] * point;
-                        let v = if p.z > 0.0 { maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32) } else { 0.0 };
+                        let v = if p.z > 0.0 {
+                            maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
+                        } else {
+                            0.0
+                        };
                         total += (eps + (1.0 - eps) * v).ln() as f64;
                     }
                 }
                 LikelihoodKind::Product | LikelihoodKind::Paper => {
                     let views: Vec<(ViewF32, &ViewHeatmaps)> = observing
                         .iter()
-                        .filter_map(|&k| frame.heatmaps[k].as_ref().map(|m| (ViewF32 { r: views_f32[k].r, t: views_f32[k].t }, m)))
+                        .filter_map(|&k| {
+                            frame.heatmaps[k].as_ref().map(|m| {
+                                (
+                                    ViewF32 {
+                                        r: views_f32[k].r,
+                                        t: views_f32[k].t,
+                                    },
+                                    m,
+                                )
+                            })
+                        })
                         .collect();
                     if views.is_empty() {
                         continue;
@@ -317,15 +493,7 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
                     let side = options.cube_fraction * height.max(1e-6);
                     let n = options.cube_points.max(1);
                     if options.kind == LikelihoodKind::Product {
-                        let mut sum = 0f64;
-                        for_each_cube_point(&views, j, *point, side, n, |values| {
-                            let mut product = 1f32;
-                            for &v in values {
-                                product *= eps + (1.0 - eps) * v;
-                            }
-                            sum += product as f64;
-                        });
-                        total += (sum / (n * n * n) as f64).max(1e-300).ln();
+                        total += cube_product(&views, j, *point, side, n, eps).max(1e-300).ln();
                     } else {
                         let mut f = vec![0f64; views.len()];
                         for_each_cube_point(&views, j, *point, side, n, |values| {

@@ -6,4 +6,4 @@ pub mod proposal;
 pub mod sampler;
 pub mod volume;
 
-pub use sampler::{run_pt, run_pt_from, Init, ProposalKind, PtOptions, PtResult, Strategy};
+pub use sampler::{run_pt, run_pt_from, Init, Output, ProposalKind, PtOptions, PtResult, Strategy};

@@ -49,7 +49,11 @@ pub enum Proposal {
     Independent(Vec<CameraProposal>),
     /// `local_fraction` split equally over the `local` components (several scales around
     /// the closed-form estimate), the rest from `broad`.
-    Mixture { local_fraction: f64, local: Option<Vec<Vec<CameraProposal>>>, broad: Vec<CameraProposal> },
+    Mixture {
+        local_fraction: f64,
+        local: Option<Vec<Vec<CameraProposal>>>,
+        broad: Vec<CameraProposal>,
+    },
     Coupled(Coupled),
 }
 
@@ -80,7 +84,12 @@ fn log_density_independent(cameras: &[CameraProposal], y: &Hypothesis) -> f64 {
         .map(|(i, c)| {
             let pose = &y[i + 1];
             let t = pose.translation.vector;
-            c.rotation.log_density(&pose.rotation) + if i == 0 { c.translation.log_direction_density(&t.normalize()) } else { c.translation.log_density(&t) }
+            c.rotation.log_density(&pose.rotation)
+                + if i == 0 {
+                    c.translation.log_direction_density(&t.normalize())
+                } else {
+                    c.translation.log_density(&t)
+                }
         })
         .sum()
 }
@@ -103,12 +112,22 @@ impl Coupled {
         let sym = (&covariance + covariance.transpose()) * 0.5;
         let eig = sym.clone().symmetric_eigen();
         let eigenvalues: Vec<f64> = eig.eigenvalues.iter().copied().collect();
-        let chol = Cholesky::new(sym.clone()).map(|c| c.l()).unwrap_or_else(|| DMatrix::identity(d, d) * 1e-3);
+        let chol = Cholesky::new(sym.clone())
+            .map(|c| c.l())
+            .unwrap_or_else(|| DMatrix::identity(d, d) * 1e-3);
         let inverse = sym.try_inverse().unwrap_or_else(|| DMatrix::identity(d, d));
         let log_det: f64 = eigenvalues.iter().map(|v| v.max(1e-300).ln()).sum();
         let log_norm = -0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det);
         let basis = tangent_basis(&center[1].translation.vector);
-        Self { center, basis, mean, chol, inverse, log_norm, eigenvalues }
+        Self {
+            center,
+            basis,
+            mean,
+            chol,
+            inverse,
+            log_norm,
+            eigenvalues,
+        }
     }
 
     fn retract(&self, delta: &DVector<f64>) -> Hypothesis {
@@ -139,17 +158,20 @@ impl Coupled {
         let mut delta = DVector::zeros(self.mean.len());
         let mut log_jacobian = 0.0;
         let mut o = 0;
-        for k in 1..self.center.len() {
-            let c = &self.center[k];
-            let omega = (y[k].rotation * c.rotation.inverse()).scaled_axis();
+        for (k, (c, yk)) in self.center.iter().zip(y).enumerate().skip(1) {
+            let omega = (yk.rotation * c.rotation.inverse()).scaled_axis();
             let theta = omega.norm();
             // p_S3 = p_ω · 2θ²/(1 − cos θ); at θ → 0 the factor tends to 4.
-            log_jacobian += if theta > 1e-6 { (2.0 * theta * theta / (1.0 - theta.cos())).ln() } else { 4f64.ln() };
+            log_jacobian += if theta > 1e-6 {
+                (2.0 * theta * theta / (1.0 - theta.cos())).ln()
+            } else {
+                4f64.ln()
+            };
             delta.fixed_rows_mut::<3>(o).copy_from(&omega);
             o += 3;
             if k == 1 {
                 let tc = c.translation.vector.normalize();
-                let d = y[k].translation.vector.normalize();
+                let d = yk.translation.vector.normalize();
                 let along = d.dot(&tc);
                 if along <= 1e-9 {
                     return None;
@@ -161,7 +183,7 @@ impl Coupled {
                 delta[o + 1] = b;
                 o += 2;
             } else {
-                let dt = y[k].translation.vector - c.translation.vector;
+                let dt = yk.translation.vector - c.translation.vector;
                 delta.fixed_rows_mut::<3>(o).copy_from(&dt);
                 o += 3;
             }
@@ -170,7 +192,9 @@ impl Coupled {
     }
 
     fn log_density(&self, y: &Hypothesis) -> f64 {
-        let Some((delta, log_jacobian)) = self.local(y) else { return f64::NEG_INFINITY };
+        let Some((delta, log_jacobian)) = self.local(y) else {
+            return f64::NEG_INFINITY;
+        };
         let d = delta - &self.mean;
         self.log_norm - 0.5 * (d.transpose() * &self.inverse * &d)[0] + log_jacobian
     }
@@ -185,10 +209,19 @@ impl Coupled {
         let cameras = center.len();
         let d = Self::dimension(cameras);
         let at = Self::new(center.clone(), DVector::zeros(d), DMatrix::identity(d, d));
-        let local: Vec<(DVector<f64>, f64)> = samples.iter().zip(weights).filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w))).filter(|(_, w)| *w > 0.0).collect();
+        let local: Vec<(DVector<f64>, f64)> = samples
+            .iter()
+            .zip(weights)
+            .filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w)))
+            .filter(|(_, w)| *w > 0.0)
+            .collect();
         let total: f64 = local.iter().map(|(_, w)| w).sum();
-        if !(total > 0.0) {
-            return Self::new(center.clone(), DVector::zeros(d), DMatrix::identity(d, d) * floor * floor);
+        if total.is_nan() || total <= 0.0 {
+            return Self::new(
+                center.clone(),
+                DVector::zeros(d),
+                DMatrix::identity(d, d) * floor * floor,
+            );
         }
         let mean = local.iter().fold(DVector::zeros(d), |a, (x, w)| a + x * *w) / total;
         let new_center = at.retract(&mean);
@@ -214,7 +247,11 @@ impl Proposal {
     pub fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
         match self {
             Self::Independent(c) => sample_independent(c, rng),
-            Self::Mixture { local_fraction, local, broad } => {
+            Self::Mixture {
+                local_fraction,
+                local,
+                broad,
+            } => {
                 let u: f64 = rng.random();
                 match local {
                     Some(l) if u < *local_fraction && !l.is_empty() => {
@@ -231,10 +268,18 @@ impl Proposal {
     pub fn log_density(&self, y: &Hypothesis) -> f64 {
         match self {
             Self::Independent(c) => log_density_independent(c, y),
-            Self::Mixture { local_fraction, local, broad } => match local {
+            Self::Mixture {
+                local_fraction,
+                local,
+                broad,
+            } => match local {
                 Some(l) if *local_fraction > 0.0 && !l.is_empty() => {
                     let share = (local_fraction / l.len() as f64).ln();
-                    let mut total = if *local_fraction < 1.0 { (1.0 - local_fraction).ln() + log_density_independent(broad, y) } else { f64::NEG_INFINITY };
+                    let mut total = if *local_fraction < 1.0 {
+                        (1.0 - local_fraction).ln() + log_density_independent(broad, y)
+                    } else {
+                        f64::NEG_INFINITY
+                    };
                     for c in l {
                         total = log_sum_exp(total, share + log_density_independent(c, y));
                     }
@@ -262,12 +307,19 @@ impl Proposal {
         estimate
             .iter()
             .skip(1)
-            .map(|p| CameraProposal { rotation: AngularCentralGaussian::around(&p.rotation, rotation_sigma_rad), translation: StudentT::isotropic(p.translation.vector, translation_sigma) })
+            .map(|p| CameraProposal {
+                rotation: AngularCentralGaussian::around(&p.rotation, rotation_sigma_rad),
+                translation: StudentT::isotropic(p.translation.vector, translation_sigma),
+            })
             .collect()
     }
 
     /// Weighted refit of independent per-camera distributions, started from `previous`.
-    pub fn fit_independent(samples: &[Hypothesis], weights: &[f64], previous: &[CameraProposal]) -> Vec<CameraProposal> {
+    pub fn fit_independent(
+        samples: &[Hypothesis],
+        weights: &[f64],
+        previous: &[CameraProposal],
+    ) -> Vec<CameraProposal> {
         previous
             .iter()
             .enumerate()
@@ -284,13 +336,29 @@ impl Proposal {
     pub fn record(&self) -> DistributionRecord {
         let cams = |c: &[CameraProposal]| -> Vec<IndependentCamera> {
             c.iter()
-                .map(|c| IndependentCamera { acg_lambda: c.rotation.lambda, acg_eigenvalues: c.rotation.eigenvalues(), t_mean: c.translation.mean, t_scale: c.translation.scale })
+                .map(|c| IndependentCamera {
+                    acg_lambda: c.rotation.lambda,
+                    acg_eigenvalues: c.rotation.eigenvalues(),
+                    t_mean: c.translation.mean,
+                    t_scale: c.translation.scale,
+                })
                 .collect()
         };
         match self {
             Self::Independent(c) => DistributionRecord::Independent { cameras: cams(c) },
-            Self::Mixture { local_fraction, local, broad } => DistributionRecord::Initial { local_fraction: *local_fraction, local: local.as_ref().map(|l| l.iter().map(|c| cams(c)).collect()), broad: cams(broad) },
-            Self::Coupled(c) => DistributionRecord::Coupled { center: c.center.clone(), covariance_eigenvalues: c.eigenvalues.clone() },
+            Self::Mixture {
+                local_fraction,
+                local,
+                broad,
+            } => DistributionRecord::Initial {
+                local_fraction: *local_fraction,
+                local: local.as_ref().map(|l| l.iter().map(|c| cams(c)).collect()),
+                broad: cams(broad),
+            },
+            Self::Coupled(c) => DistributionRecord::Coupled {
+                center: c.center.clone(),
+                covariance_eigenvalues: c.eigenvalues.clone(),
+            },
         }
     }
 }
@@ -307,7 +375,11 @@ pub fn posterior_mean(samples: &[Hypothesis], weights: &[f64]) -> Hypothesis {
             }
             let rotations: Vec<UnitQuaternion<f64>> = samples.iter().map(|y| y[k].rotation).collect();
             let rotation = mean_rotation(&rotations, weights);
-            let mut t = samples.iter().zip(weights).fold(Vector3::zeros(), |a, (y, w)| a + y[k].translation.vector * *w) / total;
+            let mut t = samples
+                .iter()
+                .zip(weights)
+                .fold(Vector3::zeros(), |a, (y, w)| a + y[k].translation.vector * *w)
+                / total;
             if k == 1 {
                 t = t.normalize();
             }
@@ -325,15 +397,27 @@ mod tests {
     fn centre() -> Hypothesis {
         vec![
             Isometry3::identity(),
-            Isometry3::from_parts(Translation3::new(0.6, 0.0, 0.8), UnitQuaternion::from_euler_angles(0.1, 1.2, 0.0)),
-            Isometry3::from_parts(Translation3::new(-0.5, 0.2, 2.0), UnitQuaternion::from_euler_angles(-0.2, 2.5, 0.1)),
+            Isometry3::from_parts(
+                Translation3::new(0.6, 0.0, 0.8),
+                UnitQuaternion::from_euler_angles(0.1, 1.2, 0.0),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(-0.5, 0.2, 2.0),
+                UnitQuaternion::from_euler_angles(-0.2, 2.5, 0.1),
+            ),
         ]
     }
 
     /// `E_q[p(y)/q(y)] = 1` for any normalised densities p, q with supp p ⊆ supp q: checks that
     /// two proposals' densities live on the same base measure and are normalised.
     fn ratio_mean(p: &Proposal, q: &Proposal, n: usize, rng: &mut ChaCha8Rng) -> f64 {
-        (0..n).map(|_| { let y = q.sample(rng); (p.log_density(&y) - q.log_density(&y)).exp() }).sum::<f64>() / n as f64
+        (0..n)
+            .map(|_| {
+                let y = q.sample(rng);
+                (p.log_density(&y) - q.log_density(&y)).exp()
+            })
+            .sum::<f64>()
+            / n as f64
     }
 
     #[test]
@@ -344,11 +428,19 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let c: Hypothesis = centre()[..2].to_vec();
         let d = Coupled::dimension(2);
-        let coupled = Proposal::Coupled(Coupled::new(c, DVector::zeros(d), DMatrix::identity(d, d) * 0.5f64.powi(2)));
+        let coupled = Proposal::Coupled(Coupled::new(
+            c,
+            DVector::zeros(d),
+            DMatrix::identity(d, d) * 0.5f64.powi(2),
+        ));
         let broad = Proposal::Independent(Proposal::broad(2));
         let y = broad.sample(&mut rng);
         let exact = -(2.0 * std::f64::consts::PI.powi(2)).ln() - (4.0 * std::f64::consts::PI).ln();
-        assert!((broad.log_density(&y) - exact).abs() < 1e-3, "{} vs {exact}", broad.log_density(&y));
+        assert!(
+            (broad.log_density(&y) - exact).abs() < 1e-3,
+            "{} vs {exact}",
+            broad.log_density(&y)
+        );
         let m = ratio_mean(&coupled, &broad, 400_000, &mut rng);
         assert!((m - 1.0).abs() < 0.08, "E_broad[coupled/broad] = {m}");
     }
@@ -364,9 +456,9 @@ mod tests {
         let mut start = c.clone();
         start[2].translation.vector.x += 0.01;
         let fit = Coupled::fit(&start, &samples, &vec![1.0; samples.len()], 1e-6);
-        for k in 1..3 {
-            assert!(fit.center[k].rotation.angle_to(&c[k].rotation) < 1e-3);
-            assert!((fit.center[k].translation.vector - c[k].translation.vector).norm() < 2e-3);
+        for (got, want) in fit.center.iter().zip(&c).skip(1) {
+            assert!(got.rotation.angle_to(&want.rotation) < 1e-3);
+            assert!((got.translation.vector - want.translation.vector).norm() < 2e-3);
         }
         for v in &fit.eigenvalues {
             assert!((v.sqrt() - sigma).abs() < 0.1 * sigma, "{}", v.sqrt());

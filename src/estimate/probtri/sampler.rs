@@ -56,6 +56,15 @@ pub enum Strategy {
     Elite,
 }
 
+/// Which cameras `pt` answers with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Output {
+    /// The importance-weighted posterior mean (the paper).
+    Mean,
+    /// The hypothesis of highest likelihood.
+    Map,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum ProposalKind {
     /// Independent ACG / Student t per camera (the paper).
@@ -71,6 +80,8 @@ pub struct PtOptions {
     pub init: Init,
     pub strategy: Strategy,
     pub proposal: ProposalKind,
+    /// For `is`; `elite` always answers with its best hypothesis.
+    pub output: Output,
     pub likelihood: LikelihoodOptions,
     /// Share of the initial samples drawn around the closed-form estimate.
     pub local_fraction: f64,
@@ -95,9 +106,14 @@ impl Default for PtOptions {
             init: Init::Mixture,
             strategy: Strategy::Is,
             proposal: ProposalKind::Independent,
+            output: Output::Mean,
             likelihood: LikelihoodOptions::default(),
             local_fraction: 0.5,
-            local_scales: [(1f64.to_radians(), 0.01), (4f64.to_radians(), 0.04), (12f64.to_radians(), 0.12)],
+            local_scales: [
+                (1f64.to_radians(), 0.01),
+                (4f64.to_radians(), 0.04),
+                (12f64.to_radians(), 0.12),
+            ],
             volume_points: 12,
             record_all_volumes: false,
             record_sample_volumes: false,
@@ -125,7 +141,11 @@ pub const MIN_JOINTS: usize = 6;
 fn ess(weights: &[f64]) -> f64 {
     let s: f64 = weights.iter().sum();
     let s2: f64 = weights.iter().map(|w| w * w).sum();
-    if s2 > 0.0 { s * s / s2 } else { 0.0 }
+    if s2 > 0.0 {
+        s * s / s2
+    } else {
+        0.0
+    }
 }
 
 /// Normalised weights from log-weights.
@@ -141,7 +161,13 @@ fn normalise(log_w: &[f64]) -> Vec<f64> {
 
 /// Weights at temperature `t`, `π L^(1/T) / q̄`, from `log_q = log q̄ − log π`.
 fn tempered(log_l: &[f64], log_q: &[f64], t: f64) -> Vec<f64> {
-    normalise(&log_l.iter().zip(log_q).map(|(l, q)| if l.is_finite() { l / t - q } else { f64::NEG_INFINITY }).collect::<Vec<_>>())
+    normalise(
+        &log_l
+            .iter()
+            .zip(log_q)
+            .map(|(l, q)| if l.is_finite() { l / t - q } else { f64::NEG_INFINITY })
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// The smallest `T ≥ 1` with ESS ≥ `target`; where none reaches it, the `T` of largest ESS.
@@ -197,15 +223,24 @@ pub fn run_pt_from(
 ) -> Result<PtResult, EstimateError> {
     let k = cameras.len();
     if k < 2 {
-        return Err(EstimateError::Geometry(crate::geometry::GeometryError::TooFewCameras(k)));
+        return Err(EstimateError::Geometry(crate::geometry::GeometryError::TooFewCameras(
+            k,
+        )));
     }
     let best_frame_joints = frames
         .iter()
-        .map(|f| (0..JOINT_COUNT).filter(|&j| f.views.iter().filter(|v| v[j].is_some()).count() >= 2).count())
+        .map(|f| {
+            (0..JOINT_COUNT)
+                .filter(|&j| f.views.iter().filter(|v| v[j].is_some()).count() >= 2)
+                .count()
+        })
         .max()
         .unwrap_or(0);
     if best_frame_joints < MIN_JOINTS {
-        return Err(EstimateError::TooLittleEvidence { got: best_frame_joints, needed: MIN_JOINTS });
+        return Err(EstimateError::TooLittleEvidence {
+            got: best_frame_joints,
+            needed: MIN_JOINTS,
+        });
     }
     let evidence = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
     let m = options.samples.max(8);
@@ -213,17 +248,35 @@ pub fn run_pt_from(
     // Initial proposal.
     let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
     let (closed_form, closed_form_note) = match (options.init, start) {
-        (Init::Uniform, _) => (None, Some("uniform initialisation: no closed-form estimate used".to_string())),
+        (Init::Uniform, _) => (
+            None,
+            Some("uniform initialisation: no closed-form estimate used".to_string()),
+        ),
         (Init::Mixture, Some(s)) => (Some(s), Some("local component centred on a given start".to_string())),
         (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::default(), rng) {
             Ok(e) => (Some(e.camera_from_cam0), None),
-            Err(e) => (None, Some(format!("closed-form estimate failed ({e}); initialised from the broad prior"))),
+            Err(e) => (
+                None,
+                Some(format!(
+                    "closed-form estimate failed ({e}); initialised from the broad prior"
+                )),
+            ),
         },
     };
     let broad = Proposal::broad(k);
     let initial = Proposal::Mixture {
-        local_fraction: if closed_form.is_some() { options.local_fraction } else { 0.0 },
-        local: closed_form.as_ref().map(|c| options.local_scales.iter().map(|&(r, t)| Proposal::around(c, r, t)).collect()),
+        local_fraction: if closed_form.is_some() {
+            options.local_fraction
+        } else {
+            0.0
+        },
+        local: closed_form.as_ref().map(|c| {
+            options
+                .local_scales
+                .iter()
+                .map(|&(r, t)| Proposal::around(c, r, t))
+                .collect()
+        }),
         broad,
     };
 
@@ -240,7 +293,10 @@ pub fn run_pt_from(
     for i in 0..options.iterations.max(1) {
         let proposal = &proposals[i];
         let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
-        let batch_l: Vec<f64> = batch.par_iter().map(|y| log_likelihood(&evidence, y, &options.likelihood)).collect();
+        let batch_l: Vec<f64> = batch
+            .par_iter()
+            .map(|y| log_likelihood(&evidence, y, &options.likelihood))
+            .collect();
         // Densities: new samples under every proposal, old samples under the new one.
         for s in 0..samples.len() {
             let v = proposal.log_density(&samples[s]);
@@ -260,9 +316,15 @@ pub fn run_pt_from(
             Strategy::Is => {
                 // Refit weights: the batch, tempered likelihood (its proposal is the implicit
                 // prior of the refit). The estimate's weights stay proper IS weights.
-                let batch_l: Vec<f64> = (0..samples.len()).map(|s| if s >= start { log_l[s] } else { f64::NEG_INFINITY }).collect();
+                let batch_l: Vec<f64> = (0..samples.len())
+                    .map(|s| if s >= start { log_l[s] } else { f64::NEG_INFINITY })
+                    .collect();
                 let zeros = vec![0.0; samples.len()];
-                let t = if last { 1.0 } else { choose_temperature(&batch_l, &zeros, m as f64 / 6.0) };
+                let t = if last {
+                    1.0
+                } else {
+                    choose_temperature(&batch_l, &zeros, m as f64 / 6.0)
+                };
                 (t, tempered(&batch_l, &zeros, t))
             }
             Strategy::Elite => {
@@ -283,15 +345,27 @@ pub fn run_pt_from(
             }
         };
         let final_weights = tempered(&log_l, &mixture, 1.0);
-        let best = (0..samples.len()).max_by(|a, b| log_l[*a].total_cmp(&log_l[*b])).expect("samples were drawn");
-        let mean = if final_weights.iter().sum::<f64>() > 0.0 { posterior_mean(&samples, &final_weights) } else { samples[best].clone() };
+        let best = (0..samples.len())
+            .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
+            .expect("samples were drawn");
+        let mean = if final_weights.iter().sum::<f64>() > 0.0 {
+            posterior_mean(&samples, &final_weights)
+        } else {
+            samples[best].clone()
+        };
         records.push(IterationRecord {
             index: i,
             temperature,
             ess: ess(&final_weights),
             refit_ess: ess(&weights),
             samples: (start..samples.len())
-                .map(|s| SampleRecord { poses: samples[s].clone(), log_likelihood: log_l[s], log_proposal: mixture[s] + log_prior[s], weight: final_weights[s], refit_weight: weights[s] })
+                .map(|s| SampleRecord {
+                    poses: samples[s].clone(),
+                    log_likelihood: log_l[s],
+                    log_proposal: mixture[s] + log_prior[s],
+                    weight: final_weights[s],
+                    refit_weight: weights[s],
+                })
                 .collect(),
             distribution: proposals[i].record(),
             mean_errors: errors_of(&mean),
@@ -312,34 +386,58 @@ pub fn run_pt_from(
             ProposalKind::Independent => {
                 let previous = match &proposals[i] {
                     Proposal::Independent(c) => c.clone(),
-                    Proposal::Mixture { local, broad, .. } => local.as_ref().and_then(|l| l.last().cloned()).unwrap_or_else(|| broad.clone()),
+                    Proposal::Mixture { local, broad, .. } => local
+                        .as_ref()
+                        .and_then(|l| l.last().cloned())
+                        .unwrap_or_else(|| broad.clone()),
                     Proposal::Coupled(_) => Proposal::broad(k),
                 };
                 Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
             }
             ProposalKind::Coupled => {
                 let centre = posterior_mean(&samples, &weights);
-                Proposal::Coupled(Coupled::fit(&centre, &samples, &weights, TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt())))
+                Proposal::Coupled(Coupled::fit(
+                    &centre,
+                    &samples,
+                    &weights,
+                    TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt()),
+                ))
             }
         };
         proposals.push(next);
     }
 
-    let final_weights = tempered(&log_l, &log_q.iter().zip(&log_prior).map(|(q, p)| log_mean_exp(q) - p).collect::<Vec<_>>(), 1.0);
-    let best = (0..samples.len()).max_by(|a, b| log_l[*a].total_cmp(&log_l[*b])).expect("samples were drawn");
+    let final_weights = tempered(
+        &log_l,
+        &log_q
+            .iter()
+            .zip(&log_prior)
+            .map(|(q, p)| log_mean_exp(q) - p)
+            .collect::<Vec<_>>(),
+        1.0,
+    );
+    let best = (0..samples.len())
+        .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
+        .expect("samples were drawn");
     if !log_l[best].is_finite() {
         return Err(EstimateError::NoValidHypothesis);
     }
     let map = samples[best].clone();
-    let mean = if final_weights.iter().sum::<f64>() > 0.0 { posterior_mean(&samples, &final_weights) } else { map.clone() };
-    let output = match options.strategy {
-        Strategy::Is => mean.clone(),
-        Strategy::Elite => map.clone(),
+    let mean = if final_weights.iter().sum::<f64>() > 0.0 {
+        posterior_mean(&samples, &final_weights)
+    } else {
+        map.clone()
+    };
+    let output = match (options.strategy, options.output) {
+        (Strategy::Is, Output::Mean) => mean.clone(),
+        _ => map.clone(),
     };
     let joints_algebraic: Vec<Skeleton3> = evidence
         .frames
         .iter()
-        .map(|f| triangulate_frame(f, &output, evidence.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p)))
+        .map(|f| {
+            triangulate_frame(f, &output, evidence.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p))
+        })
         .collect();
 
     // Readout volumes: weighted average over the heaviest hypotheses.
@@ -357,13 +455,32 @@ pub fn run_pt_from(
                 break;
             }
         }
-        let hypotheses: Vec<(&Hypothesis, f64)> = if kept.is_empty() { vec![(&output, 1.0)] } else { kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect() };
+        let hypotheses: Vec<(&Hypothesis, f64)> = if kept.is_empty() {
+            vec![(&output, 1.0)]
+        } else {
+            kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect()
+        };
         let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..evidence.frames.len())
             .into_par_iter()
             .map(|f| {
                 let record = f == 0 || options.record_all_volumes;
-                let (joints, vols) = super::volume::average_volume(&evidence, f, &joints_algebraic[f], &hypotheses, &options.likelihood, options.volume_points, record);
-                (joints, record.then(|| VolumeRecord { frame: f, sample: None, joints: vols }))
+                let (joints, vols) = super::volume::average_volume(
+                    &evidence,
+                    f,
+                    &joints_algebraic[f],
+                    &hypotheses,
+                    &options.likelihood,
+                    options.volume_points,
+                    record,
+                );
+                (
+                    joints,
+                    record.then_some(VolumeRecord {
+                        frame: f,
+                        sample: None,
+                        joints: vols,
+                    }),
+                )
             })
             .collect();
         let mut joints = Vec::with_capacity(per_frame.len());
@@ -375,9 +492,21 @@ pub fn run_pt_from(
     });
     if uses_heatmaps && options.record_sample_volumes {
         for (i, r) in records.iter().enumerate() {
-            let (_, vols) = super::volume::average_volume(&evidence, 0, &joints_algebraic[0], &[(&r.best, 1.0)], &options.likelihood, options.volume_points, true);
+            let (_, vols) = super::volume::average_volume(
+                &evidence,
+                0,
+                &joints_algebraic[0],
+                &[(&r.best, 1.0)],
+                &options.likelihood,
+                options.volume_points,
+                true,
+            );
             let s = r.samples.iter().position(|s| s.poses == r.best).unwrap_or(0);
-            volumes.push(VolumeRecord { frame: 0, sample: Some((i, s)), joints: vols });
+            volumes.push(VolumeRecord {
+                frame: 0,
+                sample: Some((i, s)),
+                joints: vols,
+            });
         }
     }
     let trace = Trace {
@@ -393,7 +522,13 @@ pub fn run_pt_from(
         joints_volume,
         volumes,
     };
-    Ok(PtResult { estimate: Estimate { camera_from_cam0: output, joints: joints_algebraic }, trace })
+    Ok(PtResult {
+        estimate: Estimate {
+            camera_from_cam0: output,
+            joints: joints_algebraic,
+        },
+        trace,
+    })
 }
 
 /// Soft-argmax of a volume: the centroid of the values above their minimum.
@@ -417,3 +552,59 @@ pub fn soft_argmax(corner: &Point3<f64>, side: f64, n: usize, values: &[f32]) ->
     corner + acc / sum * step
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn mixture_importance_weights_recover_a_known_posterior() {
+        // Samples from two proposals, weighted against their equal mixture (as the sampler
+        // does across iterations), estimate the mean and variance of N(0.5, 0.3²).
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (q1, q2) = (Normal::new(0.0, 1.0).unwrap(), Normal::new(1.0, 0.5).unwrap());
+        let log_normal =
+            |x: f64, m: f64, s: f64| -0.5 * ((x - m) / s).powi(2) - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let xs: Vec<f64> = (0..20_000)
+            .map(|i| {
+                if i % 2 == 0 {
+                    q1.sample(&mut rng)
+                } else {
+                    q2.sample(&mut rng)
+                }
+            })
+            .collect();
+        let log_l: Vec<f64> = xs.iter().map(|&x| -0.5 * ((x - 0.5) / 0.3).powi(2) + 7.0).collect();
+        let log_q: Vec<f64> = xs
+            .iter()
+            .map(|&x| log_mean_exp(&[log_normal(x, 0.0, 1.0), log_normal(x, 1.0, 0.5)]))
+            .collect();
+        let w = tempered(&log_l, &log_q, 1.0);
+        let mean: f64 = xs.iter().zip(&w).map(|(x, w)| x * w).sum();
+        let var: f64 = xs.iter().zip(&w).map(|(x, w)| (x - mean).powi(2) * w).sum();
+        assert!((mean - 0.5).abs() < 0.01, "{mean}");
+        assert!((var.sqrt() - 0.3).abs() < 0.01, "{}", var.sqrt());
+        // Against a single proposal's density the same samples are biased.
+        let wrong = tempered(
+            &log_l,
+            &xs.iter().map(|&x| log_normal(x, 0.0, 1.0)).collect::<Vec<_>>(),
+            1.0,
+        );
+        let biased: f64 = xs.iter().zip(&wrong).map(|(x, w)| x * w).sum();
+        assert!((biased - 0.5).abs() > 0.05, "{biased}");
+    }
+
+    #[test]
+    fn temperature_holds_the_refit_ess() {
+        let log_l: Vec<f64> = (0..256).map(|i| -(i as f64) * 0.5).collect();
+        let zeros = vec![0.0; 256];
+        let t = choose_temperature(&log_l, &zeros, 256.0 / 6.0);
+        let e = ess(&tempered(&log_l, &zeros, t));
+        assert!(t > 1.0 && (256.0 / 6.0..256.0 / 4.0).contains(&e), "T {t}, ESS {e}");
+        // Already broad enough: T = 1.
+        let flat = vec![0.0; 256];
+        assert_eq!(choose_temperature(&flat, &zeros, 40.0), 1.0);
+    }
+}

@@ -25,7 +25,15 @@ fn height(joints: &Skeleton3) -> f64 {
 
 /// Weighted-average volumes of frame `f`; returns the soft-argmax joints and, if `record`,
 /// the volumes.
-pub fn average_volume(evidence: &Evidence, f: usize, centres: &Skeleton3, hypotheses: &[(&Hypothesis, f64)], options: &LikelihoodOptions, n: usize, record: bool) -> (Skeleton3, Vec<JointVolume>) {
+pub fn average_volume(
+    evidence: &Evidence,
+    f: usize,
+    centres: &Skeleton3,
+    hypotheses: &[(&Hypothesis, f64)],
+    options: &LikelihoodOptions,
+    n: usize,
+    record: bool,
+) -> (Skeleton3, Vec<JointVolume>) {
     let frame = &evidence.frames[f];
     let side = 0.4 * height(centres).max(1e-6);
     let eps = options.epsilon as f32;
@@ -37,7 +45,10 @@ pub fn average_volume(evidence: &Evidence, f: usize, centres: &Skeleton3, hypoth
         let corner = centre - Vector3::repeat(side / 2.0);
         let mut values = vec![0f32; n * n * n];
         for (y, w) in hypotheses {
-            let views: Vec<_> = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some()).filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m))).collect();
+            let views: Vec<_> = (0..evidence.cameras)
+                .filter(|&k| frame.observations[k][j].is_some())
+                .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m)))
+                .collect();
             if views.is_empty() {
                 continue;
             }
@@ -48,7 +59,11 @@ pub fn average_volume(evidence: &Evidence, f: usize, centres: &Skeleton3, hypoth
                         let mut product = 1f32;
                         for (pose, maps) in &views {
                             let p = *pose * z;
-                            let v = if p.z > 0.0 { maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32) } else { 0.0 };
+                            let v = if p.z > 0.0 {
+                                maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
+                            } else {
+                                0.0
+                            };
                             product *= eps + (1.0 - eps) * v;
                         }
                         values[(a * n + b) * n + c] += *w as f32 * product;
@@ -59,7 +74,14 @@ pub fn average_volume(evidence: &Evidence, f: usize, centres: &Skeleton3, hypoth
         let argmax = soft_argmax(&corner, side, n, &values);
         joints[j] = Some(argmax);
         if record {
-            volumes.push(JointVolume { joint: j, corner, side, n, values, soft_argmax: argmax });
+            volumes.push(JointVolume {
+                joint: j,
+                corner,
+                side,
+                n,
+                values,
+                soft_argmax: argmax,
+            });
         }
     }
     (joints, volumes)

@@ -1,0 +1,205 @@
+//! Probabilistic Triangulation on synthetic scenes: its likelihoods, failures and determinism.
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use triscope::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
+use triscope::estimate::EstimateError;
+use triscope::geometry::Gauge;
+use triscope::scene::synthetic::{generate, SyntheticOptions};
+use triscope::scene::Scene;
+
+fn scene(frames: usize) -> (Scene, Vec<Isometry3<f64>>) {
+    let scene = generate(&SyntheticOptions {
+        frames,
+        seed: 4,
+        ..Default::default()
+    })
+    .unwrap();
+    let poses = scene.camera_from_world.clone().unwrap();
+    let gauge = Gauge::from_poses(&poses).unwrap();
+    let truth = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    (scene, truth)
+}
+
+/// Camera `k` rotated by `degrees` about `axis` through its own centre.
+fn rotated(truth: &[Isometry3<f64>], k: usize, axis: Vector3<f64>, degrees: f64) -> Vec<Isometry3<f64>> {
+    let mut y = truth.to_vec();
+    let centre = triscope::geometry::camera_center(&y[k]);
+    let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), degrees.to_radians()) * y[k].rotation;
+    y[k] = Isometry3::from_parts((-(r * centre.coords)).into(), r);
+    if k == 1 {
+        y[1].translation.vector = y[1].translation.vector.normalize();
+    }
+    y
+}
+
+#[test]
+fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
+    let (scene, truth) = scene(1);
+    let options = LikelihoodOptions::default();
+    let evidence = Evidence::new(&scene.frames, &scene.cameras, &options, None);
+    for (k, axis) in [
+        (2, Vector3::new(0.0, 1.0, 0.0)),
+        (3, Vector3::new(1.0, 0.3, 0.0)),
+        (1, Vector3::new(0.2, 0.0, 1.0)),
+    ] {
+        // Strictly falling while the camera still sees the person, then flat at the floor
+        // (the robust DLT drops the view, whose terms are all ε): never rising.
+        let mut previous = log_likelihood(&evidence, &truth, &options);
+        // Rotated about its own centre by ~10°, a camera no longer sees the person inside its
+        // heatmap box: strictly falling up to 5°, never rising after.
+        for degrees in [0.5, 1.0, 2.0, 3.5, 5.0, 10.0, 20.0, 30.0, 45.0] {
+            let ll = log_likelihood(&evidence, &rotated(&truth, k, axis, degrees), &options);
+            if degrees <= 5.0 {
+                assert!(ll < previous - 1e-3, "camera {k} at {degrees}°: {ll} ≥ {previous}");
+            } else {
+                // (1e-3 nats: "flat" allows the robust DLT's round-off on the plateau.)
+                assert!(ll <= previous + 1e-3, "camera {k} at {degrees}°: {ll} > {previous}");
+            }
+            previous = ll;
+        }
+    }
+}
+
+#[test]
+fn the_papers_literal_term_prefers_hypotheses_that_miss() {
+    let (scene, truth) = scene(1);
+    let paper = LikelihoodOptions {
+        kind: LikelihoodKind::Paper,
+        ..Default::default()
+    };
+    let product = LikelihoodOptions::default();
+    let ev_paper = Evidence::new(&scene.frames, &scene.cameras, &paper, None);
+    let ev_product = Evidence::new(&scene.frames, &scene.cameras, &product, None);
+    let truth_paper = log_likelihood(&ev_paper, &truth, &paper);
+    let truth_product = log_likelihood(&ev_product, &truth, &product);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let (mut paper_beaten, mut product_beaten, mut valid) = (0, 0, 0);
+    for _ in 0..64 {
+        // Every non-reference camera turned 20–40° about a random axis.
+        let mut y = truth.clone();
+        for k in 1..y.len() {
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            y = rotated(&y, k, axis, rng.random_range(20.0..40.0));
+        }
+        let lp = log_likelihood(&ev_paper, &y, &paper);
+        if !lp.is_finite() {
+            continue;
+        }
+        valid += 1;
+        paper_beaten += (lp > truth_paper) as usize;
+        product_beaten += (log_likelihood(&ev_product, &y, &product) > truth_product) as usize;
+    }
+    assert!(valid >= 16, "{valid} unmasked hypotheses");
+    assert!(
+        paper_beaten * 10 >= valid * 9,
+        "paper term: {paper_beaten} of {valid} wrong hypotheses beat the truth"
+    );
+    assert_eq!(
+        product_beaten, 0,
+        "product form: {product_beaten} of {valid} beat the truth"
+    );
+}
+
+#[test]
+fn pt_climbs_the_likelihood_from_a_perturbed_start() {
+    let (scene, truth) = scene(5);
+    let start = rotated(
+        &rotated(&truth, 2, Vector3::new(0.0, 1.0, 0.2), 3.0),
+        3,
+        Vector3::new(1.0, 0.0, 0.0),
+        3.0,
+    );
+    let options = PtOptions::default();
+    let evidence = Evidence::new(&scene.frames, &scene.cameras, &options.likelihood, None);
+    let ll = |y: &[Isometry3<f64>]| log_likelihood(&evidence, y, &options.likelihood);
+    let r = run_pt_from(
+        &scene.frames,
+        &scene.cameras,
+        Some(&truth),
+        None,
+        &options,
+        Some(start.clone()),
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    let (l_start, l_map, l_truth) = (ll(&start), ll(&r.trace.map), ll(&truth));
+    assert!(l_map > l_start + 100.0, "MAP {l_map} vs start {l_start}");
+    assert!(
+        l_map <= l_truth,
+        "noise-free: nothing beats the truth ({l_map} > {l_truth})"
+    );
+    let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
+        .iter()
+        .map(|e| e.rot_err_deg)
+        .fold(0.0, f64::max);
+    assert!(worst < 10.0, "worst camera {worst}°");
+    // The trace records every iteration's samples, weights and errors.
+    assert_eq!(r.trace.iterations.len(), 4);
+    for it in &r.trace.iterations {
+        assert_eq!(it.samples.len(), 256);
+        assert!(it.mean_errors.is_some() && it.ess >= 1.0 && it.temperature >= 1.0);
+        let refit: f64 = it.samples.iter().map(|s| s.refit_weight).sum();
+        assert!((refit - 1.0).abs() < 1e-9, "refit weights sum to {refit}");
+    }
+    let best: Vec<f64> = r.trace.iterations.iter().map(|it| it.best_log_likelihood).collect();
+    assert!(
+        best.windows(2).all(|w| w[1] >= w[0]),
+        "the best so far never gets worse: {best:?}"
+    );
+    assert!(r.trace.joints_volume.is_some() && !r.trace.volumes.is_empty());
+}
+
+#[test]
+fn too_little_evidence_is_a_clear_failure() {
+    let (mut scene, _) = scene(1);
+    for view in &mut scene.frames[0].views {
+        view[5..].iter_mut().for_each(|joint| *joint = None);
+    }
+    let err = run_pt(
+        &scene.frames,
+        &scene.cameras,
+        None,
+        None,
+        &PtOptions::default(),
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, EstimateError::TooLittleEvidence { got: 5, needed: 6 }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("too little evidence"));
+}
+
+#[test]
+fn pt_is_bit_identical_whatever_the_thread_count() {
+    let (scene, truth) = scene(2);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let options = PtOptions {
+                samples: 64,
+                iterations: 3,
+                ..Default::default()
+            };
+            let r = run_pt(
+                &scene.frames,
+                &scene.cameras,
+                Some(&truth),
+                None,
+                &options,
+                &mut ChaCha8Rng::seed_from_u64(5),
+            )
+            .unwrap();
+            serde_json::to_string(&r.trace).unwrap()
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
