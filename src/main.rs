@@ -34,6 +34,12 @@ enum Command {
     Eval(EvalArgs),
     /// Summarise a dataset or synthetic scene: cameras, frames, detections, warnings.
     Info(SceneArgs),
+    /// Time Probabilistic Triangulation (medians) and how it scales with M, K and the cube.
+    Bench {
+        /// Runs per measurement.
+        #[arg(long, default_value_t = 9)]
+        repeats: usize,
+    },
 }
 
 #[derive(Args, Clone)]
@@ -293,6 +299,10 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Info(args)) => info(args),
+        Some(Command::Bench { repeats }) => {
+            print!("{}", triscope::bench::run(repeats.max(1)));
+            Ok(())
+        }
         None => {
             eprintln!("triscope: no subcommand given; evaluating the bundled demo (see --help)");
             match Cli::parse_from(["triscope", "eval"]).command {

@@ -21,6 +21,20 @@ pub struct BaselineOptions {
     /// Robust loss scale, pixels.
     pub robust_scale_px: f64,
     pub bundle_iterations: usize,
+    /// Hypotheses drawn by the eight-point RANSAC (at least) and PnP RANSAC (at most).
+    pub essential_min_iterations: usize,
+    pub pnp_max_iterations: usize,
+}
+
+impl BaselineOptions {
+    /// A quicker RANSAC, for when the result only centres the estimator's initial proposal.
+    pub fn quick() -> Self {
+        Self {
+            essential_min_iterations: 40,
+            pnp_max_iterations: 100,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for BaselineOptions {
@@ -31,6 +45,8 @@ impl Default for BaselineOptions {
             robust: Robust::Cauchy,
             robust_scale_px: 10.0,
             bundle_iterations: 100,
+            essential_min_iterations: 300,
+            pnp_max_iterations: 500,
         }
     }
 }
@@ -93,6 +109,7 @@ pub fn ransac8(
         &correspondences,
         &RansacOptions {
             threshold: options.essential_threshold_px / focal01,
+            min_iterations: options.essential_min_iterations,
             ..Default::default()
         },
         rng,
@@ -138,6 +155,7 @@ pub fn ransac8(
             .collect();
         let pnp_options = PnpRansacOptions {
             threshold: options.pnp_threshold_px / focal_px[k],
+            max_iterations: options.pnp_max_iterations,
             ..Default::default()
         };
         let (pose, _) =

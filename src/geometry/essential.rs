@@ -22,7 +22,7 @@
 //! - A person is close to planar in some frames; the eight-point algorithm then has a
 //!   one-parameter family of solutions. RANSAC cannot fix that, more frames can.
 
-use nalgebra::{DMatrix, Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::seq::index::sample;
 use rand::Rng;
 
@@ -71,26 +71,23 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
     }
     let t0 = hartley(usable.iter().map(|c| c.x0));
     let t1 = hartley(usable.iter().map(|c| c.x1));
-    let mut a = DMatrix::<f64>::zeros(usable.len().max(9), 9);
-    for (row, c) in usable.iter().enumerate() {
+    // Normal equations AᵀA (9×9) rather than the SVD of the n×9 A: the same null vector,
+    // a fixed-size eigen-decomposition, and no allocation.
+    let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    for c in &usable {
         let p0 = t0 * homogeneous(c.x0);
         let p1 = t1 * homogeneous(c.x1);
-        for i in 0..3 {
-            for j in 0..3 {
-                a[(row, 3 * i + j)] = c.weight * p1[i] * p0[j];
-            }
-        }
+        let row = nalgebra::SVector::<f64, 9>::from_fn(|k, _| c.weight * p1[k / 3] * p0[k % 3]);
+        ata += row * row.transpose();
     }
-    let svd = a.svd(false, true);
-    let v_t = svd.v_t.ok_or(GeometryError::Degenerate("eight-point SVD failed"))?;
-    // The smallest singular value's right singular vector; nalgebra sorts them descending.
-    let (smallest, _) = svd
-        .singular_values
+    let eigen = nalgebra::SymmetricEigen::new(ata);
+    let (smallest, _) = eigen
+        .eigenvalues
         .iter()
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
-        .ok_or(GeometryError::Degenerate("eight-point SVD empty"))?;
-    let e = v_t.row(smallest);
+        .ok_or(GeometryError::Degenerate("eight-point eigen-decomposition empty"))?;
+    let e = eigen.eigenvectors.column(smallest);
     let normalized = Matrix3::new(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8]);
     let e = t1.transpose() * normalized * t0;
     closest_essential(&e).ok_or(GeometryError::Degenerate("essential projection SVD failed"))

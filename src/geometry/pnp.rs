@@ -18,8 +18,7 @@
 //!   points land in front of the camera. A result with most points behind is rejected.
 
 use nalgebra::{
-    DMatrix, Isometry3, Matrix3, Matrix4, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
-    Vector6,
+    Isometry3, Matrix3, Matrix4, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3, Vector6,
 };
 use rand::seq::index::sample;
 use rand::Rng;
@@ -55,26 +54,29 @@ pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, Geom
         });
     }
     let t3 = normalize_points(&usable);
-    let mut a = DMatrix::<f64>::zeros(2 * usable.len(), 12);
-    for (i, c) in usable.iter().enumerate() {
+    // Normal equations AᵀA (12×12): the same null vector as the SVD of A, fixed size.
+    let mut ata = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+    for c in &usable {
         let x = t3 * c.point.to_homogeneous();
         let w = c.weight;
+        let mut r1 = nalgebra::SVector::<f64, 12>::zeros();
+        let mut r2 = nalgebra::SVector::<f64, 12>::zeros();
         for j in 0..4 {
-            a[(2 * i, j)] = -w * x[j];
-            a[(2 * i, 8 + j)] = w * c.normalized.x * x[j];
-            a[(2 * i + 1, 4 + j)] = -w * x[j];
-            a[(2 * i + 1, 8 + j)] = w * c.normalized.y * x[j];
+            r1[j] = -w * x[j];
+            r1[8 + j] = w * c.normalized.x * x[j];
+            r2[4 + j] = -w * x[j];
+            r2[8 + j] = w * c.normalized.y * x[j];
         }
+        ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
-    let svd = a.svd(false, true);
-    let v_t = svd.v_t.ok_or(GeometryError::Degenerate("PnP SVD failed"))?;
-    let (smallest, _) = svd
-        .singular_values
+    let eigen = nalgebra::SymmetricEigen::new(ata);
+    let (smallest, _) = eigen
+        .eigenvalues
         .iter()
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
-        .ok_or(GeometryError::Degenerate("PnP SVD empty"))?;
-    let p = v_t.row(smallest);
+        .ok_or(GeometryError::Degenerate("PnP eigen-decomposition empty"))?;
+    let p = eigen.eigenvectors.column(smallest);
     let p_normalized = nalgebra::Matrix3x4::from_fn(|r, c| p[4 * r + c]);
     let mut p = p_normalized * t3;
     let mut m: Matrix3<f64> = p.fixed_view::<3, 3>(0, 0).into_owned();

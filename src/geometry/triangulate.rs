@@ -22,7 +22,7 @@
 //! - The inhomogeneous form cannot represent points at infinity; for a person in front of the
 //!   cameras that is no loss.
 
-use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector2, Vector3, Vector4};
+use nalgebra::{Isometry3, Matrix3, Matrix3x4, Matrix4, Point3, Vector2, Vector3, Vector4};
 
 /// One view of one point: the camera's pose, the normalised observation and its weight.
 #[derive(Clone, Copy, Debug)]
@@ -106,6 +106,81 @@ pub fn triangulate_robust(views: &[RayObservation], cauchy_scale: f64, passes: u
     Some(current)
 }
 
+/// A view of a point with its `camera_from_world` as a precomputed 3×4 matrix: the form the
+/// estimator's hot loop uses (one matrix per hypothesis and camera, reused for every joint).
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub projection: Matrix3x4<f64>,
+    pub normalized: Vector2<f64>,
+    pub weight: f64,
+}
+
+/// `[R | t]` of a pose.
+pub fn projection_matrix(camera_from_world: &Isometry3<f64>) -> Matrix3x4<f64> {
+    camera_from_world.to_homogeneous().fixed_view::<3, 4>(0, 0).into_owned()
+}
+
+fn solve_rays(rays: &[Ray], weights: &[f64]) -> Option<Point3<f64>> {
+    let mut a = Matrix3::<f64>::zeros();
+    let mut b = Vector3::<f64>::zeros();
+    let mut used = 0;
+    for (ray, &w) in rays.iter().zip(weights) {
+        if w <= 0.0 {
+            continue;
+        }
+        used += 1;
+        let p = &ray.projection;
+        for (row, coordinate) in [(0, ray.normalized.x), (1, ray.normalized.y)] {
+            let r = Vector4::new(
+                coordinate * p[(2, 0)] - p[(row, 0)],
+                coordinate * p[(2, 1)] - p[(row, 1)],
+                coordinate * p[(2, 2)] - p[(row, 2)],
+                coordinate * p[(2, 3)] - p[(row, 3)],
+            ) * w;
+            let r3 = r.xyz();
+            a += r3 * r3.transpose();
+            b -= r3 * r[3];
+        }
+    }
+    if used < 2 {
+        return None;
+    }
+    let scale = a.trace();
+    if scale.is_nan() || scale <= 0.0 || a.determinant() <= 1e-15 * scale * scale * scale {
+        return None;
+    }
+    let point = Point3::from(a.cholesky()?.solve(&b));
+    point.coords.iter().all(|v| v.is_finite()).then_some(point)
+}
+
+/// [`triangulate_robust`] on precomputed [`Ray`]s; same maths, no per-call matrix building.
+pub fn triangulate_rays_robust(rays: &[Ray], cauchy_scale: f64, passes: usize) -> Option<TriangulatedPoint> {
+    let mut weights: Vec<f64> = rays.iter().map(|r| r.weight).collect();
+    let mut point = solve_rays(rays, &weights)?;
+    let c2 = cauchy_scale * cauchy_scale;
+    for _ in 0..passes {
+        for (w, ray) in weights.iter_mut().zip(rays) {
+            let p = ray.projection * point.to_homogeneous();
+            *w = if p.z <= 0.0 {
+                ray.weight * 1e-3
+            } else {
+                let e2 = (Vector2::new(p.x / p.z, p.y / p.z) - ray.normalized).norm_squared();
+                ray.weight / (1.0 + e2 / c2)
+            };
+        }
+        match solve_rays(rays, &weights) {
+            Some(next) => point = next,
+            None => break,
+        }
+    }
+    let min_depth = rays
+        .iter()
+        .filter(|r| r.weight > 0.0)
+        .map(|r| (r.projection * point.to_homogeneous()).z)
+        .fold(f64::INFINITY, f64::min);
+    Some(TriangulatedPoint { point, min_depth })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,6 +207,41 @@ mod tests {
         assert!((t.point - truth).norm() < 1e-9);
         assert!(t.min_depth > 0.0);
         assert!(triangulate(&views[..1]).is_none());
+    }
+
+    #[test]
+    fn precomputed_rays_match_the_pose_form() {
+        let poses: Vec<_> = (0..3)
+            .map(|i| {
+                let a = i as f64 * 2.0;
+                look_at(
+                    Point3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5),
+                    Point3::origin(),
+                    Vector3::z(),
+                )
+            })
+            .collect();
+        let truth = Point3::new(0.1, -0.3, 1.1);
+        let mut views: Vec<_> = poses
+            .iter()
+            .map(|p| RayObservation {
+                camera_from_world: p,
+                normalized: project(p, &truth).unwrap(),
+                weight: 0.8,
+            })
+            .collect();
+        views[1].normalized += Vector2::new(0.02, 0.0);
+        let rays: Vec<Ray> = views
+            .iter()
+            .map(|v| Ray {
+                projection: projection_matrix(v.camera_from_world),
+                normalized: v.normalized,
+                weight: v.weight,
+            })
+            .collect();
+        let a = triangulate_robust(&views, 0.01, 3).unwrap();
+        let b = triangulate_rays_robust(&rays, 0.01, 3).unwrap();
+        assert!((a.point - b.point).norm() < 1e-12 && (a.min_depth - b.min_depth).abs() < 1e-12);
     }
 
     #[test]

@@ -21,10 +21,10 @@
 //! - With heatmaps that sum to 1 instead of peaking at 1, the product is ~ε everywhere and the
 //!   paper term is ~10⁻⁶ nats: the heatmaps here peak at 1.
 
-use nalgebra::{Isometry3, Point3, Vector2};
+use nalgebra::{Isometry3, Matrix3x4, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::triangulate::{triangulate_robust, RayObservation};
+use crate::geometry::triangulate::{projection_matrix, triangulate_rays_robust, Ray};
 use crate::geometry::Camera;
 use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
 use crate::scene::{Frame, JOINT_COUNT};
@@ -186,20 +186,32 @@ pub fn triangulate_frame(
     poses: &[Isometry3<f64>],
     robust_scale: f64,
 ) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
+    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
+    triangulate_frame_with(frame, &projections, robust_scale)
+}
+
+fn triangulate_frame_with(
+    frame: &FrameEvidence,
+    projections: &[Matrix3x4<f64>],
+    robust_scale: f64,
+) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
+    let mut rays: Vec<Ray> = Vec::with_capacity(projections.len());
     std::array::from_fn(|j| {
-        let rays: Vec<RayObservation> = frame
-            .observations
-            .iter()
-            .zip(poses)
-            .filter_map(|(obs, pose)| {
-                obs[j].map(|(n, c)| RayObservation {
-                    camera_from_world: pose,
-                    normalized: n,
-                    weight: c,
-                })
-            })
-            .collect();
-        let t = triangulate_robust(&rays, robust_scale, 3)?;
+        rays.clear();
+        rays.extend(
+            frame
+                .observations
+                .iter()
+                .zip(projections)
+                .filter_map(|(obs, projection)| {
+                    obs[j].map(|(n, c)| Ray {
+                        projection: *projection,
+                        normalized: n,
+                        weight: c,
+                    })
+                }),
+        );
+        let t = triangulate_rays_robust(&rays, robust_scale, 3)?;
         Some((t.point, t.min_depth > 0.0))
     })
 }
@@ -417,9 +429,10 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
     let eps = options.epsilon as f32;
     let log_eps = (options.epsilon).ln();
     let views_f32: Vec<ViewF32> = poses.iter().map(ViewF32::new).collect();
+    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
     let mut total = 0.0;
     for frame in &evidence.frames {
-        let joints = triangulate_frame(frame, poses, evidence.robust_scale);
+        let joints = triangulate_frame_with(frame, &projections, evidence.robust_scale);
         let triangulated = joints.iter().flatten().count();
         let in_front = joints.iter().flatten().filter(|(_, f)| *f).count();
         if triangulated == 0 {

@@ -253,7 +253,7 @@ pub fn run_pt_from(
             Some("uniform initialisation: no closed-form estimate used".to_string()),
         ),
         (Init::Mixture, Some(s)) => (Some(s), Some("local component centred on a given start".to_string())),
-        (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::default(), rng) {
+        (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
             Ok(e) => (Some(e.camera_from_cam0), None),
             Err(e) => (
                 None,

@@ -1,0 +1,98 @@
+//! `triscope bench`: medians of wall time of Probabilistic Triangulation runs, and how they
+//! grow with the sample count M, the camera count K and the cube size. Not a test: numbers
+//! depend on the machine.
+
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::estimate::probtri::{run_pt, PtOptions};
+use crate::eval::median;
+use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+use crate::scene::Scene;
+
+fn scene(cameras: usize, frames: usize) -> Scene {
+    generate(&SyntheticOptions {
+        cameras: Some(cameras),
+        frames,
+        noise: NoiseModel {
+            noise_px: 4.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .expect("the bench scene parameters are valid")
+}
+
+/// Median seconds of `repeats` runs of PT on `scene`'s frames `frames` (one window).
+pub fn time_pt(scene: &Scene, frames: std::ops::Range<usize>, options: &PtOptions, repeats: usize) -> f64 {
+    let times: Vec<f64> = (0..repeats)
+        .map(|r| {
+            let mut rng = ChaCha8Rng::seed_from_u64(r as u64);
+            let start = Instant::now();
+            let _ = run_pt(
+                &scene.frames[frames.clone()],
+                &scene.cameras,
+                None,
+                None,
+                options,
+                &mut rng,
+            );
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    median(&times)
+}
+
+/// Runs the benchmark and returns its report as text.
+pub fn run(repeats: usize) -> String {
+    let mut out = String::new();
+    let threads = rayon::current_num_threads();
+    out += &format!(
+        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads\n\n"
+    );
+    let four = scene(4, 100);
+    let pt = PtOptions::default();
+    let points = pt.with_point_likelihood();
+    out += &format!(
+        "one frame, K = 4, M = 256 × 4 iterations, cube 6³:  pt {:.1} ms   pt-points {:.1} ms\n",
+        1e3 * time_pt(&four, 0..1, &pt, repeats),
+        1e3 * time_pt(&four, 0..1, &points, repeats)
+    );
+    out += &format!(
+        "100 frames, --window all:                          pt {:.2} s    pt-points {:.2} s\n\n",
+        time_pt(&four, 0..100, &pt, repeats.min(3)),
+        time_pt(&four, 0..100, &points, repeats.min(3))
+    );
+    out += "one frame, pt (ms) against M (samples per iteration):\n";
+    for m in [64, 128, 256, 512, 1024] {
+        out += &format!(
+            "  M = {m:4}: {:7.1}\n",
+            1e3 * time_pt(&four, 0..1, &PtOptions { samples: m, ..pt }, repeats)
+        );
+    }
+    out += "one frame, pt (ms) against K (cameras):\n";
+    for k in [2, 3, 4, 6, 8] {
+        let s = scene(k, 1);
+        out += &format!("  K = {k}: {:7.1}\n", 1e3 * time_pt(&s, 0..1, &pt, repeats));
+    }
+    out += "one frame, pt (ms) against the cube (points per side):\n";
+    for n in [4, 6, 8, 10] {
+        let mut o = pt;
+        o.likelihood.cube_points = n;
+        out += &format!(
+            "  {n}³ = {:4}: {:7.1}\n",
+            n * n * n,
+            1e3 * time_pt(&four, 0..1, &o, repeats)
+        );
+    }
+    let mut o = pt;
+    o.likelihood.kind = LikelihoodKind::HeatmapPoints;
+    out += &format!(
+        "one frame, heatmap-points likelihood: {:.1} ms\n",
+        1e3 * time_pt(&four, 0..1, &o, repeats)
+    );
+    out
+}
