@@ -203,3 +203,36 @@ fn pt_is_bit_identical_whatever_the_thread_count() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
+    use triscope::estimate::baselines::ransac8;
+    use triscope::estimate::probtri::search::{person_search, SearchOptions};
+    use triscope::geometry::metrics::camera_errors;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
+    let poses = scene.camera_from_world.clone().unwrap();
+    let gauge = Gauge::from_poses(&poses).unwrap();
+    let truth: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let focal: Vec<f64> = scene.cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
+    let worst = |y: &[Isometry3<f64>]| {
+        camera_errors(y, &truth)
+            .iter()
+            .map(|e| e.rot_err_deg)
+            .fold(0.0, f64::max)
+    };
+    let (mut search, mut eight) = (Vec::new(), Vec::new());
+    for f in (0..100).step_by(10) {
+        let frames = &scene.frames[f..f + 1];
+        let mut rng = ChaCha8Rng::seed_from_u64(f as u64);
+        let found = person_search(frames, &scene.cameras, &SearchOptions::default(), 1, &mut rng);
+        search.push(found.first().map_or(180.0, |y| worst(y)));
+        eight
+            .push(ransac8(frames, &focal, &Default::default(), &mut rng).map_or(180.0, |e| worst(&e.camera_from_cam0)));
+    }
+    let (s, e) = (triscope::eval::median(&search), triscope::eval::median(&eight));
+    assert!(
+        s < 45.0 && s < e,
+        "median worst-camera error: search {s}°, eight-point {e}°"
+    );
+}

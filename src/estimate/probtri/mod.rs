@@ -4,6 +4,7 @@ pub mod distribution;
 pub mod likelihood;
 pub mod proposal;
 pub mod sampler;
+pub mod search;
 pub mod volume;
 
 pub use sampler::{run_pt, run_pt_from, Init, Output, ProposalKind, PtOptions, PtResult, Strategy};

@@ -46,6 +46,10 @@ pub enum Init {
     Mixture,
     /// The broad prior alone.
     Uniform,
+    /// Beyond the paper: the mixture centred on the best hypothesis of a global search that
+    /// places each camera where it sees the person where it is in its image
+    /// ([`super::search`]), falling back to eight-point + PnP when that finds nothing.
+    Search,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -252,7 +256,32 @@ pub fn run_pt_from(
             None,
             Some("uniform initialisation: no closed-form estimate used".to_string()),
         ),
-        (Init::Mixture, Some(s)) => (Some(s), Some("local component centred on a given start".to_string())),
+        (Init::Mixture | Init::Search, Some(s)) => {
+            (Some(s), Some("local component centred on a given start".to_string()))
+        }
+        (Init::Search, None) => {
+            match super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 1, rng)
+                .into_iter()
+                .next()
+            {
+                Some(best) => (
+                    Some(best),
+                    Some("local component centred on the person search".to_string()),
+                ),
+                None => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+                    Ok(e) => (
+                        Some(e.camera_from_cam0),
+                        Some("person search found nothing; centred on eight-point + PnP".to_string()),
+                    ),
+                    Err(e) => (
+                        None,
+                        Some(format!(
+                            "person search and eight-point failed ({e}); initialised from the broad prior"
+                        )),
+                    ),
+                },
+            }
+        }
         (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
             Ok(e) => (Some(e.camera_from_cam0), None),
             Err(e) => (
