@@ -98,7 +98,7 @@ struct EvalArgs {
     #[arg(long, default_value_t = 4)]
     iterations: usize,
     /// PT: initial proposal.
-    #[arg(long, value_enum, default_value_t = Init::Mixture)]
+    #[arg(long, value_enum, default_value_t = Init::Search)]
     init: Init,
     /// PT: update strategy.
     #[arg(long, value_enum, default_value_t = Strategy::Is)]
@@ -110,7 +110,7 @@ struct EvalArgs {
     #[arg(long, value_enum, default_value_t = Output::Mean)]
     output: Output,
     /// PT: proposal family after the first iteration.
-    #[arg(long, value_enum, default_value_t = ProposalKind::Independent)]
+    #[arg(long, value_enum, default_value_t = ProposalKind::Coupled)]
     proposal: ProposalKind,
     /// Write the trace of one window of each PT method as JSON.
     #[arg(long)]

@@ -39,7 +39,7 @@ pub enum DistributionRecord {
     /// (`local` holds one component per scale.)
     Initial {
         local_fraction: f64,
-        local: Option<Vec<Vec<IndependentCamera>>>,
+        local: Vec<DistributionRecord>,
         broad: Vec<IndependentCamera>,
     },
     /// Independent ACG / Student-t per non-reference camera.

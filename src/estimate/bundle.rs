@@ -61,6 +61,11 @@ pub struct BundleResult {
     pub initial_cost: f64,
     pub final_cost: f64,
     pub iterations: usize,
+    /// Gauss–Newton information of the camera parameters at the solution, joints
+    /// marginalised (Schur complement), in the parametrisation of the module docs: camera 1's
+    /// `(ω, δ₁, δ₂)`, then `(ω, δ)` per camera. Its inverse is the Laplace covariance of the
+    /// cost `Σ c ρ(e²)`.
+    pub camera_information: Option<DMatrix<f64>>,
 }
 
 struct Residual {
@@ -162,6 +167,57 @@ pub fn bundle_adjust(
             })
             .sum()
     };
+    // The normal equations at (poses, points): camera block U, its gradient, the joints' 3×3
+    // blocks V and gradients, and the camera–joint blocks W.
+    type Normal = (
+        DMatrix<f64>,
+        DVector<f64>,
+        Vec<Matrix3<f64>>,
+        Vec<Vector3<f64>>,
+        Vec<DMatrix<f64>>,
+        (Vector3<f64>, Vector3<f64>),
+    );
+    let build = |poses: &[Isometry3<f64>], points: &[Point3<f64>]| -> Normal {
+        let basis = tangent_basis(&poses[1].translation.vector);
+        let mut u = DMatrix::<f64>::zeros(reduced, reduced);
+        let mut g_c = DVector::<f64>::zeros(reduced);
+        let mut v = vec![Matrix3::<f64>::zeros(); points.len()];
+        let mut g_p = vec![Vector3::<f64>::zeros(); points.len()];
+        let mut w: Vec<DMatrix<f64>> = (0..points.len()).map(|_| DMatrix::zeros(reduced, 3)).collect();
+        for r in &residuals {
+            let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else {
+                continue;
+            };
+            let e = proj - r.observed;
+            let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
+            v[r.point] += weight * j_point.transpose() * j_point;
+            g_p[r.point] += weight * j_point.transpose() * e;
+            if r.camera == 0 {
+                continue;
+            }
+            let (offset, size) = camera_block(r.camera);
+            let j_cam: DMatrix<f64> = if r.camera == 1 {
+                let (b1, b2) = basis;
+                let jt: Matrix2x3<f64> = j_pose.fixed_view::<2, 3>(0, 3).into_owned();
+                let mut m = DMatrix::zeros(2, 5);
+                m.view_mut((0, 0), (2, 3)).copy_from(&j_pose.fixed_view::<2, 3>(0, 0));
+                m.view_mut((0, 3), (2, 1)).copy_from(&(jt * b1));
+                m.view_mut((0, 4), (2, 1)).copy_from(&(jt * b2));
+                m
+            } else {
+                DMatrix::from_iterator(2, 6, j_pose.iter().copied())
+            };
+            let jt_w = j_cam.transpose() * weight;
+            add_block(&mut u, offset, offset, &(&jt_w * &j_cam));
+            let ge = &jt_w * DVector::from_column_slice(e.as_slice());
+            for i in 0..size {
+                g_c[offset + i] += ge[i];
+            }
+            let jp = DMatrix::from_iterator(2, 3, j_point.iter().copied());
+            add_block(&mut w[r.point], offset, 0, &(&jt_w * jp));
+        }
+        (u, g_c, v, g_p, w, basis)
+    };
     let mut cost = cost_of(&poses, &points);
     let initial_cost = cost;
     let mut lambda = 1e-3;
@@ -169,44 +225,8 @@ pub fn bundle_adjust(
     if reduced > 0 && !points.is_empty() {
         for _ in 0..options.max_iterations {
             iterations += 1;
-            let bases: Vec<(Vector3<f64>, Vector3<f64>)> = vec![tangent_basis(&poses[1].translation.vector)];
-            let mut u = DMatrix::<f64>::zeros(reduced, reduced);
-            let mut g_c = DVector::<f64>::zeros(reduced);
-            let mut v = vec![Matrix3::<f64>::zeros(); points.len()];
-            let mut g_p = vec![Vector3::<f64>::zeros(); points.len()];
-            let mut w: Vec<DMatrix<f64>> = (0..points.len()).map(|_| DMatrix::zeros(reduced, 3)).collect();
-            for r in &residuals {
-                let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else {
-                    continue;
-                };
-                let e = proj - r.observed;
-                let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
-                v[r.point] += weight * j_point.transpose() * j_point;
-                g_p[r.point] += weight * j_point.transpose() * e;
-                if r.camera == 0 {
-                    continue;
-                }
-                let (offset, size) = camera_block(r.camera);
-                let j_cam: DMatrix<f64> = if r.camera == 1 {
-                    let (b1, b2) = bases[0];
-                    let jt: Matrix2x3<f64> = j_pose.fixed_view::<2, 3>(0, 3).into_owned();
-                    let mut m = DMatrix::zeros(2, 5);
-                    m.view_mut((0, 0), (2, 3)).copy_from(&j_pose.fixed_view::<2, 3>(0, 0));
-                    m.view_mut((0, 3), (2, 1)).copy_from(&(jt * b1));
-                    m.view_mut((0, 4), (2, 1)).copy_from(&(jt * b2));
-                    m
-                } else {
-                    DMatrix::from_iterator(2, 6, j_pose.iter().copied())
-                };
-                let jt_w = j_cam.transpose() * weight;
-                add_block(&mut u, offset, offset, &(&jt_w * &j_cam));
-                let ge = &jt_w * DVector::from_column_slice(e.as_slice());
-                for i in 0..size {
-                    g_c[offset + i] += ge[i];
-                }
-                let jp = DMatrix::from_iterator(2, 3, j_point.iter().copied());
-                add_block(&mut w[r.point], offset, 0, &(&jt_w * jp));
-            }
+            let (u, g_c, v, g_p, w, basis) = build(&poses, &points);
+            let bases = [basis];
             let mut accepted = false;
             for _ in 0..12 {
                 let mut s = u.clone();
@@ -280,7 +300,20 @@ pub fn bundle_adjust(
     for ((f, j), p) in point_ids.iter().zip(&points) {
         joints[*f][*j] = Some(*p);
     }
+    // The reduced camera system at the solution, undamped: the inverse of the cameras'
+    // Gauss–Newton information (joints marginalised).
+    let camera_information = (reduced > 0 && !points.is_empty()).then(|| {
+        let (u, _, v, _, w, _) = build(&poses, &points);
+        let mut s = u;
+        for p in 0..points.len() {
+            if let Some(inv) = v[p].try_inverse() {
+                s -= &w[p] * DMatrix::from_iterator(3, 3, inv.iter().copied()) * w[p].transpose();
+            }
+        }
+        s
+    });
     BundleResult {
+        camera_information,
         camera_from_cam0: poses,
         joints,
         initial_cost,

@@ -51,7 +51,7 @@ pub enum Proposal {
     /// the closed-form estimate), the rest from `broad`.
     Mixture {
         local_fraction: f64,
-        local: Option<Vec<Vec<CameraProposal>>>,
+        local: Vec<Proposal>,
         broad: Vec<CameraProposal>,
     },
     Coupled(Coupled),
@@ -105,6 +105,12 @@ fn log_sum_exp(a: f64, b: f64) -> f64 {
 impl Coupled {
     pub fn dimension(cameras: usize) -> usize {
         6 * (cameras - 1) - 1
+    }
+
+    /// A Gaussian at `center` with the given tangent covariance.
+    pub fn gaussian(center: Hypothesis, covariance: DMatrix<f64>) -> Self {
+        let d = covariance.nrows();
+        Self::new(center, DVector::zeros(d), covariance)
     }
 
     fn new(center: Hypothesis, mean: DVector<f64>, covariance: DMatrix<f64>) -> Self {
@@ -253,12 +259,11 @@ impl Proposal {
                 broad,
             } => {
                 let u: f64 = rng.random();
-                match local {
-                    Some(l) if u < *local_fraction && !l.is_empty() => {
-                        let i = ((u / local_fraction) * l.len() as f64) as usize;
-                        sample_independent(&l[i.min(l.len() - 1)], rng)
-                    }
-                    _ => sample_independent(broad, rng),
+                if u < *local_fraction && !local.is_empty() {
+                    let i = ((u / local_fraction) * local.len() as f64) as usize;
+                    local[i.min(local.len() - 1)].sample(rng)
+                } else {
+                    sample_independent(broad, rng)
                 }
             }
             Self::Coupled(c) => c.sample(rng),
@@ -272,21 +277,21 @@ impl Proposal {
                 local_fraction,
                 local,
                 broad,
-            } => match local {
-                Some(l) if *local_fraction > 0.0 && !l.is_empty() => {
-                    let share = (local_fraction / l.len() as f64).ln();
-                    let mut total = if *local_fraction < 1.0 {
-                        (1.0 - local_fraction).ln() + log_density_independent(broad, y)
-                    } else {
-                        f64::NEG_INFINITY
-                    };
-                    for c in l {
-                        total = log_sum_exp(total, share + log_density_independent(c, y));
-                    }
-                    total
+            } => {
+                if *local_fraction <= 0.0 || local.is_empty() {
+                    return log_density_independent(broad, y);
                 }
-                _ => log_density_independent(broad, y),
-            },
+                let share = (local_fraction / local.len() as f64).ln();
+                let mut total = if *local_fraction < 1.0 {
+                    (1.0 - local_fraction).ln() + log_density_independent(broad, y)
+                } else {
+                    f64::NEG_INFINITY
+                };
+                for c in local {
+                    total = log_sum_exp(total, share + c.log_density(y));
+                }
+                total
+            }
             Self::Coupled(c) => c.log_density(y),
         }
     }
@@ -352,7 +357,7 @@ impl Proposal {
                 broad,
             } => DistributionRecord::Initial {
                 local_fraction: *local_fraction,
-                local: local.as_ref().map(|l| l.iter().map(|c| cams(c)).collect()),
+                local: local.iter().map(|c| c.record()).collect(),
                 broad: cams(broad),
             },
             Self::Coupled(c) => DistributionRecord::Coupled {

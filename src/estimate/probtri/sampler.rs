@@ -32,13 +32,15 @@ use serde::{Deserialize, Serialize};
 
 use super::likelihood::{log_likelihood, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions};
 use super::proposal::{posterior_mean, Coupled, Hypothesis, Proposal, ACG_FLOOR, TRANSLATION_FLOOR};
-use crate::estimate::baselines::{ransac8, BaselineOptions};
+use crate::estimate::baselines::{ransac8, triangulate_frames, BaselineOptions};
+use crate::estimate::bundle::{bundle_adjust, BundleOptions};
 use crate::estimate::{Estimate, EstimateError};
 use crate::geometry::metrics::{camera_errors, CameraError};
 use crate::geometry::Camera;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
 use crate::trace::{IterationRecord, SampleRecord, Trace, VolumeRecord};
+use nalgebra::DMatrix;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum Init {
@@ -46,9 +48,10 @@ pub enum Init {
     Mixture,
     /// The broad prior alone.
     Uniform,
-    /// Beyond the paper: the mixture centred on the best hypothesis of a global search that
-    /// places each camera where it sees the person where it is in its image
-    /// ([`super::search`]), falling back to eight-point + PnP when that finds nothing.
+    /// Beyond the paper: candidates from a global search that places each camera where it
+    /// sees the person where it is in its image ([`super::search`]) and from eight-point +
+    /// PnP, each refined by robust bundle adjustment; the local components are Gaussians on
+    /// the joint tangent space with the Laplace covariance of the best one (× 1, 3, 10).
     Search,
 }
 
@@ -107,9 +110,9 @@ impl Default for PtOptions {
         Self {
             samples: 256,
             iterations: 4,
-            init: Init::Mixture,
+            init: Init::Search,
             strategy: Strategy::Is,
-            proposal: ProposalKind::Independent,
+            proposal: ProposalKind::Coupled,
             output: Output::Mean,
             likelihood: LikelihoodOptions::default(),
             local_fraction: 0.5,
@@ -251,6 +254,7 @@ pub fn run_pt_from(
 
     // Initial proposal.
     let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
+    let mut laplace: Option<DMatrix<f64>> = None;
     let (closed_form, closed_form_note) = match (options.init, start) {
         (Init::Uniform, _) => (
             None,
@@ -260,26 +264,26 @@ pub fn run_pt_from(
             (Some(s), Some("local component centred on a given start".to_string()))
         }
         (Init::Search, None) => {
-            match super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 1, rng)
-                .into_iter()
-                .next()
-            {
-                Some(best) => (
-                    Some(best),
-                    Some("local component centred on the person search".to_string()),
-                ),
-                None => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
-                    Ok(e) => (
-                        Some(e.camera_from_cam0),
-                        Some("person search found nothing; centred on eight-point + PnP".to_string()),
-                    ),
-                    Err(e) => (
-                        None,
+            let mut candidates =
+                super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 3, rng);
+            if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+                candidates.push(e.camera_from_cam0);
+            }
+            match refine_candidates(frames, &focal, &candidates, &evidence, &options.likelihood) {
+                Some((best, information)) => {
+                    laplace = information;
+                    (
+                        Some(best),
                         Some(format!(
-                            "person search and eight-point failed ({e}); initialised from the broad prior"
+                            "best of {} search / eight-point candidates, refined by bundle adjustment",
+                            candidates.len()
                         )),
-                    ),
-                },
+                    )
+                }
+                None => (
+                    None,
+                    Some("person search and eight-point found nothing; initialised from the broad prior".to_string()),
+                ),
             }
         }
         (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
@@ -293,19 +297,25 @@ pub fn run_pt_from(
         },
     };
     let broad = Proposal::broad(k);
+    let local: Vec<Proposal> = match (&closed_form, &laplace) {
+        (Some(c), Some(covariance)) => LAPLACE_SCALES
+            .iter()
+            .map(|s| Proposal::Coupled(Coupled::gaussian(c.clone(), covariance * (s * s))))
+            .collect(),
+        (Some(c), None) => options
+            .local_scales
+            .iter()
+            .map(|&(r, t)| Proposal::Independent(Proposal::around(c, r, t)))
+            .collect(),
+        (None, _) => Vec::new(),
+    };
     let initial = Proposal::Mixture {
         local_fraction: if closed_form.is_some() {
             options.local_fraction
         } else {
             0.0
         },
-        local: closed_form.as_ref().map(|c| {
-            options
-                .local_scales
-                .iter()
-                .map(|&(r, t)| Proposal::around(c, r, t))
-                .collect()
-        }),
+        local,
         broad,
     };
 
@@ -415,10 +425,10 @@ pub fn run_pt_from(
             ProposalKind::Independent => {
                 let previous = match &proposals[i] {
                     Proposal::Independent(c) => c.clone(),
-                    Proposal::Mixture { local, broad, .. } => local
-                        .as_ref()
-                        .and_then(|l| l.last().cloned())
-                        .unwrap_or_else(|| broad.clone()),
+                    Proposal::Mixture { local, broad, .. } => match local.last() {
+                        Some(Proposal::Independent(c)) => c.clone(),
+                        _ => broad.clone(),
+                    },
                     Proposal::Coupled(_) => Proposal::broad(k),
                 };
                 Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
@@ -558,6 +568,52 @@ pub fn run_pt_from(
         },
         trace,
     })
+}
+
+/// Inflations of the Laplace covariance for the local components of `--init search`.
+const LAPLACE_SCALES: [f64; 3] = [1.0, 3.0, 10.0];
+
+/// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
+/// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
+/// of the robust point cost, which is `−log L_points` up to the factor 1/s²).
+fn refine_candidates(
+    frames: &[Frame],
+    focal: &[f64],
+    candidates: &[Hypothesis],
+    evidence: &Evidence,
+    likelihood: &LikelihoodOptions,
+) -> Option<(Hypothesis, Option<DMatrix<f64>>)> {
+    let mean_focal = focal.iter().sum::<f64>() / focal.len() as f64;
+    let baseline = BaselineOptions::default();
+    let bundle_options = BundleOptions {
+        max_iterations: 50,
+        robust: baseline.robust,
+        robust_scale: baseline.robust_scale_px / mean_focal,
+    };
+    let refined: Vec<(f64, Hypothesis, Option<DMatrix<f64>>)> = candidates
+        .par_iter()
+        .map(|c| {
+            let joints = triangulate_frames(frames, c);
+            let r = bundle_adjust(frames, c, &joints, &bundle_options);
+            let s2 = bundle_options.robust_scale * bundle_options.robust_scale;
+            // −log L ≈ cost / s²: information 2·JᵀWJ / s².
+            let covariance = r
+                .camera_information
+                .as_ref()
+                .and_then(|info| (info * (2.0 / s2)).try_inverse())
+                .filter(|c| c.iter().all(|v| v.is_finite()) && (0..c.nrows()).all(|i| c[(i, i)] > 0.0));
+            (
+                log_likelihood(evidence, &r.camera_from_cam0, likelihood),
+                r.camera_from_cam0,
+                covariance,
+            )
+        })
+        .collect();
+    refined
+        .into_iter()
+        .filter(|(l, _, _)| l.is_finite())
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, y, c)| (y, c))
 }
 
 /// Soft-argmax of a volume: the centroid of the values above their minimum.

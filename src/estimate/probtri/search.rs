@@ -179,7 +179,9 @@ pub fn person_search(
                 )
             })
             .collect();
-        let score = |draws: &[(f64, f64, f64, f64)]| -> Vec<(f64, (f64, f64, f64, f64), Isometry3<f64>)> {
+        // (tilt, azimuth, elevation, distance)
+        type Placement = (f64, f64, f64, f64);
+        let score = |draws: &[Placement]| -> Vec<(f64, Placement, Isometry3<f64>)> {
             draws
                 .par_iter()
                 .map(|&(tilt, azimuth, elevation, distance)| {
