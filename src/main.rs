@@ -115,6 +115,10 @@ struct EvalArgs {
     /// Write the trace of one window of each PT method as JSON.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Record in the trace the 3D heatmap volumes of every frame and of each iteration's best
+    /// hypothesis (large), not only the first frame's weighted average.
+    #[arg(long)]
+    record_volumes: bool,
     /// The window (index) whose trace `--trace` writes.
     #[arg(long, default_value_t = 0)]
     trace_window: usize,
@@ -225,6 +229,8 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         strategy: args.strategy,
         proposal: args.proposal,
         output: args.output,
+        record_all_volumes: args.record_volumes,
+        record_sample_volumes: args.record_volumes,
         ..Default::default()
     };
     pt.likelihood.kind = args.likelihood;
