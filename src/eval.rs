@@ -418,12 +418,12 @@ pub fn format_table(report: &EvalReport) -> String {
         report.dataset, report.frames, report.window, report.reference_3d
     );
     out += &format!(
-        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>8}\n",
-        "method", "rot°", "worst°md", "E_R", "E_t mm", "tdir°", "E_2D px", "MPJPE mm", "s/est", "fail"
+        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>9} {:>8}\n",
+        "method", "rot°", "worst°md", "E_R", "E_t mm", "tdir°", "E_2D px", "MPJPE mm", "vol mm", "s/est", "fail"
     );
     for m in &report.methods {
         out += &format!(
-            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>4}/{:<3}\n",
+            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>9} {:>4}/{:<3}\n",
             m.name,
             cell(m.rot_err_deg, 3),
             cell(m.worst_rot_err_deg_median, 3),
@@ -432,6 +432,7 @@ pub fn format_table(report: &EvalReport) -> String {
             cell(m.trans_dir_err_deg, 2),
             cell(m.e_2d_px, 2),
             cell(m.mpjpe_mm, 1),
+            cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
             cell(m.seconds, 4),
             m.failures,
             m.estimates,

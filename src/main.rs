@@ -203,6 +203,7 @@ fn default_methods(scene: &Scene) -> Vec<Method> {
         methods.insert(0, Method::Calibrated);
         methods.push(Method::BaGt);
     }
+    methods.extend([Method::Pt, Method::PtPoints]);
     methods
 }
 
