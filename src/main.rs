@@ -107,7 +107,7 @@ struct EvalArgs {
     #[arg(long, value_enum, default_value_t = LikelihoodKind::Product)]
     likelihood: LikelihoodKind,
     /// PT: answer with the posterior mean or the most likely hypothesis.
-    #[arg(long, value_enum, default_value_t = Output::Mean)]
+    #[arg(long, value_enum, default_value_t = Output::Map)]
     output: Output,
     /// PT: proposal family after the first iteration.
     #[arg(long, value_enum, default_value_t = ProposalKind::Coupled)]

@@ -102,6 +102,7 @@ pub struct Trace {
     pub closed_form_note: Option<String>,
     pub iterations: Vec<IterationRecord>,
     pub posterior_mean: Vec<Isometry3<f64>>,
+    /// The most likely hypothesis evaluated: the best sample or the initial proposal's centre.
     pub map: Vec<Isometry3<f64>>,
     pub final_ess: f64,
     pub joints_algebraic: Vec<Skeleton3>,

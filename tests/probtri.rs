@@ -236,3 +236,25 @@ fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
         "median worst-camera error: search {s}°, eight-point {e}°"
     );
 }
+
+#[test]
+fn pt_points_recovers_noise_free_cameras_per_frame() {
+    let (scene, truth) = scene(4);
+    let options = PtOptions::default().with_point_likelihood();
+    for f in 0..4 {
+        let r = run_pt(
+            &scene.frames[f..f + 1],
+            &scene.cameras,
+            Some(&truth),
+            None,
+            &options,
+            &mut ChaCha8Rng::seed_from_u64(f as u64),
+        )
+        .unwrap();
+        let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
+            .iter()
+            .map(|e| e.rot_err_deg)
+            .fold(0.0, f64::max);
+        assert!(worst < 0.1, "frame {f}: worst camera {worst}°");
+    }
+}

@@ -68,7 +68,7 @@ pub enum Strategy {
 pub enum Output {
     /// The importance-weighted posterior mean (the paper).
     Mean,
-    /// The hypothesis of highest likelihood.
+    /// The most likely hypothesis evaluated (a sample, or the initial proposal's centre).
     Map,
 }
 
@@ -113,7 +113,7 @@ impl Default for PtOptions {
             init: Init::Search,
             strategy: Strategy::Is,
             proposal: ProposalKind::Coupled,
-            output: Output::Mean,
+            output: Output::Map,
             likelihood: LikelihoodOptions::default(),
             local_fraction: 0.5,
             local_scales: [
@@ -461,7 +461,16 @@ pub fn run_pt_from(
     if !log_l[best].is_finite() {
         return Err(EstimateError::NoValidHypothesis);
     }
-    let map = samples[best].clone();
+    // The most likely hypothesis the run has evaluated: the best sample, or the centre of the
+    // initial proposal where that is better (a continuous proposal never draws its centre).
+    let centre_l = closed_form
+        .as_ref()
+        .map_or(f64::NEG_INFINITY, |c| log_likelihood(&evidence, c, &options.likelihood));
+    let map = if centre_l > log_l[best] {
+        closed_form.clone().expect("a finite centre likelihood has a centre")
+    } else {
+        samples[best].clone()
+    };
     let mean = if final_weights.iter().sum::<f64>() > 0.0 {
         posterior_mean(&samples, &final_weights)
     } else {
