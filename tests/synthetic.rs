@@ -21,9 +21,15 @@ fn noise_free_h36m_every_well_started_baseline_recovers_the_cameras() {
     for m in &report.methods {
         assert_eq!(m.failures, 0, "{}: {:?}", m.name, m.notes);
         for c in m.per_camera.iter().skip(1) {
-            assert!(c.rot_err_deg < 0.01, "{} {}: {}°", m.name, c.camera, c.rot_err_deg);
             assert!(
-                c.trans_dir_err_deg < 0.01,
+                c.rot_err_deg.to_radians() < 1e-6,
+                "{} {}: {}°",
+                m.name,
+                c.camera,
+                c.rot_err_deg
+            );
+            assert!(
+                c.trans_dir_err_deg.to_radians() < 1e-6,
                 "{} {}: {}°",
                 m.name,
                 c.camera,
