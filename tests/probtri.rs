@@ -66,11 +66,15 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
 #[test]
 fn the_papers_literal_term_prefers_hypotheses_that_miss() {
     let (scene, truth) = scene(1);
-    let paper = LikelihoodOptions {
-        kind: LikelihoodKind::Paper,
+    // The cube of BRIEF §2's study (side 0.2 × body height), for both terms.
+    let product = LikelihoodOptions {
+        cube_fraction: 0.2,
         ..Default::default()
     };
-    let product = LikelihoodOptions::default();
+    let paper = LikelihoodOptions {
+        kind: LikelihoodKind::Paper,
+        ..product
+    };
     let ev_paper = Evidence::new(&scene.frames, &scene.cameras, &paper, None);
     let ev_product = Evidence::new(&scene.frames, &scene.cameras, &product, None);
     let truth_paper = log_likelihood(&ev_paper, &truth, &paper);

@@ -4,7 +4,8 @@
 //! that put joints behind a camera that sees them. Then (BRIEF §2):
 //!
 //! - `product` (default of `pt`): `Σⱼ log meanₓ∈cubeⱼ Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, a small
-//!   cube of `n³` points per joint (side 0.2 × body height) centred at the triangulated joint;
+//!   cube of `n³` points per joint (side 0.05 × body height by default) centred at the
+//!   triangulated joint;
 //! - `heatmap-points`: `Σⱼ Σₖ log(ε + (1−ε) Hₖⱼ(proj(Xⱼ, yₖ)))`, no cube;
 //! - `points` (default of `pt-points`): `−Σⱼ Σₖ cₖⱼ log(1 + ‖proj(Xⱼ, yₖ) − xₖⱼ‖² / s²)`;
 //! - `paper`: the paper's term read literally, `x³ᴰ(z) = meanₖ Hₖ(proj(z, yₖ))`,
@@ -43,7 +44,10 @@ pub struct LikelihoodOptions {
     pub epsilon: f64,
     /// Cube side in points (n of n³).
     pub cube_points: usize,
-    /// Cube side as a fraction of the body height.
+    /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
+    /// 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
+    /// 1.10/1.59/1.27° against 3.09/2.92/2.67°): a large cube averages the product over
+    /// positions the joint cannot be and blurs the optimum.
     pub cube_fraction: f64,
     /// Cauchy scale of the point likelihood and the robust DLT, pixels.
     pub robust_scale_px: f64,
@@ -56,7 +60,7 @@ impl Default for LikelihoodOptions {
             kind: LikelihoodKind::Product,
             epsilon: 0.01,
             cube_points: 6,
-            cube_fraction: 0.2,
+            cube_fraction: 0.05,
             robust_scale_px: 10.0,
             heatmap: HeatmapOptions::default(),
         }
