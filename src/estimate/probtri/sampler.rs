@@ -121,7 +121,7 @@ impl Default for PtOptions {
                 (4f64.to_radians(), 0.04),
                 (12f64.to_radians(), 0.12),
             ],
-            volume_points: 12,
+            volume_points: 13,
             record_all_volumes: false,
             record_sample_volumes: false,
         }
@@ -503,7 +503,12 @@ pub fn run_pt_from(
                 break;
             }
         }
-        let hypotheses: Vec<(&Hypothesis, f64)> = if kept.is_empty() {
+        // The readout follows the output: the weighted average over hypotheses for the
+        // posterior mean, the answer's own volume for the MAP.
+        let answer_only = kept.is_empty()
+            || (options.output == Output::Map && options.strategy == Strategy::Is)
+            || options.strategy == Strategy::Elite;
+        let hypotheses: Vec<(&Hypothesis, f64)> = if answer_only {
             vec![(&output, 1.0)]
         } else {
             kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect()

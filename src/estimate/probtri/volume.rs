@@ -1,6 +1,6 @@
 //! The explicit 3D heatmap read out at the end: for each joint, a cube in camera 0's frame
 //! (the same under every hypothesis, camera 0 being the world) centred at the joint
-//! triangulated with the output cameras, side 0.4 × body height, `n³` points. Each
+//! triangulated with the output cameras, side 0.15 × body height, `n³` points. Each
 //! hypothesis contributes `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, the product form of the
 //! likelihood; the volume is the weighted average over hypotheses, read by soft-argmax.
 
@@ -35,7 +35,9 @@ pub fn average_volume(
     record: bool,
 ) -> (Skeleton3, Vec<JointVolume>) {
     let frame = &evidence.frames[f];
-    let side = 0.4 * height(centres).max(1e-6);
+    // Fine enough to resolve the heatmaps back-projected peak (a few cm), wide enough to hold
+    // the joint's posterior spread; an odd point count puts the centre on the grid.
+    let side = 0.15 * height(centres).max(1e-6);
     let eps = options.epsilon as f32;
     let mut joints: Skeleton3 = [None; JOINT_COUNT];
     let mut volumes = Vec::new();
