@@ -57,7 +57,7 @@ pub fn run(repeats: usize) -> String {
     let pt = PtOptions::default();
     let points = pt.with_point_likelihood();
     out += &format!(
-        "one frame, K = 4, M = 256 × 4 iterations, cube 6³:  pt {:.1} ms   pt-points {:.1} ms\n",
+        "one frame, K = 4, M = 256 × 4 iterations, cube 5³:  pt {:.1} ms   pt-points {:.1} ms\n",
         1e3 * time_pt(&four, 0..1, &pt, repeats),
         1e3 * time_pt(&four, 0..1, &points, repeats)
     );

@@ -42,7 +42,8 @@ pub enum LikelihoodKind {
 pub struct LikelihoodOptions {
     pub kind: LikelihoodKind,
     pub epsilon: f64,
-    /// Cube side in points (n of n³).
+    /// Cube side in points (n of n³). 5³ measured as good as 6³ on the bundled demo (per-frame
+    /// worst-camera median 7.09° against 7.07°, the same over all frames) at 58% of the cost.
     pub cube_points: usize,
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
     /// 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
