@@ -268,8 +268,19 @@ fn pt_recovers_noise_free_cameras_and_its_volume_readout_the_joints() {
     let (scene, truth) = scene(3);
     let gauge = Gauge::from_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
     for f in 0..3 {
-        let r = run_pt(&scene.frames[f..f + 1], &scene.cameras, Some(&truth), None, &PtOptions::default(), &mut ChaCha8Rng::seed_from_u64(f as u64)).unwrap();
-        let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth).iter().map(|e| e.rot_err_deg).fold(0.0, f64::max);
+        let r = run_pt(
+            &scene.frames[f..f + 1],
+            &scene.cameras,
+            Some(&truth),
+            None,
+            &PtOptions::default(),
+            &mut ChaCha8Rng::seed_from_u64(f as u64),
+        )
+        .unwrap();
+        let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
+            .iter()
+            .map(|e| e.rot_err_deg)
+            .fold(0.0, f64::max);
         assert!(worst < 0.1, "frame {f}: worst camera {worst}°");
         let reference = scene.frames[f].joints_world.unwrap();
         let volume = &r.trace.joints_volume.as_ref().unwrap()[0];

@@ -98,6 +98,10 @@ pub struct PtOptions {
     pub local_scales: [(f64, f64); 3],
     /// Points per side of the readout volumes.
     pub volume_points: usize,
+    /// Frames (evenly spaced) whose likelihood scores the hypotheses of a longer window. On the
+    /// bundled demo's 100 frames, 20 makes `pt` 5× faster (2.2 s against 11.8 s) but leaves a
+    /// camera 0.3° further from the floor; the default keeps every frame of such a clip.
+    pub likelihood_frames: usize,
     /// Record the weighted-average volume of every frame of the window (otherwise only the
     /// first frame's).
     pub record_all_volumes: bool,
@@ -122,6 +126,7 @@ impl Default for PtOptions {
                 (12f64.to_radians(), 0.12),
             ],
             volume_points: 13,
+            likelihood_frames: 100,
             record_all_volumes: false,
             record_sample_volumes: false,
         }
@@ -249,7 +254,22 @@ pub fn run_pt_from(
             needed: MIN_JOINTS,
         });
     }
-    let evidence = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
+    // All frames for the readout; at most `likelihood_frames` of them, evenly spaced, score
+    // the hypotheses (the cameras are static: a few dozen frames pin them, and the cost of a
+    // likelihood grows with every frame).
+    let readout = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
+    let evidence = if frames.len() > options.likelihood_frames.max(1) {
+        let n = options.likelihood_frames.max(1);
+        let step = frames.len() as f64 / n as f64;
+        Evidence {
+            frames: (0..n)
+                .map(|i| readout.frames[((i as f64 + 0.5) * step) as usize].clone())
+                .collect(),
+            ..readout.clone()
+        }
+    } else {
+        readout.clone()
+    };
     let m = options.samples.max(8);
 
     // Initial proposal.
@@ -480,11 +500,11 @@ pub fn run_pt_from(
         (Strategy::Is, Output::Mean) => mean.clone(),
         _ => map.clone(),
     };
-    let joints_algebraic: Vec<Skeleton3> = evidence
+    let joints_algebraic: Vec<Skeleton3> = readout
         .frames
         .iter()
         .map(|f| {
-            triangulate_frame(f, &output, evidence.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p))
+            triangulate_frame(f, &output, readout.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p))
         })
         .collect();
 
@@ -513,12 +533,12 @@ pub fn run_pt_from(
         } else {
             kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect()
         };
-        let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..evidence.frames.len())
+        let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..readout.frames.len())
             .into_par_iter()
             .map(|f| {
                 let record = f == 0 || options.record_all_volumes;
                 let (joints, vols) = super::volume::average_volume(
-                    &evidence,
+                    &readout,
                     f,
                     &joints_algebraic[f],
                     &hypotheses,
@@ -546,7 +566,7 @@ pub fn run_pt_from(
     if uses_heatmaps && options.record_sample_volumes {
         for (i, r) in records.iter().enumerate() {
             let (_, vols) = super::volume::average_volume(
-                &evidence,
+                &readout,
                 0,
                 &joints_algebraic[0],
                 &[(&r.best, 1.0)],
