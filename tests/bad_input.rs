@@ -174,3 +174,44 @@ fn the_cli_reports_the_error_and_exits_nonzero() {
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
+    let dir = small_dataset(4, 3);
+    let calib = dir.join("calibration/Calib.toml");
+    let text: String = fs::read_to_string(&calib)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("rotation") && !l.starts_with("translation"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fs::write(&calib, text).unwrap();
+    let scene = load_pose2sim(&dir).unwrap();
+    assert!(scene.camera_from_world.is_none() && scene.frames.iter().all(|f| f.joints_world.is_none()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args([
+            "eval",
+            "--methods",
+            "calibrated,pt-points",
+            "--window",
+            "all",
+            "--format",
+            "json",
+            "--dataset",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let methods = report["methods"].as_array().unwrap();
+    assert!(methods[0]["notes"][0]
+        .as_str()
+        .unwrap()
+        .contains("needs ground-truth cameras"));
+    assert!(
+        methods[1]["rot_err_deg"].is_null() && methods[1]["e_2d_px"].as_f64().unwrap() < 50.0,
+        "{}",
+        methods[1]
+    );
+}

@@ -22,13 +22,15 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use super::{read_text, LoadError};
 use crate::geometry::{Camera, Distortion, Intrinsics};
 
-/// One calibrated camera: its fixed properties and `camera_from_world` (metres).
+/// One calibrated camera: its fixed properties and, when the file gives `rotation` and
+/// `translation`, its `camera_from_world` (metres). An intrinsics-only file (no extrinsics) is
+/// what a user without a calibrated rig has.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibratedCamera {
     /// The TOML section name (`cam_01`).
     pub section: String,
     pub camera: Camera,
-    pub camera_from_world: Isometry3<f64>,
+    pub camera_from_world: Option<Isometry3<f64>>,
 }
 
 fn numbers(path: &Path, field: &str, value: Option<&toml::Value>, count: usize) -> Result<Vec<f64>, LoadError> {
@@ -142,14 +144,37 @@ fn parse_camera(path: &Path, section: &str, table: &toml::Table) -> Result<Calib
             ))
         }
     };
-    let rotation = numbers(path, &f("rotation"), table.get("rotation"), 3)?;
-    let translation = numbers(path, &f("translation"), table.get("translation"), 3)?;
+    let camera_from_world = match (table.get("rotation"), table.get("translation")) {
+        (None, None) => None,
+        (Some(_), None) => {
+            return Err(LoadError::field(
+                path,
+                f("translation"),
+                "missing, while `rotation` is given",
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(LoadError::field(
+                path,
+                f("rotation"),
+                "missing, while `translation` is given",
+            ))
+        }
+        (r, t) => {
+            let rotation = numbers(path, &f("rotation"), r, 3)?;
+            let translation = numbers(path, &f("translation"), t, 3)?;
+            let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rotation[0], rotation[1], rotation[2]));
+            Some(Isometry3::from_parts(
+                Translation3::new(translation[0], translation[1], translation[2]),
+                rotation,
+            ))
+        }
+    };
     let name = table
         .get("name")
         .and_then(|v| v.as_str())
         .unwrap_or(section)
         .to_string();
-    let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rotation[0], rotation[1], rotation[2]));
     Ok(CalibratedCamera {
         section: section.to_string(),
         camera: Camera {
@@ -158,10 +183,7 @@ fn parse_camera(path: &Path, section: &str, table: &toml::Table) -> Result<Calib
             intrinsics,
             distortion,
         },
-        camera_from_world: Isometry3::from_parts(
-            Translation3::new(translation[0], translation[1], translation[2]),
-            rotation,
-        ),
+        camera_from_world,
     })
 }
 
@@ -202,16 +224,18 @@ pub fn format_calibration(cameras: &[CalibratedCamera]) -> String {
     for c in cameras {
         let k = c.camera.intrinsics.matrix();
         let d = c.camera.distortion;
-        let r = c.camera_from_world.rotation.scaled_axis();
-        let t = c.camera_from_world.translation.vector;
         out += &format!("[{}]\n", c.section);
         out += &format!("name = {:?}\n", c.camera.name);
         out += &format!("size = {}\n", list(&c.camera.image_size));
         let rows: Vec<String> = (0..3).map(|i| list(&[k[(i, 0)], k[(i, 1)], k[(i, 2)]])).collect();
         out += &format!("matrix = [ {}]\n", rows.join(", "));
         out += &format!("distortions = {}\n", list(&[d.k1, d.k2, d.p1, d.p2]));
-        out += &format!("rotation = {}\n", list(&[r.x, r.y, r.z]));
-        out += &format!("translation = {}\n", list(&[t.x, t.y, t.z]));
+        if let Some(pose) = &c.camera_from_world {
+            let r = pose.rotation.scaled_axis();
+            let t = pose.translation.vector;
+            out += &format!("rotation = {}\n", list(&[r.x, r.y, r.z]));
+            out += &format!("translation = {}\n", list(&[t.x, t.y, t.z]));
+        }
         out += "fisheye = false\n\n";
     }
     out += "[metadata]\nadjusted = false\nerror = 0.0\n";
@@ -232,7 +256,15 @@ mod tests {
         assert_eq!(cams.len(), 1);
         let (a, b) = (&cams[0], &again[0]);
         assert_eq!(a.camera, b.camera);
-        assert!((a.camera_from_world.to_homogeneous() - b.camera_from_world.to_homogeneous()).norm() < 1e-14);
+        let (pa, pb) = (a.camera_from_world.unwrap(), b.camera_from_world.unwrap());
+        assert!((pa.to_homogeneous() - pb.to_homogeneous()).norm() < 1e-14);
+        // Intrinsics only: no extrinsics, and written back without them.
+        let bare = ONE
+            .replace("rotation = [ 1.68, 1.04, -0.41]\n", "")
+            .replace("translation = [ 0.32, 0.95, 2.89]\n", "");
+        let cams = parse_calibration(p, &bare).unwrap();
+        assert!(cams[0].camera_from_world.is_none());
+        assert!(!format_calibration(&cams).contains("rotation"));
     }
 
     #[test]
@@ -242,10 +274,11 @@ mod tests {
         let err = parse_calibration(p, &bad).unwrap_err().to_string();
         assert!(err.contains("Calib.toml") && err.contains("cam_01.matrix"), "{err}");
         let bad = ONE.replace("translation = [ 0.32, 0.95, 2.89]\n", "");
-        assert!(parse_calibration(p, &bad)
-            .unwrap_err()
-            .to_string()
-            .contains("cam_01.translation"));
+        let err = parse_calibration(p, &bad).unwrap_err().to_string();
+        assert!(
+            err.contains("cam_01.translation") && err.contains("while `rotation` is given"),
+            "{err}"
+        );
         assert!(matches!(parse_calibration(p, "[cam_01\n"), Err(LoadError::Toml { .. })));
     }
 }

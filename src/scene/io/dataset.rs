@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! DIR/pose/camNN_json/*.json     OpenPose detections, one file per frame
-//! DIR/calibration/*.toml         Pose2Sim calibration (intrinsics required, extrinsics = truth)
+//! DIR/calibration/*.toml         Pose2Sim calibration (intrinsics required; extrinsics, when
+//!                                given for every camera, are the ground truth)
 //! ```
 //!
 //! Frames are matched across cameras by the number in the file name (the last run of digits).
@@ -306,40 +307,60 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
             .collect();
         per_camera_views.push(views);
     }
-    let poses: Vec<_> = calibrated.iter().map(|c| c.camera_from_world).collect();
-    // The reference joints are triangulated in the evaluation gauge and mapped back, so that
-    // `calibrated` reproduces them exactly (DLT's algebraic error depends on the frame).
-    let gauge = Gauge::from_poses(&poses)
-        .map_err(|e| LoadError::invalid(&calibration_path, format!("ground-truth cameras: {e}")))?;
-    let gauge_poses: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
-    let frames: Vec<Frame> = numbers
-        .iter()
-        .enumerate()
-        .map(|(f, &number)| {
-            let views: Vec<View> = per_camera_views.iter().map(|v| v[f]).collect();
-            let joints_world = std::array::from_fn(|j| {
-                let rays: Vec<RayObservation> = views
-                    .iter()
-                    .zip(&gauge_poses)
-                    .filter_map(|(v, p)| {
-                        v[j].map(|o| RayObservation {
-                            camera_from_world: p,
-                            normalized: o.normalized,
-                            weight: o.confidence,
-                        })
-                    })
-                    .collect();
-                triangulate(&rays)
-                    .filter(|t| t.min_depth > 0.0)
-                    .map(|t| gauge.denormalize_point(&t.point))
-            });
-            Frame {
+    let given: Option<Vec<_>> = calibrated.iter().map(|c| c.camera_from_world).collect();
+    if given.is_none() && calibrated.iter().any(|c| c.camera_from_world.is_some()) {
+        warnings.push(format!(
+            "{}: extrinsics are given for only some cameras; there is no ground truth",
+            calibration_path.display()
+        ));
+    }
+    let frames: Vec<Frame> = match &given {
+        Some(poses) => {
+            // The reference joints are triangulated in the evaluation gauge and mapped back, so
+            // that `calibrated` reproduces them exactly (DLT's algebraic error depends on the
+            // frame).
+            let gauge = Gauge::from_poses(poses)
+                .map_err(|e| LoadError::invalid(&calibration_path, format!("ground-truth cameras: {e}")))?;
+            let gauge_poses: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+            numbers
+                .iter()
+                .enumerate()
+                .map(|(f, &number)| {
+                    let views: Vec<View> = per_camera_views.iter().map(|v| v[f]).collect();
+                    let joints_world = std::array::from_fn(|j| {
+                        let rays: Vec<RayObservation> = views
+                            .iter()
+                            .zip(&gauge_poses)
+                            .filter_map(|(v, p)| {
+                                v[j].map(|o| RayObservation {
+                                    camera_from_world: p,
+                                    normalized: o.normalized,
+                                    weight: o.confidence,
+                                })
+                            })
+                            .collect();
+                        triangulate(&rays)
+                            .filter(|t| t.min_depth > 0.0)
+                            .map(|t| gauge.denormalize_point(&t.point))
+                    });
+                    Frame {
+                        number,
+                        views,
+                        joints_world: Some(joints_world),
+                    }
+                })
+                .collect()
+        }
+        None => numbers
+            .iter()
+            .enumerate()
+            .map(|(f, &number)| Frame {
                 number,
-                views,
-                joints_world: Some(joints_world),
-            }
-        })
-        .collect();
+                views: per_camera_views.iter().map(|v| v[f]).collect(),
+                joints_world: None,
+            })
+            .collect(),
+    };
     let shared: usize = frames.iter().map(|f| Scene::shared_joints(f, 0, 1)).sum();
     if shared < 8 {
         return Err(LoadError::invalid(dir, format!("only {shared} joints are seen by both of the first two cameras over the whole clip; at least 8 are needed")));
@@ -350,9 +371,13 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| dir.display().to_string()),
         cameras: calibrated.iter().map(|c| c.camera.clone()).collect(),
-        camera_from_world: Some(poses),
+        reference: if given.is_some() {
+            Reference3d::TriangulatedWithCalibration
+        } else {
+            Reference3d::None
+        },
+        camera_from_world: given,
         frames,
-        reference: Reference3d::TriangulatedWithCalibration,
         mm_per_unit: 1000.0,
         warnings,
     })
