@@ -2,6 +2,7 @@
 //! Triangulation, its classical baselines, and the data they run on. The library holds no UI.
 
 pub mod bench;
+pub mod calibrate;
 pub mod estimate;
 pub mod eval;
 pub mod geometry;

@@ -34,6 +34,9 @@ enum Command {
     Eval(EvalArgs),
     /// Summarise a dataset or synthetic scene: cameras, frames, detections, warnings.
     Info(SceneArgs),
+    /// Estimate the cameras from the person alone (whole clip) and write a Pose2Sim/Anipose
+    /// calibration.
+    Calibrate(CalibrateArgs),
     /// Time Probabilistic Triangulation (medians) and how it scales with M, K and the cube.
     Bench {
         /// Runs per measurement.
@@ -122,6 +125,28 @@ struct EvalArgs {
     /// The window (index) whose trace `--trace` writes.
     #[arg(long, default_value_t = 0)]
     trace_window: usize,
+}
+
+#[derive(Args)]
+struct CalibrateArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// The calibration file to write (Pose2Sim TOML).
+    #[arg(long)]
+    out: PathBuf,
+    /// The estimator.
+    #[arg(long, value_enum, default_value_t = Method::PtPoints)]
+    method: Method,
+    /// Metric scale from the subject's height in metres (default: 1.70 ± 0.10 m).
+    #[arg(long, conflicts_with_all = ["camera_distance", "scale_from_ground_truth"])]
+    body_height: Option<f64>,
+    /// Metric scale from a known distance between two camera centres: `A:B:METRES` (cameras
+    /// numbered from 1).
+    #[arg(long, conflicts_with = "scale_from_ground_truth")]
+    camera_distance: Option<String>,
+    /// Metric scale from the dataset's ground-truth calibration.
+    #[arg(long)]
+    scale_from_ground_truth: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -274,6 +299,86 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn calibrate(args: CalibrateArgs) -> Result<(), String> {
+    use triscope::calibrate::{
+        calibration_from_estimate, ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
+    };
+    let scene = load_scene(&args.scene)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let scale = if args.scale_from_ground_truth {
+        ScaleSource::GroundTruth
+    } else if let Some(text) = &args.camera_distance {
+        let parts: Vec<&str> = text.split(':').collect();
+        let parse = || -> Option<ScaleSource> {
+            let [a, b, m] = parts.as_slice() else { return None };
+            Some(ScaleSource::CameraDistance {
+                a: a.parse::<usize>().ok()?.checked_sub(1)?,
+                b: b.parse::<usize>().ok()?.checked_sub(1)?,
+                metres: m.parse().ok()?,
+            })
+        };
+        parse()
+            .ok_or_else(|| format!("--camera-distance must be A:B:METRES with cameras numbered from 1, got {text:?}"))?
+    } else {
+        match args.body_height {
+            Some(h) if h.is_finite() && h > 0.3 && h < 3.0 => ScaleSource::BodyHeight { metres: h, sd: 0.02 },
+            Some(h) => {
+                return Err(format!(
+                    "--body-height {h}: expected a height in metres between 0.3 and 3"
+                ))
+            }
+            None => ScaleSource::BodyHeight {
+                metres: DEFAULT_BODY_HEIGHT_M,
+                sd: DEFAULT_BODY_HEIGHT_SD_M,
+            },
+        }
+    };
+    let options = EvalOptions::new(vec![args.method], Window::All, args.scene.seed);
+    let results = triscope::eval::run_methods(&scene, &options, &|| {});
+    let estimate = match results
+        .into_iter()
+        .next()
+        .and_then(|w| w.into_iter().next())
+        .map(|w| w.result)
+    {
+        Some(Ok(e)) => e,
+        Some(Err(e)) => return Err(format!("{}: {e}", args.method.name())),
+        None => return Err("no estimate was made".into()),
+    };
+    let calibration = calibration_from_estimate(&scene, &estimate.camera_from_cam0, &estimate.joints, &scale)
+        .map_err(|e| e.to_string())?;
+    let text = triscope::scene::io::calibration::format_calibration(&calibration.cameras);
+    std::fs::write(&args.out, text).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
+    println!(
+        "wrote {} ({} cameras, {} frames, {})",
+        args.out.display(),
+        calibration.cameras.len(),
+        scene.frames.len(),
+        args.method.name()
+    );
+    println!(
+        "scale: {} → {:.4} m per unit (±{:.1} %)",
+        calibration.scale_description,
+        calibration.metres_per_unit,
+        100.0 * calibration.relative_scale_sd
+    );
+    if let Some(errors) = &calibration.centre_errors_mm {
+        let cells: Vec<String> = errors
+            .iter()
+            .zip(&scene.cameras)
+            .skip(1)
+            .map(|(e, c)| format!("{} {e:.0} mm", c.name))
+            .collect();
+        println!(
+            "camera-centre error against the ground truth (camera 0's frame): {}",
+            cells.join(", ")
+        );
+    }
+    Ok(())
+}
+
 fn info(args: SceneArgs) -> Result<(), String> {
     let scene = load_scene(&args)?;
     println!(
@@ -306,6 +411,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Info(args)) => info(args),
+        Some(Command::Calibrate(args)) => calibrate(args),
         Some(Command::Bench { repeats }) => {
             print!("{}", triscope::bench::run(repeats.max(1)));
             Ok(())

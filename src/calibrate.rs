@@ -1,0 +1,194 @@
+//! `triscope calibrate`: cameras estimated from the person alone, given a metric scale and a
+//! floor-aligned world, written as a Pose2Sim/Anipose calibration.
+//!
+//! **Scale.** Estimates are normalised (`‖t₁‖ = 1`). The metric scale comes from one of: a known
+//! body height (head top to floor; the mean adult height 1.70 m ± 0.10 m by default), using that
+//! the ankle joint sits at 0.039 × height above the floor (Winter's anthropometric table), so the
+//! head-to-ankle distance is 0.961 × height, measured as the median over frames; a known
+//! distance between two camera centres; or the ground truth when the dataset has it.
+//!
+//! **World.** z points up along the median ankle-to-head direction; the origin is on the floor
+//! under the median ankle midpoint; x is camera 0's x axis made horizontal. Pose2Sim and
+//! Anipose then triangulate in a z-up frame standing on the floor.
+//!
+//! # Pitfalls
+//! - The body-height scale assumes the subject stands for most of the clip; a sitting or
+//!   crouching subject makes it short. Its uncertainty (± 6 % for ± 0.10 m) carries to every
+//!   distance in the export.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use crate::eval::median;
+use crate::geometry::{camera_center, Gauge};
+use crate::scene::io::calibration::CalibratedCamera;
+use crate::scene::{Scene, Skeleton3};
+
+/// Ankle height as a fraction of body height.
+pub const ANKLE_HEIGHT_FRACTION: f64 = 0.039;
+/// Mean adult body height (metres) and its uncertainty, the default scale.
+pub const DEFAULT_BODY_HEIGHT_M: f64 = 1.70;
+pub const DEFAULT_BODY_HEIGHT_SD_M: f64 = 0.10;
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ScaleSource {
+    /// Body height in metres, with its standard deviation.
+    BodyHeight {
+        metres: f64,
+        sd: f64,
+    },
+    /// The distance in metres between the centres of cameras `a` and `b`.
+    CameraDistance {
+        a: usize,
+        b: usize,
+        metres: f64,
+    },
+    GroundTruth,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibrateError {
+    #[error("no frame shows the head and both ankles triangulated; the body-height scale needs them")]
+    NoBodyHeight,
+    #[error("cameras {0} and {1}: no such camera pair (the dataset has {2} cameras)")]
+    BadCameraPair(usize, usize, usize),
+    #[error("the dataset has no ground-truth calibration to take the scale from")]
+    NoGroundTruth,
+    #[error("the scale must be positive and finite, got {0}")]
+    BadScale(f64),
+}
+
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub cameras: Vec<CalibratedCamera>,
+    /// Metres per normalised unit.
+    pub metres_per_unit: f64,
+    /// Relative uncertainty of the scale (0 when exact).
+    pub relative_scale_sd: f64,
+    pub scale_description: String,
+    /// Camera-centre errors (mm) against the ground truth, in camera 0's frame, when known.
+    pub centre_errors_mm: Option<Vec<f64>>,
+}
+
+fn ankle_mid(s: &Skeleton3) -> Option<Point3<f64>> {
+    Some(Point3::from((s[3]?.coords + s[6]?.coords) / 2.0))
+}
+
+/// Builds the export from normalised cameras (`camera_from_cam0`) and joints of every frame.
+pub fn calibration_from_estimate(
+    scene: &Scene,
+    camera_from_cam0: &[Isometry3<f64>],
+    joints: &[Skeleton3],
+    scale: &ScaleSource,
+) -> Result<Calibration, CalibrateError> {
+    let head_ankle: Vec<f64> = joints
+        .iter()
+        .filter_map(|s| Some((s[10]? - ankle_mid(s)?).norm()))
+        .collect();
+    let (metres_per_unit, relative_sd, description) = match scale {
+        ScaleSource::BodyHeight { metres, sd } => {
+            if head_ankle.is_empty() {
+                return Err(CalibrateError::NoBodyHeight);
+            }
+            let height_units = median(&head_ankle) / (1.0 - ANKLE_HEIGHT_FRACTION);
+            (
+                metres / height_units,
+                sd / metres,
+                format!(
+                    "body height {metres:.3} m ± {sd:.3} m (median head-to-ankle over {} frames)",
+                    head_ankle.len()
+                ),
+            )
+        }
+        ScaleSource::CameraDistance { a, b, metres } => {
+            let k = camera_from_cam0.len();
+            if *a >= k || *b >= k || a == b {
+                return Err(CalibrateError::BadCameraPair(*a, *b, k));
+            }
+            let d = (camera_center(&camera_from_cam0[*a]) - camera_center(&camera_from_cam0[*b])).norm();
+            (
+                metres / d,
+                0.0,
+                format!(
+                    "distance {metres:.3} m between the centres of cameras {} and {}",
+                    a + 1,
+                    b + 1
+                ),
+            )
+        }
+        ScaleSource::GroundTruth => {
+            let poses = scene.camera_from_world.as_ref().ok_or(CalibrateError::NoGroundTruth)?;
+            let gauge = Gauge::from_poses(poses).map_err(|_| CalibrateError::NoGroundTruth)?;
+            (
+                gauge.scale * scene.mm_per_unit / 1000.0,
+                0.0,
+                "the ground-truth calibration's camera 1 distance".to_string(),
+            )
+        }
+    };
+    if !(metres_per_unit.is_finite() && metres_per_unit > 0.0) {
+        return Err(CalibrateError::BadScale(metres_per_unit));
+    }
+    // Floor-aligned world: z up along the body, origin on the floor under the ankles.
+    let ups: Vec<Vector3<f64>> = joints
+        .iter()
+        .filter_map(|s| Some((s[10]? - ankle_mid(s)?).normalize()))
+        .collect();
+    let up = if ups.is_empty() {
+        -Vector3::y()
+    } else {
+        (ups.iter().sum::<Vector3<f64>>() / ups.len() as f64).normalize()
+    };
+    let ankles: Vec<Point3<f64>> = joints.iter().filter_map(ankle_mid).collect();
+    let ankle = if ankles.is_empty() {
+        Point3::origin()
+    } else {
+        let c = |i: usize| median(&ankles.iter().map(|p| p[i]).collect::<Vec<_>>());
+        Point3::new(c(0), c(1), c(2))
+    };
+    let height_units = if head_ankle.is_empty() {
+        0.0
+    } else {
+        median(&head_ankle) / (1.0 - ANKLE_HEIGHT_FRACTION)
+    };
+    let origin = ankle - up * (ANKLE_HEIGHT_FRACTION * height_units);
+    let x = (Vector3::x() - up * up.x).normalize();
+    let y = up.cross(&x);
+    // cam0_from_world maps world axes (x, y, up) to camera 0 coordinates.
+    let rotation =
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, up])));
+    let cam0_from_world = Isometry3::from_parts(Translation3::from(origin.coords * metres_per_unit), rotation);
+    let cameras: Vec<CalibratedCamera> = scene
+        .cameras
+        .iter()
+        .zip(camera_from_cam0)
+        .enumerate()
+        .map(|(k, (camera, pose))| {
+            let mut metric = *pose;
+            metric.translation.vector *= metres_per_unit;
+            CalibratedCamera {
+                section: format!("cam_{:02}", k + 1),
+                camera: camera.clone(),
+                camera_from_world: Some(metric * cam0_from_world),
+            }
+        })
+        .collect();
+    let centre_errors_mm = scene.camera_from_world.as_ref().map(|truth| {
+        let truth_cam0 = truth[0];
+        camera_from_cam0
+            .iter()
+            .zip(truth)
+            .map(|(estimate, t)| {
+                let est = camera_center(estimate).coords * metres_per_unit;
+                let gt = camera_center(&(t * truth_cam0.inverse())).coords * scene.mm_per_unit / 1000.0;
+                (est - gt).norm() * 1000.0
+            })
+            .collect()
+    });
+    Ok(Calibration {
+        cameras,
+        metres_per_unit,
+        relative_scale_sd: relative_sd,
+        scale_description: description,
+        centre_errors_mm,
+    })
+}
