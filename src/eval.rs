@@ -57,6 +57,8 @@ pub struct EvalOptions {
     pub pt: PtOptions,
     /// Keep the trace of this window (index) of each PT method.
     pub trace_window: Option<usize>,
+    /// A user's heatmaps, `[frame][camera]`, for the PT methods.
+    pub heatmaps: Option<std::sync::Arc<Vec<Vec<Option<crate::scene::heatmap::Heatmaps>>>>>,
 }
 
 impl EvalOptions {
@@ -68,6 +70,7 @@ impl EvalOptions {
             baseline: BaselineOptions::default(),
             pt: PtOptions::default(),
             trace_window: None,
+            heatmaps: None,
         }
     }
 }
@@ -203,7 +206,14 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                             } else {
                                 options.pt.with_point_likelihood()
                             };
-                            match run_pt(frames, &scene.cameras, gauge_truth.as_deref(), None, &pt, &mut rng) {
+                            match run_pt(
+                                frames,
+                                &scene.cameras,
+                                gauge_truth.as_deref(),
+                                options.heatmaps.as_ref().map(|h| h[range.clone()].to_vec()),
+                                &pt,
+                                &mut rng,
+                            ) {
                                 Ok(r) => {
                                     let keep = options.trace_window == Some(w);
                                     (Ok(r.estimate), r.trace.joints_volume.clone(), keep.then_some(r.trace))

@@ -122,6 +122,10 @@ struct EvalArgs {
     /// hypothesis (large), not only the first frame's weighted average.
     #[arg(long)]
     record_volumes: bool,
+    /// PT: a folder of the user's heatmaps (camNN/FRAME.npy with a mapping.json; see README)
+    /// instead of heatmaps rendered from the keypoints.
+    #[arg(long)]
+    heatmaps: Option<PathBuf>,
     /// The window (index) whose trace `--trace` writes.
     #[arg(long, default_value_t = 0)]
     trace_window: usize,
@@ -270,6 +274,12 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         },
         pt,
         trace_window: args.trace.as_ref().map(|_| args.trace_window),
+        heatmaps: match &args.heatmaps {
+            Some(dir) => Some(std::sync::Arc::new(
+                triscope::scene::io::heatmaps::load_heatmaps(dir, &scene).map_err(|e| e.to_string())?,
+            )),
+            None => None,
+        },
     };
     let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
     bar.set_style(

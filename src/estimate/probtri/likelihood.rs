@@ -167,10 +167,11 @@ impl Evidence {
                         if !needs_maps {
                             return None;
                         }
-                        let maps = match &heatmaps {
-                            Some(h) => h.get(f).and_then(|v| v.get(k)).cloned().flatten(),
-                            None => Heatmaps::render(view, &options.heatmap),
-                        };
+                        // A user's heatmaps where given, else rendered from the keypoints.
+                        let maps = heatmaps
+                            .as_ref()
+                            .and_then(|h| h.get(f).and_then(|v| v.get(k)).cloned().flatten())
+                            .or_else(|| Heatmaps::render(view, &options.heatmap));
                         maps.map(|m| ViewHeatmaps::new(m, camera))
                     })
                     .collect(),

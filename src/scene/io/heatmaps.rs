@@ -1,0 +1,231 @@
+//! Bring your own heatmaps: per-view 2D heatmaps from a network, as NumPy `.npy` files.
+//!
+//! ```text
+//! DIR/camNN/FRAME.npy     float32 or float64, shape (17, H, W), Human3.6M joint order
+//! DIR/camNN/mapping.json  {"scale": s, "offset": [ox, oy]}   pixel = offset + s · (col, row)
+//!                         or {"matrix": [[s, 0, ox], [0, s, oy], [0, 0, 1]]}
+//! DIR/camNN/FRAME.json    (optional) the same for one frame, overriding mapping.json
+//! ```
+//!
+//! `camNN` is matched to a dataset camera by its number (`cam01` ↔ `cam_01`), `FRAME` to a frame
+//! by its number (`0042.npy` ↔ frame 42). Each joint's map is divided by its maximum (the
+//! likelihoods assume peak-1 heatmaps, BRIEF §2); a missing file leaves that view to heatmaps
+//! rendered from its keypoints.
+//!
+//! # Pitfalls
+//! - Networks often crop and resize the person before predicting: the mapping must take heatmap
+//!   cells to pixels of the *original* image, undistorted or not exactly as the keypoints are.
+//! - Only scale-and-offset mappings are supported (no rotation, shear or projective part).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use nalgebra::Vector2;
+
+use super::{read_text, LoadError};
+use crate::scene::heatmap::{Heatmaps, PixelMapping};
+use crate::scene::{Scene, JOINT_COUNT};
+
+fn number_in(name: &str) -> Option<i64> {
+    name.split(|c: char| !c.is_ascii_digit())
+        .find(|s| !s.is_empty())
+        .and_then(|s| s.parse().ok())
+}
+
+/// Parses a mapping sidecar.
+pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError> {
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| LoadError::Json {
+        path: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        message: e.to_string(),
+    })?;
+    let number = |v: &serde_json::Value, field: &str| {
+        v.as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| LoadError::field(path, field, "not a finite number"))
+    };
+    if let Some(m) = value.get("matrix") {
+        let rows = m
+            .as_array()
+            .filter(|r| r.len() == 3)
+            .ok_or_else(|| LoadError::field(path, "matrix", "not a 3×3 array"))?;
+        let mut a = [[0.0; 3]; 3];
+        for (i, row) in rows.iter().enumerate() {
+            let row = row
+                .as_array()
+                .filter(|r| r.len() == 3)
+                .ok_or_else(|| LoadError::field(path, "matrix", "not a 3×3 array"))?;
+            for (j, v) in row.iter().enumerate() {
+                a[i][j] = number(v, "matrix")?;
+            }
+        }
+        if a[0][1] != 0.0
+            || a[1][0] != 0.0
+            || a[2] != [0.0, 0.0, 1.0]
+            || (a[0][0] - a[1][1]).abs() > 1e-9 * a[0][0].abs()
+        {
+            return Err(LoadError::field(
+                path,
+                "matrix",
+                "only [[s, 0, ox], [0, s, oy], [0, 0, 1]] (scale and offset) is supported",
+            ));
+        }
+        if !(a[0][0] > 0.0) {
+            return Err(LoadError::field(path, "matrix", "the scale must be positive"));
+        }
+        return Ok(PixelMapping {
+            scale: a[0][0],
+            offset: Vector2::new(a[0][2], a[1][2]),
+        });
+    }
+    let scale = number(
+        value
+            .get("scale")
+            .ok_or_else(|| LoadError::field(path, "scale", "missing (or give \"matrix\")"))?,
+        "scale",
+    )?;
+    if !(scale > 0.0) {
+        return Err(LoadError::field(path, "scale", "must be positive"));
+    }
+    let offset = value
+        .get("offset")
+        .and_then(|o| o.as_array())
+        .filter(|o| o.len() == 2)
+        .ok_or_else(|| LoadError::field(path, "offset", "missing or not [ox, oy]"))?;
+    Ok(PixelMapping {
+        scale,
+        offset: Vector2::new(number(&offset[0], "offset")?, number(&offset[1], "offset")?),
+    })
+}
+
+/// Reads one `(17, H, W)` heatmap file and normalises every joint's map to peak 1.
+pub fn read_heatmap_file(path: &Path, mapping: PixelMapping) -> Result<Heatmaps, LoadError> {
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    fn npy<'a>(path: &Path, bytes: &'a [u8]) -> Result<npyz::NpyFile<&'a [u8]>, LoadError> {
+        npyz::NpyFile::new(bytes).map_err(|e| LoadError::invalid(path, format!("not a NumPy .npy file: {e}")))
+    }
+    let file = npy(path, &bytes)?;
+    let shape: Vec<u64> = file.shape().to_vec();
+    if file.order() != npyz::Order::C {
+        return Err(LoadError::invalid(
+            path,
+            "Fortran-order arrays are not supported; save with numpy.ascontiguousarray",
+        ));
+    }
+    let [joints, height, width] = shape[..] else {
+        return Err(LoadError::field(
+            path,
+            "shape",
+            format!("{shape:?}, expected (17, H, W)"),
+        ));
+    };
+    if joints as usize != JOINT_COUNT || height < 2 || width < 2 {
+        return Err(LoadError::field(
+            path,
+            "shape",
+            format!("{shape:?}, expected (17, H, W) with H, W ≥ 2"),
+        ));
+    }
+    let mut values: Vec<f32> = match file.into_vec::<f32>() {
+        Ok(v) => v,
+        Err(_) => npy(path, &bytes)?
+            .into_vec::<f64>()
+            .map_err(|e| LoadError::invalid(path, format!("data must be float32 or float64: {e}")))?
+            .into_iter()
+            .map(|v| v as f32)
+            .collect(),
+    };
+    if let Some(i) = values.iter().position(|v| !v.is_finite() || *v < 0.0) {
+        return Err(LoadError::field(
+            path,
+            format!("value {i}"),
+            format!("{} is not a finite, non-negative heatmap value", values[i]),
+        ));
+    }
+    let (w, h) = (width as usize, height as usize);
+    for map in values.chunks_mut(w * h) {
+        let max = map.iter().copied().fold(0.0f32, f32::max);
+        if max > 0.0 {
+            map.iter_mut().for_each(|v| *v /= max);
+        }
+    }
+    Ok(Heatmaps {
+        joints: JOINT_COUNT,
+        width: w,
+        height: h,
+        values,
+        image_from_heatmap: mapping,
+    })
+}
+
+/// Loads a heatmap folder for `scene`: `[frame][camera]`, `None` where no file is given.
+pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmaps>>>, LoadError> {
+    if !dir.is_dir() {
+        return Err(LoadError::invalid(
+            dir,
+            "not a folder of per-camera heatmap folders (camNN/FRAME.npy)",
+        ));
+    }
+    let camera_numbers: Vec<Option<i64>> = scene.cameras.iter().map(|c| number_in(&c.name)).collect();
+    let frame_index: BTreeMap<i64, usize> = scene.frames.iter().enumerate().map(|(i, f)| (f.number, i)).collect();
+    let mut out: Vec<Vec<Option<Heatmaps>>> = vec![vec![None; scene.cameras.len()]; scene.frames.len()];
+    let entries = std::fs::read_dir(dir).map_err(|source| LoadError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut found = 0;
+    for entry in entries.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.is_dir()) {
+        let name = entry
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let Some(k) = number_in(&name).and_then(|n| camera_numbers.iter().position(|c| *c == Some(n))) else {
+            return Err(LoadError::invalid(&entry, "matches no camera of the dataset by number"));
+        };
+        let default_mapping = match entry.join("mapping.json") {
+            p if p.is_file() => Some(parse_mapping(&p, &read_text(&p)?)?),
+            _ => None,
+        };
+        let files = std::fs::read_dir(&entry).map_err(|source| LoadError::Io {
+            path: entry.clone(),
+            source,
+        })?;
+        for file in files
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+        {
+            let stem = file
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let Some(f) = stem.parse::<i64>().ok().and_then(|n| frame_index.get(&n).copied()) else {
+                return Err(LoadError::invalid(
+                    &file,
+                    "its name is not the number of a frame of the dataset",
+                ));
+            };
+            let sidecar = file.with_extension("json");
+            let mapping = if sidecar.is_file() {
+                parse_mapping(&sidecar, &read_text(&sidecar)?)?
+            } else {
+                default_mapping.ok_or_else(|| {
+                    LoadError::invalid(
+                        &file,
+                        "no mapping: give FRAME.json beside it or mapping.json in its folder",
+                    )
+                })?
+            };
+            out[f][k] = Some(read_heatmap_file(&file, mapping)?);
+            found += 1;
+        }
+    }
+    if found == 0 {
+        return Err(LoadError::invalid(dir, "no camNN/FRAME.npy heatmap files"));
+    }
+    Ok(out)
+}
