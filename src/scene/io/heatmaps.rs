@@ -71,7 +71,7 @@ pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError>
                 "only [[s, 0, ox], [0, s, oy], [0, 0, 1]] (scale and offset) is supported",
             ));
         }
-        if !(a[0][0] > 0.0) {
+        if a[0][0] <= 0.0 {
             return Err(LoadError::field(path, "matrix", "the scale must be positive"));
         }
         return Ok(PixelMapping {
@@ -85,7 +85,7 @@ pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError>
             .ok_or_else(|| LoadError::field(path, "scale", "missing (or give \"matrix\")"))?,
         "scale",
     )?;
-    if !(scale > 0.0) {
+    if scale <= 0.0 {
         return Err(LoadError::field(path, "scale", "must be positive"));
     }
     let offset = value
