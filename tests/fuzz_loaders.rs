@@ -1,0 +1,69 @@
+//! Property-based fuzzing of every loader: arbitrary input gives an error or a value, never a
+//! panic. Run in CI with the other tests (`PROPTEST_CASES` raises the count).
+
+use std::path::Path;
+
+use proptest::prelude::*;
+use triscope::scene::io::calibration::parse_calibration;
+use triscope::scene::io::heatmaps::parse_mapping;
+use triscope::scene::io::openpose::parse_people;
+use triscope::scene::io::trc::parse_trc;
+
+const CASES: u32 = 2000;
+
+/// Text near the real format: a valid file with a random slice replaced by random text.
+fn mutated(base: &'static str) -> impl Strategy<Value = String> {
+    (0..base.len(), 0..40usize, ".{0,40}").prop_map(move |(at, len, insert)| {
+        let mut s: String = base.chars().take(at).collect();
+        s.push_str(&insert);
+        s.extend(base.chars().skip(at + len));
+        s
+    })
+}
+
+const OPENPOSE: &str = r#"{"version":1.3,"people":[{"person_id":[-1],"pose_keypoints_2d":[505.2,431.6,0.66,515.8,410.6,0.61,489.4,405.3,0.67,521.1,405.4,0.13,452.6,400.0,0.68,521.0,494.8,0.71,384.3,478.9,0.67,542.0,610.3,0.66,300.1,594.7,0.69,568.2,720.7,0.67,268.6,715.5,0.71,478.9,736.5,0.68,389.5,726.0,0.65,458.0,920.6,0.64,368.6,899.4,0.66,421.1,1078.4,0.67,331.7,1010.0,0.66,463.2,463.2,0.65,515.7,342.3,0.69,431.6,1146.6,0.68,447.5,1141.3,0.70,400.1,1094.0,0.65,326.5,1062.5,0.63,310.7,1046.8,0.63,331.8,1025.6,0.56]}]}"#;
+const CALIB: &str = "[cam_01]\nname = \"cam_01\"\nsize = [ 1088.0, 1920.0]\nmatrix = [ [ 1681.2, 0.0, 532.9], [ 0.0, 1681.0, 948.1], [ 0.0, 0.0, 1.0]]\ndistortions = [ -0.0007, 0.002, 9.5e-06, 1.0e-05]\nrotation = [ 1.68, 1.04, -0.41]\ntranslation = [ 0.32, 0.95, 2.89]\nfisheye = false\n\n[metadata]\nadjusted = false\nerror = 0.0\n";
+const TRC: &str = "PathFileType\t4\t(X/Y/Z)\tx.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\nDataRate\t60\t2\t2\tm\nFrame#\tTime\tRHip\t\t\tLHip\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n1\t0.0\t0.1\t0.9\t-1.4\t0.2\t0.9\t-1.4\n2\t0.016\t0.1\t0.9\t-1.4\t0.2\t0.9\t-1.3\n";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(CASES), ..ProptestConfig::default() })]
+
+    #[test]
+    fn openpose_never_panics(text in mutated(OPENPOSE)) {
+        let _ = parse_people(Path::new("fuzz.json"), &text);
+    }
+
+    #[test]
+    fn openpose_arbitrary_text_never_panics(text in ".{0,200}") {
+        let _ = parse_people(Path::new("fuzz.json"), &text);
+    }
+
+    #[test]
+    fn calibration_never_panics(text in mutated(CALIB)) {
+        let _ = parse_calibration(Path::new("fuzz.toml"), &text);
+    }
+
+    #[test]
+    fn trc_never_panics(text in mutated(TRC)) {
+        let _ = parse_trc(Path::new("fuzz.trc"), &text);
+    }
+
+    #[test]
+    fn mapping_never_panics(text in mutated(r#"{"scale": 4.0, "offset": [10.5, 20.5]}"#)) {
+        let _ = parse_mapping(Path::new("fuzz.json"), &text);
+    }
+
+    #[test]
+    fn heatmap_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400), keep in 0..130usize) {
+        // A valid header followed by random bytes, and random bytes alone.
+        let header = b"\x93NUMPY\x01\x00\x76\x00{'descr': '<f4', 'fortran_order': False, 'shape': (17, 2, 2), }";
+        let mut file = header[..keep.min(header.len())].to_vec();
+        file.extend_from_slice(&bytes);
+        let dir = std::env::temp_dir().join(format!("triscope-fuzz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("h.npy");
+        std::fs::write(&path, &file).unwrap();
+        let mapping = triscope::scene::heatmap::PixelMapping { scale: 1.0, offset: nalgebra::Vector2::zeros() };
+        let _ = triscope::scene::io::heatmaps::read_heatmap_file(&path, mapping);
+    }
+}
