@@ -215,3 +215,47 @@ fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
         methods[1]
     );
 }
+
+#[test]
+fn infinite_and_negative_values_are_named() {
+    let dir = small_dataset(2, 2);
+    let file = dir.join("pose/cam02_json/cam02.0001.json");
+    let text = fs::read_to_string(&file).unwrap();
+    let start = text.find("\"pose_keypoints_2d\":[").unwrap() + "\"pose_keypoints_2d\":[".len();
+    let end = start + text[start..].find(',').unwrap();
+    fs::write(&file, format!("{}1e999{}", &text[..start], &text[end..])).unwrap();
+    let err = error_of(&dir);
+    assert!(err.contains("cam02.0001.json"), "{err}");
+    // A negative confidence (the third number of a keypoint).
+    let second = end + 1 + text[end + 1..].find(',').unwrap();
+    let third_end = second + 1 + text[second + 1..].find(',').unwrap();
+    fs::write(&file, format!("{},-0.5{}", &text[..second], &text[third_end..])).unwrap();
+    let err = error_of(&dir);
+    assert!(
+        err.contains("cam02.0001.json") && err.contains("negative confidence"),
+        "{err}"
+    );
+}
+
+#[test]
+fn degenerate_intrinsics_are_named_and_an_extra_camera_is_a_warning() {
+    let dir = small_dataset(2, 2);
+    let calib = dir.join("calibration/Calib.toml");
+    let text = fs::read_to_string(&calib).unwrap();
+    // The demo calibrates 4 cameras for these 2 folders: a warning, not an error.
+    let scene = load_pose2sim(&dir).unwrap();
+    assert!(
+        scene
+            .warnings
+            .iter()
+            .any(|w| w.contains("4 cameras calibrated, 2 have detections")),
+        "{:?}",
+        scene.warnings
+    );
+    fs::write(&calib, text.replacen("[ [ 1681.244873046875,", "[ [ 0.0,", 1)).unwrap();
+    let err = error_of(&dir);
+    assert!(err.contains("cam_01.matrix") && err.contains("fx > 0"), "{err}");
+    fs::write(&calib, text.replacen("[ [ 1681.244873046875,", "[ [ 16812.4,", 1)).unwrap();
+    let err = error_of(&dir);
+    assert!(err.contains("cam_01.matrix") && err.contains("pixel aspect"), "{err}");
+}
