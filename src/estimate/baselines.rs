@@ -56,23 +56,7 @@ impl Default for BaselineOptions {
 pub fn triangulate_frames(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>]) -> Vec<Skeleton3> {
     frames
         .iter()
-        .map(|frame| {
-            std::array::from_fn(|j| {
-                let rays: Vec<RayObservation> = frame
-                    .views
-                    .iter()
-                    .zip(camera_from_cam0)
-                    .filter_map(|(v, p)| {
-                        v[j].map(|o| RayObservation {
-                            camera_from_world: p,
-                            normalized: o.normalized,
-                            weight: o.confidence,
-                        })
-                    })
-                    .collect();
-                triangulate(&rays).filter(|t| t.min_depth > 0.0).map(|t| t.point)
-            })
-        })
+        .map(|frame| crate::scene::triangulate_views(&frame.views, camera_from_cam0))
         .collect()
 }
 

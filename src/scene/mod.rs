@@ -73,6 +73,26 @@ pub struct Scene {
     pub warnings: Vec<String>,
 }
 
+/// Confidence-weighted DLT of every joint seen by at least two of `views` (one per camera, in
+/// the same order as `camera_from_world`); joints triangulated behind a camera are dropped.
+pub fn triangulate_views(views: &[View], camera_from_world: &[Isometry3<f64>]) -> Skeleton3 {
+    use crate::geometry::triangulate::{triangulate, RayObservation};
+    std::array::from_fn(|j| {
+        let rays: Vec<RayObservation> = views
+            .iter()
+            .zip(camera_from_world)
+            .filter_map(|(v, p)| {
+                v[j].map(|o| RayObservation {
+                    camera_from_world: p,
+                    normalized: o.normalized,
+                    weight: o.confidence,
+                })
+            })
+            .collect();
+        triangulate(&rays).filter(|t| t.min_depth > 0.0).map(|t| t.point)
+    })
+}
+
 impl Scene {
     /// Joints seen in both of two cameras in a frame.
     pub fn shared_joints(frame: &Frame, a: usize, b: usize) -> usize {

@@ -28,7 +28,6 @@ use nalgebra::Vector2;
 use super::calibration::{read_calibration, CalibratedCamera};
 use super::openpose::{read_people, Person};
 use super::LoadError;
-use crate::geometry::triangulate::{triangulate, RayObservation};
 use crate::geometry::Gauge;
 use crate::scene::skeleton::{map_keypoints, SourceLayout, JOINT_COUNT};
 use crate::scene::{Frame, Observation, Reference3d, Scene, View};
@@ -327,22 +326,9 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
                 .enumerate()
                 .map(|(f, &number)| {
                     let views: Vec<View> = per_camera_views.iter().map(|v| v[f]).collect();
-                    let joints_world = std::array::from_fn(|j| {
-                        let rays: Vec<RayObservation> = views
-                            .iter()
-                            .zip(&gauge_poses)
-                            .filter_map(|(v, p)| {
-                                v[j].map(|o| RayObservation {
-                                    camera_from_world: p,
-                                    normalized: o.normalized,
-                                    weight: o.confidence,
-                                })
-                            })
-                            .collect();
-                        triangulate(&rays)
-                            .filter(|t| t.min_depth > 0.0)
-                            .map(|t| gauge.denormalize_point(&t.point))
-                    });
+                    // Triangulated in the gauge, mapped back to the world.
+                    let joints_world = crate::scene::triangulate_views(&views, &gauge_poses)
+                        .map(|p| p.map(|p| gauge.denormalize_point(&p)));
                     Frame {
                         number,
                         views,
