@@ -285,7 +285,7 @@ pub fn run_pt_from(
         }
         (Init::Search, None) => {
             let mut candidates =
-                super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 3, rng);
+                super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 6, rng);
             if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
                 candidates.push(e.camera_from_cam0);
             }
