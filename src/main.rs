@@ -1,5 +1,6 @@
-//! The triscope command line: `eval` (metrics as a table or JSON) and `info` (what a dataset
-//! holds). Without a subcommand it evaluates the bundled demo.
+//! The triscope command line: `eval` (metrics as a table or JSON), `info` (what a dataset
+//! holds), `calibrate` (export a calibration) and `bench` (PT timings). Without a subcommand it
+//! evaluates the bundled demo.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
