@@ -146,14 +146,27 @@ fn solve_rays(rays: &[Ray], weights: &[f64]) -> Option<Point3<f64>> {
         return None;
     }
     let scale = a.trace();
-    if scale.is_nan() || scale <= 0.0 || a.determinant() <= 1e-15 * scale * scale * scale {
+    let det = a.determinant();
+    if scale.is_nan() || scale <= 0.0 || det <= 1e-15 * scale * scale * scale {
         return None;
     }
-    let point = Point3::from(a.cholesky()?.solve(&b));
+    // A is symmetric positive definite here: the adjugate solve of a 3×3 system is exact and
+    // several times cheaper than a general factorisation in this hot path.
+    let (m00, m01, m02, m11, m12, m22) = (a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]);
+    let c00 = m11 * m22 - m12 * m12;
+    let c01 = m02 * m12 - m01 * m22;
+    let c02 = m01 * m12 - m02 * m11;
+    let c11 = m00 * m22 - m02 * m02;
+    let c12 = m01 * m02 - m00 * m12;
+    let c22 = m00 * m11 - m01 * m01;
+    let point = Point3::new(
+        (c00 * b.x + c01 * b.y + c02 * b.z) / det,
+        (c01 * b.x + c11 * b.y + c12 * b.z) / det,
+        (c02 * b.x + c12 * b.y + c22 * b.z) / det,
+    );
     point.coords.iter().all(|v| v.is_finite()).then_some(point)
 }
 
-/// [`triangulate_robust`] on precomputed [`Ray`]s; same maths, no per-call matrix building.
 pub fn triangulate_rays_robust(rays: &[Ray], cauchy_scale: f64, passes: usize) -> Option<TriangulatedPoint> {
     let mut weights: Vec<f64> = rays.iter().map(|r| r.weight).collect();
     let mut point = solve_rays(rays, &weights)?;
