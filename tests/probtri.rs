@@ -6,6 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use triscope::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
 use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
 use triscope::estimate::EstimateError;
+use triscope::geometry::metrics::worst_rotation_deg;
 use triscope::geometry::Gauge;
 use triscope::scene::synthetic::{generate, SyntheticOptions};
 use triscope::scene::Scene;
@@ -139,10 +140,7 @@ fn pt_climbs_the_likelihood_from_a_perturbed_start() {
         l_map <= l_truth,
         "noise-free: nothing beats the truth ({l_map} > {l_truth})"
     );
-    let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
-        .iter()
-        .map(|e| e.rot_err_deg)
-        .fold(0.0, f64::max);
+    let worst = worst_rotation_deg(&r.estimate.camera_from_cam0, &truth);
     assert!(worst < 10.0, "worst camera {worst}°");
     // The trace records every iteration's samples, weights and errors.
     assert_eq!(r.trace.iterations.len(), 4);
@@ -212,19 +210,13 @@ fn pt_is_bit_identical_whatever_the_thread_count() {
 fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
     use triscope::estimate::baselines::ransac8;
     use triscope::estimate::probtri::search::{person_search, SearchOptions};
-    use triscope::geometry::metrics::camera_errors;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
     let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
     let poses = scene.camera_from_world.clone().unwrap();
     let gauge = Gauge::from_poses(&poses).unwrap();
     let truth: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
     let focal: Vec<f64> = scene.cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
-    let worst = |y: &[Isometry3<f64>]| {
-        camera_errors(y, &truth)
-            .iter()
-            .map(|e| e.rot_err_deg)
-            .fold(0.0, f64::max)
-    };
+    let worst = |y: &[Isometry3<f64>]| worst_rotation_deg(y, &truth);
     let (mut search, mut eight) = (Vec::new(), Vec::new());
     for f in (0..100).step_by(10) {
         let frames = &scene.frames[f..f + 1];
@@ -255,10 +247,7 @@ fn pt_points_recovers_noise_free_cameras_per_frame() {
             &mut ChaCha8Rng::seed_from_u64(f as u64),
         )
         .unwrap();
-        let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
-            .iter()
-            .map(|e| e.rot_err_deg)
-            .fold(0.0, f64::max);
+        let worst = worst_rotation_deg(&r.estimate.camera_from_cam0, &truth);
         assert!(worst < 0.1, "frame {f}: worst camera {worst}°");
     }
 }
@@ -277,10 +266,7 @@ fn pt_recovers_noise_free_cameras_and_its_volume_readout_the_joints() {
             &mut ChaCha8Rng::seed_from_u64(f as u64),
         )
         .unwrap();
-        let worst = triscope::geometry::metrics::camera_errors(&r.estimate.camera_from_cam0, &truth)
-            .iter()
-            .map(|e| e.rot_err_deg)
-            .fold(0.0, f64::max);
+        let worst = worst_rotation_deg(&r.estimate.camera_from_cam0, &truth);
         assert!(worst < 0.1, "frame {f}: worst camera {worst}°");
         let reference = scene.frames[f].joints_world.unwrap();
         let volume = &r.trace.joints_volume.as_ref().unwrap()[0];

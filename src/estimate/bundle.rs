@@ -26,6 +26,7 @@ use nalgebra::{
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::pnp::projection_jacobian;
+use crate::geometry::tangent_basis;
 use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -90,14 +91,6 @@ fn rho(robust: Robust, c2: f64, e2: f64) -> (f64, f64) {
         }
         Robust::Cauchy => (c2 * (1.0 + e2 / c2).ln(), 1.0 / (1.0 + e2 / c2)),
     }
-}
-
-fn tangent_basis(t: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let n = t.normalize();
-    let helper = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
-    let b1 = n.cross(&helper).normalize();
-    let b2 = n.cross(&b1);
-    (b1, b2)
 }
 
 /// Offset and size of camera `k`'s parameters in the reduced system (`k ≥ 1`).

@@ -154,25 +154,25 @@ pub fn decompose(e: &Matrix3<f64>) -> Option<[Isometry3<f64>; 4]> {
 
 /// Number of correspondences triangulated in front of both cameras under `pose`.
 pub fn count_in_front(pose: &Isometry3<f64>, correspondences: &[Correspondence]) -> usize {
+    correspondences.iter().filter(|c| in_front(pose, c)).count()
+}
+
+/// Whether a correspondence triangulates in front of camera 0 (the identity) and of `pose`.
+pub fn in_front(pose: &Isometry3<f64>, c: &Correspondence) -> bool {
     let identity = Isometry3::identity();
-    correspondences
-        .iter()
-        .filter(|c| {
-            let views = [
-                RayObservation {
-                    camera_from_world: &identity,
-                    normalized: c.x0,
-                    weight: 1.0,
-                },
-                RayObservation {
-                    camera_from_world: pose,
-                    normalized: c.x1,
-                    weight: 1.0,
-                },
-            ];
-            triangulate(&views).is_some_and(|p| p.min_depth > 0.0)
-        })
-        .count()
+    let views = [
+        RayObservation {
+            camera_from_world: &identity,
+            normalized: c.x0,
+            weight: 1.0,
+        },
+        RayObservation {
+            camera_from_world: pose,
+            normalized: c.x1,
+            weight: 1.0,
+        },
+    ];
+    triangulate(&views).is_some_and(|p| p.min_depth > 0.0)
 }
 
 /// The decomposition of `E` that puts most points in front of both cameras.
@@ -235,10 +235,7 @@ pub fn refine_relative_pose(
     let mut current = cost(&pose);
     let mut lambda = 1e-3;
     for _ in 0..iterations {
-        let t = pose.translation.vector.normalize();
-        let helper = if t.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
-        let b1 = t.cross(&helper).normalize();
-        let basis = (b1, t.cross(&b1));
+        let basis = super::tangent_basis(&pose.translation.vector);
         let e0 = essential_from_pose(&pose);
         let r0: Vec<f64> = correspondences
             .iter()
@@ -341,28 +338,13 @@ fn verify(e: &Matrix3<f64>, usable: &[Correspondence], threshold: f64) -> Option
         return None;
     }
     let pose = pose_from_essential(e, &inliers).ok()?;
-    let identity = Isometry3::identity();
     let mut score = 0.0;
     let mask: Vec<bool> = usable
         .iter()
         .zip(&mask)
         .zip(&distances)
         .map(|((c, &inlier), &d)| {
-            let front = inlier && {
-                let views = [
-                    RayObservation {
-                        camera_from_world: &identity,
-                        normalized: c.x0,
-                        weight: 1.0,
-                    },
-                    RayObservation {
-                        camera_from_world: &pose,
-                        normalized: c.x1,
-                        weight: 1.0,
-                    },
-                ];
-                triangulate(&views).is_some_and(|p| p.min_depth > 0.0)
-            };
+            let front = inlier && in_front(&pose, c);
             if front {
                 score += c.weight * (threshold * threshold - d * d);
             }

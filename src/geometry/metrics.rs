@@ -55,6 +55,14 @@ pub fn camera_errors(estimated: &[Isometry3<f64>], truth: &[Isometry3<f64>]) -> 
         .collect()
 }
 
+/// The largest rotation error (degrees) over cameras `1..K`: an estimate's worst camera.
+pub fn worst_rotation_deg(estimated: &[Isometry3<f64>], truth: &[Isometry3<f64>]) -> f64 {
+    camera_errors(estimated, truth)
+        .iter()
+        .map(|e| e.rot_err_deg)
+        .fold(0.0, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

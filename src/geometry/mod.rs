@@ -13,6 +13,19 @@ pub mod triangulate;
 pub use align::{umeyama, Gauge};
 pub use camera::{camera_center, look_at, project, Camera, Distortion, Intrinsics};
 
+/// An orthonormal basis `(b₁, b₂)` of the plane orthogonal to `t` (the tangent plane of the
+/// unit sphere at `t / ‖t‖`), with `(t̂, b₁, b₂)` right-handed.
+pub fn tangent_basis(t: &nalgebra::Vector3<f64>) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let n = t.normalize();
+    let helper = if n.x.abs() < 0.9 {
+        nalgebra::Vector3::x()
+    } else {
+        nalgebra::Vector3::y()
+    };
+    let b1 = n.cross(&helper).normalize();
+    (b1, n.cross(&b1))
+}
+
 /// What can go wrong in the geometry.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {

@@ -5,7 +5,7 @@
 //! `w_i (x_i p3 − p1) X = 0` and `w_i (y_i p3 − p2) X = 0`. Stacking all rows into `A`, the
 //! least-squares solution with `X = (X, Y, Z, 1)` (the inhomogeneous DLT of Hartley and
 //! Zisserman) solves the 3×3 normal equations taken from the 4×4 matrix `AᵀA`. That costs a
-//! 3×3 Cholesky solve instead of an eigen-decomposition, which matters: the estimator
+//! closed-form 3×3 solve instead of an eigen-decomposition, which matters: the estimator
 //! triangulates every joint of every sampled hypothesis.
 //!
 //! [`triangulate_robust`] re-weights the views by a Cauchy function of their reprojection
@@ -22,7 +22,7 @@
 //! - The inhomogeneous form cannot represent points at infinity; for a person in front of the
 //!   cameras that is no loss.
 
-use nalgebra::{Isometry3, Matrix3, Matrix3x4, Matrix4, Point3, Vector2, Vector3, Vector4};
+use nalgebra::{Isometry3, Matrix3, Matrix3x4, Point3, Vector2, Vector3, Vector4};
 
 /// One view of one point: the camera's pose, the normalised observation and its weight.
 #[derive(Clone, Copy, Debug)]
@@ -39,71 +39,26 @@ pub struct TriangulatedPoint {
     pub min_depth: f64,
 }
 
-fn accumulate(views: &[RayObservation], weights: impl Iterator<Item = f64>) -> Matrix4<f64> {
-    let mut ata = Matrix4::zeros();
-    for (view, w) in views.iter().zip(weights) {
-        if w <= 0.0 {
-            continue;
-        }
-        let m = view.camera_from_world.to_homogeneous();
-        let p1 = m.row(0).transpose();
-        let p2 = m.row(1).transpose();
-        let p3 = m.row(2).transpose();
-        let r1: Vector4<f64> = (p3 * view.normalized.x - p1) * w;
-        let r2: Vector4<f64> = (p3 * view.normalized.y - p2) * w;
-        ata += r1 * r1.transpose() + r2 * r2.transpose();
-    }
-    ata
-}
-
-fn solve(ata: Matrix4<f64>, views: &[RayObservation]) -> Option<TriangulatedPoint> {
-    // Inhomogeneous form (X̃ = (X, 1)): (Σ r₃r₃ᵀ) X = −Σ r₃ r₄, a 3×3 Cholesky solve.
-    let a: Matrix3<f64> = ata.fixed_view::<3, 3>(0, 0).into_owned();
-    let b: Vector3<f64> = -ata.fixed_view::<3, 1>(0, 3).into_owned();
-    let scale = a.trace();
-    if scale.is_nan() || scale <= 0.0 || a.determinant() <= 1e-15 * scale * scale * scale {
-        return None;
-    }
-    let point = Point3::from(a.cholesky()?.solve(&b));
-    if !point.coords.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    let min_depth = views
+fn rays_of(views: &[RayObservation]) -> Vec<Ray> {
+    views
         .iter()
-        .filter(|v| v.weight > 0.0)
-        .map(|v| (v.camera_from_world * point).z)
-        .fold(f64::INFINITY, f64::min);
-    Some(TriangulatedPoint { point, min_depth })
+        .map(|v| Ray {
+            projection: projection_matrix(v.camera_from_world),
+            normalized: v.normalized,
+            weight: v.weight,
+        })
+        .collect()
 }
 
 /// Weighted DLT; `None` with fewer than two weighted views or a degenerate system.
 pub fn triangulate(views: &[RayObservation]) -> Option<TriangulatedPoint> {
-    if views.iter().filter(|v| v.weight > 0.0).count() < 2 {
-        return None;
-    }
-    solve(accumulate(views, views.iter().map(|v| v.weight)), views)
+    triangulate_rays_robust(&rays_of(views), 1.0, 0)
 }
 
 /// Weighted DLT followed by `passes` Cauchy re-weightings with scale `cauchy_scale`
 /// (normalised units).
 pub fn triangulate_robust(views: &[RayObservation], cauchy_scale: f64, passes: usize) -> Option<TriangulatedPoint> {
-    let mut current = triangulate(views)?;
-    let c2 = cauchy_scale * cauchy_scale;
-    for _ in 0..passes {
-        let weights = views.iter().map(|v| {
-            let p = v.camera_from_world * current.point;
-            if p.z <= 0.0 {
-                return v.weight * 1e-3;
-            }
-            let e2 = (Vector2::new(p.x / p.z, p.y / p.z) - v.normalized).norm_squared();
-            v.weight / (1.0 + e2 / c2)
-        });
-        match solve(accumulate(views, weights), views) {
-            Some(next) => current = next,
-            None => break,
-        }
-    }
-    Some(current)
+    triangulate_rays_robust(&rays_of(views), cauchy_scale, passes)
 }
 
 /// A view of a point with its `camera_from_world` as a precomputed 3×4 matrix: the form the

@@ -73,6 +73,19 @@ pub struct Scene {
     pub warnings: Vec<String>,
 }
 
+/// The largest distance between two of the points (a skeleton's extent: its body height when
+/// standing); 0 for fewer than two.
+pub fn largest_distance<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> f64 {
+    let points: Vec<&Point3<f64>> = points.collect();
+    let mut best: f64 = 0.0;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            best = best.max((*a - *b).norm());
+        }
+    }
+    best
+}
+
 /// Confidence-weighted DLT of every joint seen by at least two of `views` (one per camera, in
 /// the same order as `camera_from_world`); joints triangulated behind a camera are dropped.
 pub fn triangulate_views(views: &[View], camera_from_world: &[Isometry3<f64>]) -> Skeleton3 {

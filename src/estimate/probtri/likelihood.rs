@@ -268,31 +268,67 @@ impl ViewF32 {
 
 /// Body height under a hypothesis: the largest distance between two triangulated joints.
 fn body_height(joints: &[Option<(Point3<f64>, bool)>; JOINT_COUNT]) -> f64 {
-    let points: Vec<Point3<f64>> = joints
-        .iter()
-        .flatten()
-        .filter(|(_, front)| *front)
-        .map(|(p, _)| *p)
-        .collect();
-    let mut best: f64 = 0.0;
-    for (i, a) in points.iter().enumerate() {
-        for b in &points[i + 1..] {
-            best = best.max((a - b).norm());
-        }
-    }
-    best
+    crate::scene::largest_distance(joints.iter().flatten().filter(|(_, front)| *front).map(|(p, _)| p))
 }
 
-/// Per-cube-point values of the views that see joint `j`, visited in order: calls `visit` with
-/// the slice of per-view heatmap values at each of the n³ points.
-fn for_each_cube_point(
-    views: &[(ViewF32, &ViewHeatmaps)],
+/// One view's walk over a joint's cube, in heatmap-cell coordinates: camera coordinates
+/// composed with the affine map to cells, `(cx·w, cy·w, w)`, at the cube's corner and per step
+/// along each of its axes. Every cube point then costs three additions, one division and a
+/// bilinear read.
+struct CubeView<'a> {
+    base: [f32; 3],
+    da: [f32; 3],
+    db: [f32; 3],
+    dc: [f32; 3],
+    map: &'a [f32],
+    width: usize,
+    max_x: f32,
+    max_y: f32,
+}
+
+impl CubeView<'_> {
+    /// Bilinear heatmap value at homogeneous cell coordinates `p`; 0 behind the camera or off
+    /// the grid.
+    #[inline(always)]
+    fn value(&self, p: [f32; 3]) -> f32 {
+        if p[2] <= 1e-6 {
+            return 0.0;
+        }
+        let inv = 1.0 / p[2];
+        let (cx, cy) = (p[0] * inv, p[1] * inv);
+        if !(cx >= 0.0 && cy >= 0.0 && cx < self.max_x && cy < self.max_y) {
+            return 0.0;
+        }
+        let (x0, y0) = (cx as usize, cy as usize);
+        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+        let i = y0 * self.width + x0;
+        let (t0, t1, b0, b1) = (
+            self.map[i],
+            self.map[i + 1],
+            self.map[i + self.width],
+            self.map[i + self.width + 1],
+        );
+        let top = t0 + (t1 - t0) * fx;
+        let bottom = b0 + (b1 - b0) * fx;
+        top + (bottom - top) * fy
+    }
+
+    /// The point at cube indices `(a, b)` with `c = 0`.
+    #[inline(always)]
+    fn line_start(&self, a: usize, b: usize) -> [f32; 3] {
+        let (af, bf) = (a as f32, b as f32);
+        std::array::from_fn(|i| self.base[i] + af * self.da[i] + bf * self.db[i])
+    }
+}
+
+/// The cube views of joint `j`: `n³` points spanning `side` around `centre`.
+fn cube_views<'a, 'b>(
+    views: impl Iterator<Item = (&'b ViewF32, &'a ViewHeatmaps)>,
     j: usize,
     centre: Point3<f64>,
     side: f64,
     n: usize,
-    mut visit: impl FnMut(&[f32]),
-) {
+) -> Vec<CubeView<'a>> {
     let half = side / 2.0;
     let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
     let corner = [
@@ -301,61 +337,6 @@ fn for_each_cube_point(
         (centre.z - half) as f32,
     ];
     let s = step as f32;
-    // Per view: camera coordinates of the corner and of one step along a, b, c.
-    type Steps = ([f32; 3], [f32; 3], [f32; 3], [f32; 3]);
-    let prepared: Vec<Steps> = views
-        .iter()
-        .map(|(v, _)| {
-            (
-                v.apply(corner),
-                v.rotate([s, 0.0, 0.0]),
-                v.rotate([0.0, s, 0.0]),
-                v.rotate([0.0, 0.0, s]),
-            )
-        })
-        .collect();
-    let mut values = vec![0f32; views.len()];
-    for a in 0..n {
-        for b in 0..n {
-            for c in 0..n {
-                let (af, bf, cf) = (a as f32, b as f32, c as f32);
-                for (k, ((_, maps), (base, dx, dy, dz))) in views.iter().zip(&prepared).enumerate() {
-                    let z = base[2] + af * dx[2] + bf * dy[2] + cf * dz[2];
-                    values[k] = if z > 1e-6 {
-                        let inv = 1.0 / z;
-                        let x = (base[0] + af * dx[0] + bf * dy[0] + cf * dz[0]) * inv;
-                        let y = (base[1] + af * dx[1] + bf * dy[1] + cf * dz[1]) * inv;
-                        maps.value(j, x, y)
-                    } else {
-                        0.0
-                    };
-                }
-                visit(&values);
-            }
-        }
-    }
-}
-
-/// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. Per cube line
-/// (fixed a, b) every view's camera coordinates advance by a constant step, so each point
-/// costs three additions, a division and a bilinear read per view.
-fn cube_product(
-    views: &[(ViewF32, &ViewHeatmaps)],
-    j: usize,
-    centre: Point3<f64>,
-    side: f64,
-    n: usize,
-    eps: f32,
-) -> f64 {
-    let half = side / 2.0;
-    let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
-    let corner = [
-        (centre.x - half) as f32,
-        (centre.y - half) as f32,
-        (centre.z - half) as f32,
-    ];
-    let s = step as f32;
-    // Camera coordinates composed with the affine map to heatmap cells: (cx·w, cy·w, w).
     let to_cells = |m: &[f32; 6], p: [f32; 3]| {
         [
             m[0] * p[0] + m[1] * p[1] + m[2] * p[2],
@@ -363,22 +344,11 @@ fn cube_product(
             p[2],
         ]
     };
-    struct Prepared<'a> {
-        base: [f32; 3],
-        da: [f32; 3],
-        db: [f32; 3],
-        dc: [f32; 3],
-        map: &'a [f32],
-        width: usize,
-        max_x: f32,
-        max_y: f32,
-    }
-    let prepared: Vec<Prepared> = views
-        .iter()
+    views
         .map(|(v, maps)| {
             let m = &maps.cell_from_normalized;
             let (w, h) = (maps.maps.width, maps.maps.height);
-            Prepared {
+            CubeView {
                 base: to_cells(m, v.apply(corner)),
                 da: to_cells(m, v.rotate([s, 0.0, 0.0])),
                 db: to_cells(m, v.rotate([0.0, s, 0.0])),
@@ -389,39 +359,40 @@ fn cube_product(
                 max_y: (h - 1) as f32,
             }
         })
-        .collect();
+        .collect()
+}
+
+/// Calls `visit` with the per-view heatmap values at each of the cube's `n³` points.
+fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32])) {
+    let mut values = vec![0f32; cube.len()];
+    for a in 0..n {
+        for b in 0..n {
+            let mut points: Vec<[f32; 3]> = cube.iter().map(|v| v.line_start(a, b)).collect();
+            for _ in 0..n {
+                for ((value, p), v) in values.iter_mut().zip(points.iter_mut()).zip(cube) {
+                    *value = v.value(*p);
+                    (0..3).for_each(|i| p[i] += v.dc[i]);
+                }
+                visit(&values);
+            }
+        }
+    }
+}
+
+/// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`, one cube line
+/// (fixed a, b) and one view at a time so that the inner loop only steps along c.
+fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     let one_minus = 1.0 - eps;
     let mut line = vec![1f32; n];
     let mut sum = 0f64;
     for a in 0..n {
         for b in 0..n {
             line.iter_mut().for_each(|v| *v = 1.0);
-            for v in &prepared {
-                let (af, bf) = (a as f32, b as f32);
-                let mut p = [
-                    v.base[0] + af * v.da[0] + bf * v.db[0],
-                    v.base[1] + af * v.da[1] + bf * v.db[1],
-                    v.base[2] + af * v.da[2] + bf * v.db[2],
-                ];
+            for v in cube {
+                let mut p = v.line_start(a, b);
                 for value in line.iter_mut() {
-                    let mut h = 0.0;
-                    if p[2] > 1e-6 {
-                        let inv = 1.0 / p[2];
-                        let (cx, cy) = (p[0] * inv, p[1] * inv);
-                        if cx >= 0.0 && cy >= 0.0 && cx < v.max_x && cy < v.max_y {
-                            let (x0, y0) = (cx as usize, cy as usize);
-                            let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-                            let i = y0 * v.width + x0;
-                            let (t0, t1, b0, b1) = (v.map[i], v.map[i + 1], v.map[i + v.width], v.map[i + v.width + 1]);
-                            let top = t0 + (t1 - t0) * fx;
-                            let bottom = b0 + (b1 - b0) * fx;
-                            h = top + (bottom - top) * fy;
-                        }
-                    }
-                    *value *= eps + one_minus * h;
-                    p[0] += v.dc[0];
-                    p[1] += v.dc[1];
-                    p[2] += v.dc[2];
+                    *value *= eps + one_minus * v.value(p);
+                    (0..3).for_each(|i| p[i] += v.dc[i]);
                 }
             }
             sum += line.iter().map(|&v| v as f64).sum::<f64>();
@@ -492,30 +463,25 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
                     }
                 }
                 LikelihoodKind::Product | LikelihoodKind::Paper => {
-                    let views: Vec<(ViewF32, &ViewHeatmaps)> = observing
-                        .iter()
-                        .filter_map(|&k| {
-                            frame.heatmaps[k].as_ref().map(|m| {
-                                (
-                                    ViewF32 {
-                                        r: views_f32[k].r,
-                                        t: views_f32[k].t,
-                                    },
-                                    m,
-                                )
-                            })
-                        })
-                        .collect();
-                    if views.is_empty() {
-                        continue;
-                    }
                     let side = options.cube_fraction * height.max(1e-6);
                     let n = options.cube_points.max(1);
+                    let cube = cube_views(
+                        observing
+                            .iter()
+                            .filter_map(|&k| frame.heatmaps[k].as_ref().map(|m| (&views_f32[k], m))),
+                        j,
+                        *point,
+                        side,
+                        n,
+                    );
+                    if cube.is_empty() {
+                        continue;
+                    }
                     if options.kind == LikelihoodKind::Product {
-                        total += cube_product(&views, j, *point, side, n, eps).max(1e-300).ln();
+                        total += cube_product(&cube, n, eps).max(1e-300).ln();
                     } else {
-                        let mut f = vec![0f64; views.len()];
-                        for_each_cube_point(&views, j, *point, side, n, |values| {
+                        let mut f = vec![0f64; cube.len()];
+                        for_each_cube_point(&cube, n, |values| {
                             let x3d = values.iter().sum::<f32>() / values.len() as f32;
                             for (fk, &v) in f.iter_mut().zip(values) {
                                 *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;

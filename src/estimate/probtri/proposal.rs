@@ -23,6 +23,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::distribution::{mean_rotation, AngularCentralGaussian, StudentT};
+use crate::geometry::tangent_basis;
 use crate::trace::{DistributionRecord, IndependentCamera};
 
 pub type Hypothesis = Vec<Isometry3<f64>>;
@@ -55,13 +56,6 @@ pub enum Proposal {
         broad: Vec<CameraProposal>,
     },
     Coupled(Coupled),
-}
-
-fn tangent_basis(t: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let n = t.normalize();
-    let helper = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
-    let b1 = n.cross(&helper).normalize();
-    (b1, n.cross(&b1))
 }
 
 fn sample_independent(cameras: &[CameraProposal], rng: &mut impl Rng) -> Hypothesis {

@@ -258,17 +258,20 @@ pub fn run_pt_from(
     // the hypotheses (the cameras are static: a few dozen frames pin them, and the cost of a
     // likelihood grows with every frame).
     let readout = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
-    let evidence = if frames.len() > options.likelihood_frames.max(1) {
+    let subset;
+    let evidence: &Evidence = if frames.len() > options.likelihood_frames.max(1) {
         let n = options.likelihood_frames.max(1);
         let step = frames.len() as f64 / n as f64;
-        Evidence {
+        subset = Evidence {
             frames: (0..n)
                 .map(|i| readout.frames[((i as f64 + 0.5) * step) as usize].clone())
                 .collect(),
-            ..readout.clone()
-        }
+            cameras: readout.cameras,
+            robust_scale: readout.robust_scale,
+        };
+        &subset
     } else {
-        readout.clone()
+        &readout
     };
     let m = options.samples.max(8);
 
@@ -289,7 +292,7 @@ pub fn run_pt_from(
             if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
                 candidates.push(e.camera_from_cam0);
             }
-            match refine_candidates(frames, &focal, &candidates, &evidence, &options.likelihood) {
+            match refine_candidates(frames, &focal, &candidates, evidence, &options.likelihood) {
                 Some((best, information)) => {
                     laplace = information;
                     (
@@ -346,6 +349,7 @@ pub fn run_pt_from(
     let mut log_q: Vec<Vec<f64>> = Vec::new();
     let mut log_prior: Vec<f64> = Vec::new();
     let prior = Proposal::Independent(Proposal::broad(k));
+    let mut final_weights: Vec<f64> = Vec::new();
     let mut records = Vec::with_capacity(options.iterations);
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
@@ -354,7 +358,7 @@ pub fn run_pt_from(
         let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
         let batch_l: Vec<f64> = batch
             .par_iter()
-            .map(|y| log_likelihood(&evidence, y, &options.likelihood))
+            .map(|y| log_likelihood(evidence, y, &options.likelihood))
             .collect();
         // Densities: new samples under every proposal, old samples under the new one.
         for s in 0..samples.len() {
@@ -403,7 +407,8 @@ pub fn run_pt_from(
                 (1.0, w)
             }
         };
-        let final_weights = tempered(&log_l, &mixture, 1.0);
+        // The estimate's weights, all samples so far at T = 1 (kept after the loop).
+        final_weights = tempered(&log_l, &mixture, 1.0);
         let best = (0..samples.len())
             .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
             .expect("samples were drawn");
@@ -466,15 +471,6 @@ pub fn run_pt_from(
         proposals.push(next);
     }
 
-    let final_weights = tempered(
-        &log_l,
-        &log_q
-            .iter()
-            .zip(&log_prior)
-            .map(|(q, p)| log_mean_exp(q) - p)
-            .collect::<Vec<_>>(),
-        1.0,
-    );
     let best = (0..samples.len())
         .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
         .expect("samples were drawn");
@@ -485,16 +481,15 @@ pub fn run_pt_from(
     // initial proposal where that is better (a continuous proposal never draws its centre).
     let centre_l = closed_form
         .as_ref()
-        .map_or(f64::NEG_INFINITY, |c| log_likelihood(&evidence, c, &options.likelihood));
+        .map_or(f64::NEG_INFINITY, |c| log_likelihood(evidence, c, &options.likelihood));
     let map = if centre_l > log_l[best] {
         closed_form.clone().expect("a finite centre likelihood has a centre")
     } else {
         samples[best].clone()
     };
-    let mean = if final_weights.iter().sum::<f64>() > 0.0 {
-        posterior_mean(&samples, &final_weights)
-    } else {
-        map.clone()
+    let mean = match records.last() {
+        Some(last) if final_weights.iter().sum::<f64>() > 0.0 => last.posterior_mean.clone(),
+        _ => map.clone(),
     };
     let output = match (options.strategy, options.output) {
         (Strategy::Is, Output::Mean) => mean.clone(),

@@ -4,24 +4,13 @@
 //! hypothesis contributes `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, the product form of the
 //! likelihood; the volume is the weighted average over hypotheses, read by soft-argmax.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 
 use super::likelihood::{Evidence, LikelihoodOptions};
 use super::proposal::Hypothesis;
 use super::sampler::soft_argmax;
 use crate::scene::{Skeleton3, JOINT_COUNT};
 use crate::trace::JointVolume;
-
-fn height(joints: &Skeleton3) -> f64 {
-    let p: Vec<&Point3<f64>> = joints.iter().flatten().collect();
-    let mut best: f64 = 0.0;
-    for (i, a) in p.iter().enumerate() {
-        for b in &p[i + 1..] {
-            best = best.max((*a - *b).norm());
-        }
-    }
-    best
-}
 
 /// Weighted-average volumes of frame `f`; returns the soft-argmax joints and, if `record`,
 /// the volumes.
@@ -37,7 +26,7 @@ pub fn average_volume(
     let frame = &evidence.frames[f];
     // Fine enough to resolve the heatmaps back-projected peak (a few cm), wide enough to hold
     // the joint's posterior spread; an odd point count puts the centre on the grid.
-    let side = 0.15 * height(centres).max(1e-6);
+    let side = 0.15 * crate::scene::largest_distance(centres.iter().flatten()).max(1e-6);
     let eps = options.epsilon as f32;
     let mut joints: Skeleton3 = [None; JOINT_COUNT];
     let mut volumes = Vec::new();

@@ -27,7 +27,7 @@ use nalgebra::Vector2;
 
 use super::calibration::{read_calibration, CalibratedCamera};
 use super::openpose::{read_people, Person};
-use super::LoadError;
+use super::{number_in, LoadError};
 use crate::geometry::Gauge;
 use crate::scene::skeleton::{map_keypoints, SourceLayout, JOINT_COUNT};
 use crate::scene::{Frame, Observation, Reference3d, Scene, View};
@@ -39,12 +39,6 @@ fn digits_runs(stem: &str) -> (String, Option<i64>) {
         .find(|s| !s.is_empty())
         .and_then(|s| s.parse().ok());
     (pattern, last)
-}
-
-fn number_in(name: &str) -> Option<i64> {
-    name.split(|c: char| !c.is_ascii_digit())
-        .find(|s| !s.is_empty())
-        .and_then(|s| s.parse().ok())
 }
 
 fn list_dir(path: &Path) -> Result<Vec<PathBuf>, LoadError> {

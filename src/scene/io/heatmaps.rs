@@ -22,15 +22,9 @@ use std::path::Path;
 
 use nalgebra::Vector2;
 
-use super::{read_text, LoadError};
+use super::{number_in, read_text, LoadError};
 use crate::scene::heatmap::{Heatmaps, PixelMapping};
 use crate::scene::{Scene, JOINT_COUNT};
-
-fn number_in(name: &str) -> Option<i64> {
-    name.split(|c: char| !c.is_ascii_digit())
-        .find(|s| !s.is_empty())
-        .and_then(|s| s.parse().ok())
-}
 
 /// Parses a mapping sidecar.
 pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError> {

@@ -54,6 +54,13 @@ impl LoadError {
     }
 }
 
+/// The first run of digits in a name (`cam01_json` → 1, `cam_03` → 3).
+pub(crate) fn number_in(name: &str) -> Option<i64> {
+    name.split(|c: char| !c.is_ascii_digit())
+        .find(|s| !s.is_empty())
+        .and_then(|s| s.parse().ok())
+}
+
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String, LoadError> {
     std::fs::read_to_string(path).map_err(|source| LoadError::Io {
         path: path.to_path_buf(),
