@@ -42,11 +42,11 @@ pub enum LikelihoodKind {
 pub struct LikelihoodOptions {
     pub kind: LikelihoodKind,
     pub epsilon: f64,
-    /// Cube side in points (n of n³). 5³ measured as good as 6³ on the bundled demo (per-frame
+    /// Cube side in points (n of n³). 5³ measured as good as 6³ on the bundled demo (every 5th frame:
     /// worst-camera median 7.09° against 7.07°, the same over all frames) at 58% of the cost.
     pub cube_points: usize,
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
-    /// 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
+    /// (single frames: every 5th of 100; all frames for the clip) 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
     /// 1.10/1.59/1.27° against 3.09/2.92/2.67°): a large cube averages the product over
     /// positions the joint cannot be and blurs the optimum.
     pub cube_fraction: f64,

@@ -98,9 +98,10 @@ pub struct PtOptions {
     pub local_scales: [(f64, f64); 3],
     /// Points per side of the readout volumes.
     pub volume_points: usize,
-    /// Frames (evenly spaced) whose likelihood scores the hypotheses of a longer window. On the
-    /// bundled demo's 100 frames, 20 makes `pt` 5× faster (2.2 s against 11.8 s) but leaves a
-    /// camera 0.3° further from the floor; the default keeps every frame of such a clip.
+    /// Frames (evenly spaced) whose likelihood scores the hypotheses of a longer window. When
+    /// this was added, 20 made `pt` 5× faster on the bundled demo's 100 frames (2.2 s against
+    /// 11.8 s) but left camera 4 at 1.49° instead of 1.04°; the default keeps every frame of
+    /// such a clip.
     pub likelihood_frames: usize,
     /// Record the weighted-average volume of every frame of the window (otherwise only the
     /// first frame's).
