@@ -265,7 +265,7 @@ pub fn evaluate_traced(
     options: &EvalOptions,
     progress: &(dyn Fn() + Sync),
 ) -> (EvalReport, Vec<(String, Trace)>) {
-    let mut results = run_methods(scene, options, progress);
+    let (report, mut results) = evaluate_runs(scene, options, progress);
     let traces = options
         .methods
         .iter()
@@ -278,6 +278,17 @@ pub fn evaluate_traced(
                 .collect::<Vec<_>>()
         })
         .collect();
+    (report, traces)
+}
+
+/// Evaluates methods on a scene and returns the report with every method's raw results (by
+/// method, then window), estimates and kept traces included: what the app draws.
+pub fn evaluate_runs(
+    scene: &Scene,
+    options: &EvalOptions,
+    progress: &(dyn Fn() + Sync),
+) -> (EvalReport, Vec<Vec<WindowResult>>) {
+    let results = run_methods(scene, options, progress);
     let ranges = windows(scene.frames.len(), options.window);
     let truth = scene
         .camera_from_world
@@ -307,7 +318,7 @@ pub fn evaluate_traced(
         reference_3d: format!("{:?}", scene.reference),
         methods,
     };
-    (report, traces)
+    (report, results)
 }
 
 fn summarize(

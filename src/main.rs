@@ -1,6 +1,6 @@
-//! The triscope command line: `eval` (metrics as a table or JSON), `info` (what a dataset
-//! holds), `calibrate` (export a calibration) and `bench` (PT timings). Without a subcommand it
-//! evaluates the bundled demo.
+//! The triscope command line: `app` (the debugger; also what runs without a subcommand),
+//! `snapshot` (the app rendered headless to a PNG), `eval` (metrics as a table or JSON), `info`
+//! (what a dataset holds), `calibrate` (export a calibration) and `bench` (PT timings).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,8 +29,24 @@ struct Cli {
     command: Option<Command>,
 }
 
+#[cfg(feature = "gui")]
+impl Cli {
+    fn app_config(self) -> triscope::app::AppConfig {
+        match self.command {
+            Some(Command::App(args)) => args.config(),
+            _ => triscope::app::AppConfig::default(),
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Open the visual debugger (the default without a subcommand).
+    #[cfg(feature = "gui")]
+    App(AppArgs),
+    /// Render the app without a display and save it as a PNG.
+    #[cfg(feature = "gui")]
+    Snapshot(SnapshotArgs),
     /// Run methods over a dataset or a synthetic scene and print their metrics.
     Eval(EvalArgs),
     /// Summarise a dataset or synthetic scene: cameras, frames, detections, warnings.
@@ -44,6 +60,104 @@ enum Command {
         #[arg(long, default_value_t = 9)]
         repeats: usize,
     },
+}
+
+#[cfg(feature = "gui")]
+#[derive(Args, Clone)]
+struct AppArgs {
+    /// A Pose2Sim-style folder. Default: the bundled demo.
+    #[arg(long, conflicts_with = "synthetic")]
+    dataset: Option<PathBuf>,
+    /// A synthetic scene instead of a dataset (4 px noise, 5% outliers).
+    #[arg(long, value_enum)]
+    synthetic: Option<Preset>,
+    /// Seed of the synthetic scene and of the methods.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The frame shown first (index).
+    #[arg(long, default_value_t = 0)]
+    frame: usize,
+    /// The page shown first.
+    #[arg(long, value_enum, default_value = "overview")]
+    view: triscope::app::Tab,
+    /// The trace iteration shown first (default: the last).
+    #[arg(long)]
+    iteration: Option<usize>,
+    /// Skip the whole-clip evaluation that fills the table.
+    #[arg(long)]
+    no_clip: bool,
+}
+
+#[cfg(feature = "gui")]
+impl AppArgs {
+    fn config(&self) -> triscope::app::AppConfig {
+        use triscope::app::model::{RunSettings, SceneSource};
+        let source = match (&self.dataset, self.synthetic) {
+            (Some(dir), _) => SceneSource::Dataset(dir.clone()),
+            (None, Some(preset)) => SceneSource::Synthetic(SyntheticOptions {
+                preset,
+                seed: self.seed,
+                noise: NoiseModel {
+                    noise_px: 4.0,
+                    outliers: 0.05,
+                    ..NoiseModel::default()
+                },
+                ..SyntheticOptions::default()
+            }),
+            (None, None) => SceneSource::Demo,
+        };
+        triscope::app::AppConfig {
+            source,
+            settings: RunSettings {
+                first_frame: self.frame,
+                seed: self.seed,
+                ..RunSettings::default()
+            },
+            tab: self.view,
+            iteration: self.iteration,
+            evaluate_clip: !self.no_clip,
+            ..Default::default()
+        }
+    }
+}
+
+#[cfg(feature = "gui")]
+#[derive(Args, Clone)]
+struct SnapshotArgs {
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Image size in pixels, `WxH`.
+    #[arg(long, default_value = "1600x1000")]
+    size: String,
+    /// Show measured times as "—" (images independent of the clock).
+    #[arg(long)]
+    hide_timings: bool,
+    #[command(flatten)]
+    app: AppArgs,
+}
+
+#[cfg(feature = "gui")]
+fn snapshot(args: SnapshotArgs) -> Result<(), String> {
+    let (w, h) = args
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .filter(|&(w, h)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
+        .ok_or_else(|| format!("--size {}: expected WxH, 64 to 8192 pixels each, e.g. 1600x1000", args.size))?;
+    let mut config = args.app.config();
+    config.hide_timings = args.hide_timings;
+    let start = std::time::Instant::now();
+    let image = triscope::app::snapshot::render(config, [w, h])?;
+    image
+        .save(&args.out)
+        .map_err(|e| format!("{}: {e}", args.out.display()))?;
+    eprintln!(
+        "wrote {} ({w}×{h}) in {:.1} s",
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 #[derive(Args, Clone)]
@@ -427,8 +541,15 @@ fn main() -> ExitCode {
             print!("{}", triscope::bench::run(repeats.max(1)));
             Ok(())
         }
+        #[cfg(feature = "gui")]
+        Some(Command::App(args)) => triscope::app::run_native(args.config()),
+        #[cfg(feature = "gui")]
+        Some(Command::Snapshot(args)) => snapshot(args),
+        #[cfg(feature = "gui")]
+        None => triscope::app::run_native(Cli::parse_from(["triscope", "app"]).app_config()),
+        #[cfg(not(feature = "gui"))]
         None => {
-            eprintln!("triscope: no subcommand given; evaluating the bundled demo (see --help)");
+            eprintln!("triscope: built without the app (feature `gui`); evaluating the bundled demo (see --help)");
             match Cli::parse_from(["triscope", "eval"]).command {
                 Some(Command::Eval(args)) => eval(args),
                 _ => unreachable!("`triscope eval` parses as the eval subcommand"),

@@ -1,0 +1,348 @@
+//! What the app shows, computed off the UI thread: the scene, one analysis of the chosen frame
+//! (or window) with every method's result and the PT traces, the whole clip's table, and the
+//! likelihood sweep. Nothing here draws; the views only read these.
+
+use std::ops::Range;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{channel, Receiver, TryRecvError};
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Vector3};
+
+use crate::analysis::{rotation_sweep, SweepCurve};
+use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::estimate::probtri::PtOptions;
+use crate::estimate::{Estimate, Method};
+use crate::eval::{evaluate, evaluate_runs, run_count, EvalOptions, EvalReport, Window};
+use crate::geometry::Gauge;
+use crate::scene::heatmap::Heatmaps;
+use crate::scene::io::dataset::load_pose2sim;
+use crate::scene::synthetic::{generate, SyntheticOptions};
+use crate::scene::{Scene, Skeleton3};
+use crate::trace::Trace;
+
+/// The real demo shipped in `assets/`.
+pub const BUNDLED_DATASET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/pose2sim-balancing");
+
+/// Where the scene comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SceneSource {
+    Demo,
+    Dataset(PathBuf),
+    Synthetic(SyntheticOptions),
+}
+
+impl SceneSource {
+    pub fn load(&self) -> Result<Scene, String> {
+        match self {
+            Self::Demo => load_pose2sim(std::path::Path::new(BUNDLED_DATASET)).map_err(|e| e.to_string()),
+            Self::Dataset(dir) => load_pose2sim(dir).map_err(|e| e.to_string()),
+            Self::Synthetic(options) => generate(options).map_err(|e| e.to_string()),
+        }
+    }
+
+    pub fn label(&self) -> String {
+        match self {
+            Self::Demo => "bundled demo (Pose2Sim balancing)".into(),
+            Self::Dataset(dir) => dir.display().to_string(),
+            Self::Synthetic(o) => format!("synthetic {:?}, seed {}", o.preset, o.seed).to_lowercase(),
+        }
+    }
+}
+
+/// Frames per estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WindowChoice {
+    Frames(usize),
+    All,
+}
+
+/// What one analysis runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// Index (into the scene's frames) of the first frame of the window.
+    pub first_frame: usize,
+    pub window: WindowChoice,
+    pub seed: u64,
+    pub pt: PtOptions,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            first_frame: 0,
+            window: WindowChoice::Frames(1),
+            seed: 0,
+            // The debugger shows the best sample's volume per iteration too.
+            pt: PtOptions {
+                record_sample_volumes: true,
+                ..PtOptions::default()
+            },
+        }
+    }
+}
+
+impl RunSettings {
+    pub fn frame_range(&self, frames: usize) -> Range<usize> {
+        let first = self.first_frame.min(frames.saturating_sub(1));
+        match self.window {
+            WindowChoice::All => 0..frames,
+            WindowChoice::Frames(n) => first..(first + n.max(1)).min(frames),
+        }
+    }
+}
+
+/// The methods the app runs on a scene: all that it supports.
+pub fn methods_for(scene: &Scene) -> Vec<Method> {
+    let mut methods = vec![Method::Ransac8, Method::Ba, Method::BaRansac];
+    if scene.camera_from_world.is_some() {
+        methods.insert(0, Method::Calibrated);
+        methods.push(Method::BaGt);
+    }
+    methods.extend([Method::Pt, Method::PtPoints]);
+    methods
+}
+
+/// One method's answer on the analysed window.
+#[derive(Clone, Debug)]
+pub struct MethodRun {
+    pub method: Method,
+    pub estimate: Result<Estimate, String>,
+    pub seconds: f64,
+    pub trace: Option<Trace>,
+}
+
+/// Every method on the chosen window, with what the views need beside it.
+#[derive(Clone, Debug)]
+pub struct FrameAnalysis {
+    pub settings: RunSettings,
+    pub frames: Range<usize>,
+    pub runs: Vec<MethodRun>,
+    pub report: EvalReport,
+    /// Ground-truth `camera_from_cam0` in the estimates' gauge.
+    pub truth: Option<Vec<Isometry3<f64>>>,
+    /// Reference joints per frame of the window, in the estimates' gauge.
+    pub truth_joints: Vec<Skeleton3>,
+    /// The first frame's heatmaps per camera, as the estimator renders them from the keypoints.
+    pub heatmaps: Vec<Option<Heatmaps>>,
+}
+
+impl FrameAnalysis {
+    pub fn run(&self, method: Method) -> Option<&MethodRun> {
+        self.runs.iter().find(|r| r.method == method)
+    }
+
+    pub fn trace(&self, method: Method) -> Option<&Trace> {
+        self.run(method).and_then(|r| r.trace.as_ref())
+    }
+}
+
+/// Runs every method on the settings' window of `scene`.
+pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> FrameAnalysis {
+    let frames = settings.frame_range(scene.frames.len());
+    let mut window_scene = scene.clone();
+    window_scene.select_frames(frames.clone());
+    let methods = methods_for(scene);
+    let mut options = EvalOptions::new(methods.clone(), Window::All, settings.seed);
+    options.pt = settings.pt;
+    options.trace_window = Some(0);
+    let (report, results) = evaluate_runs(&window_scene, &options, progress);
+    let runs = methods
+        .iter()
+        .zip(results)
+        .map(|(&method, mut windows)| {
+            let w = windows.remove(0);
+            MethodRun {
+                method,
+                estimate: w.result.map_err(|e| e.to_string()),
+                seconds: w.seconds,
+                trace: w.trace,
+            }
+        })
+        .collect();
+    let gauge = scene.camera_from_world.as_ref().and_then(|p| Gauge::from_poses(p).ok());
+    let truth = gauge
+        .as_ref()
+        .zip(scene.camera_from_world.as_ref())
+        .map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
+    let truth_joints = match &gauge {
+        Some(g) => window_scene
+            .frames
+            .iter()
+            .filter_map(|f| f.joints_world.map(|s| s.map(|j| j.map(|p| g.normalize_point(&p)))))
+            .collect(),
+        None => Vec::new(),
+    };
+    let heatmaps = window_scene.frames.first().map_or_else(Vec::new, |f| {
+        f.views.iter().map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap)).collect()
+    });
+    FrameAnalysis {
+        settings: settings.clone(),
+        frames,
+        runs,
+        report,
+        truth,
+        truth_joints,
+        heatmaps,
+    }
+}
+
+/// Number of progress ticks [`analyse`] makes.
+pub fn analyse_steps(scene: &Scene) -> usize {
+    methods_for(scene).len()
+}
+
+/// Every method on every frame of the clip (the paper's per-frame setting).
+pub fn evaluate_clip(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> EvalReport {
+    let mut options = EvalOptions::new(methods_for(scene), Window::Frames(1), settings.seed);
+    options.pt = PtOptions {
+        record_sample_volumes: false,
+        ..settings.pt
+    };
+    evaluate(scene, &options, progress)
+}
+
+pub fn evaluate_clip_steps(scene: &Scene) -> usize {
+    run_count(scene, &EvalOptions::new(methods_for(scene), Window::Frames(1), 0))
+}
+
+/// Which sweep the landscape view shows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LandscapeRequest {
+    pub camera: usize,
+    /// 0, 1, 2: the camera's own x (tilt), y (pan), z (roll) axis.
+    pub axis: usize,
+    pub half_range_deg: f64,
+    pub steps: usize,
+    /// The method whose estimate the sweep passes through.
+    pub through: Method,
+}
+
+impl Default for LandscapeRequest {
+    fn default() -> Self {
+        Self {
+            camera: 1,
+            axis: 1,
+            half_range_deg: 180.0,
+            steps: 121,
+            through: Method::Pt,
+        }
+    }
+}
+
+pub const LANDSCAPE_KINDS: [LikelihoodKind; 4] = [
+    LikelihoodKind::Product,
+    LikelihoodKind::HeatmapPoints,
+    LikelihoodKind::Points,
+    LikelihoodKind::Paper,
+];
+
+#[derive(Clone, Debug)]
+pub struct Landscape {
+    pub request: LandscapeRequest,
+    pub angles_deg: Vec<f64>,
+    pub through_estimate: Option<Vec<SweepCurve>>,
+    pub through_truth: Option<Vec<SweepCurve>>,
+}
+
+/// The log-likelihood of each likelihood along the requested sweep, on the analysis' window.
+pub fn landscape(scene: &Scene, analysis: &FrameAnalysis, request: &LandscapeRequest) -> Landscape {
+    let frames = &scene.frames[analysis.frames.clone()];
+    let steps = request.steps.max(2);
+    let angles_deg: Vec<f64> = (0..steps)
+        .map(|i| -request.half_range_deg + 2.0 * request.half_range_deg * i as f64 / (steps - 1) as f64)
+        .collect();
+    let angles: Vec<f64> = angles_deg.iter().map(|a| a.to_radians()).collect();
+    let axis = Vector3::ith(request.axis.min(2), 1.0);
+    let camera = request.camera.min(scene.cameras.len().saturating_sub(1)).max(1);
+    let sweep = |poses: &[Isometry3<f64>]| {
+        rotation_sweep(
+            frames,
+            &scene.cameras,
+            None,
+            &analysis.settings.pt.likelihood,
+            &LANDSCAPE_KINDS,
+            poses,
+            camera,
+            axis,
+            &angles,
+        )
+    };
+    let estimate = analysis
+        .run(request.through)
+        .and_then(|r| r.estimate.as_ref().ok())
+        .map(|e| sweep(&e.camera_from_cam0));
+    let truth = analysis.truth.as_ref().map(|t| sweep(t));
+    Landscape {
+        request: request.clone(),
+        angles_deg,
+        through_estimate: estimate,
+        through_truth: truth,
+    }
+}
+
+/// A computation on a worker thread, with progress, polled by the UI each frame.
+pub struct Job<T> {
+    pub label: String,
+    receiver: Receiver<T>,
+    done: Arc<AtomicUsize>,
+    total: usize,
+    pub started: Instant,
+}
+
+pub enum Poll<T> {
+    Running,
+    Done(T),
+    /// The worker ended without an answer (it panicked).
+    Lost,
+}
+
+impl<T: Send + 'static> Job<T> {
+    /// Starts `work` on a new thread; it calls its argument once per step of `total`.
+    /// `wake` runs when it finishes (the UI asks for a repaint there).
+    pub fn spawn(
+        label: impl Into<String>,
+        total: usize,
+        wake: impl Fn() + Send + 'static,
+        work: impl FnOnce(&(dyn Fn() + Sync)) -> T + Send + 'static,
+    ) -> Self {
+        let (sender, receiver) = channel();
+        let done = Arc::new(AtomicUsize::new(0));
+        let counter = done.clone();
+        std::thread::spawn(move || {
+            let tick = move || {
+                counter.fetch_add(1, Ordering::Relaxed);
+            };
+            let result = work(&tick);
+            // The UI may have dropped the job (a newer one replaced it): nothing to tell.
+            let _ = sender.send(result);
+            wake();
+        });
+        Self {
+            label: label.into(),
+            receiver,
+            done,
+            total: total.max(1),
+            started: Instant::now(),
+        }
+    }
+
+    pub fn poll(&self) -> Poll<T> {
+        match self.receiver.try_recv() {
+            Ok(v) => Poll::Done(v),
+            Err(TryRecvError::Empty) => Poll::Running,
+            Err(TryRecvError::Disconnected) => Poll::Lost,
+        }
+    }
+
+    /// Blocks until the job ends (headless mode and tests).
+    pub fn wait(self) -> Option<T> {
+        self.receiver.recv().ok()
+    }
+
+    pub fn fraction(&self) -> f32 {
+        (self.done.load(Ordering::Relaxed) as f32 / self.total as f32).min(1.0)
+    }
+}

@@ -1,0 +1,277 @@
+//! Convergence plots, the weight histogram, the 2D embedding of an iteration's samples, and
+//! the likelihood landscape. The series are computed from the trace (and the landscape job)
+//! by plain functions; the `_ui` functions only plot them.
+
+use egui::Color32;
+use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, Points, VLine};
+
+use super::model::Landscape;
+use super::style::{method_color, viridis};
+use crate::analysis::embed_samples;
+use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::trace::Trace;
+
+/// Per-iteration series of a trace.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Convergence {
+    pub ess: Vec<[f64; 2]>,
+    pub refit_ess: Vec<[f64; 2]>,
+    pub best_log_likelihood: Vec<[f64; 2]>,
+    /// Weighted mean log-likelihood of the iteration's own samples (finite ones).
+    pub mean_log_likelihood: Vec<[f64; 2]>,
+    /// Per non-reference camera: rotation and translation-direction error (degrees) of the
+    /// posterior mean.
+    pub rotation_error: Vec<Vec<[f64; 2]>>,
+    pub translation_error: Vec<Vec<[f64; 2]>>,
+}
+
+pub fn convergence(trace: &Trace) -> Convergence {
+    let mut c = Convergence::default();
+    for it in &trace.iterations {
+        let x = it.index as f64;
+        c.ess.push([x, it.ess]);
+        c.refit_ess.push([x, it.refit_ess]);
+        c.best_log_likelihood.push([x, it.best_log_likelihood]);
+        let finite: Vec<_> = it.samples.iter().filter(|s| s.log_likelihood.is_finite()).collect();
+        let total: f64 = finite.iter().map(|s| s.refit_weight).sum();
+        let mean = if total > 0.0 {
+            finite.iter().map(|s| s.refit_weight * s.log_likelihood).sum::<f64>() / total
+        } else {
+            finite.iter().map(|s| s.log_likelihood).sum::<f64>() / finite.len().max(1) as f64
+        };
+        c.mean_log_likelihood.push([x, mean]);
+        if let Some(errors) = &it.mean_errors {
+            c.rotation_error.resize(errors.len(), Vec::new());
+            c.translation_error.resize(errors.len(), Vec::new());
+            for (k, e) in errors.iter().enumerate() {
+                c.rotation_error[k].push([x, e.rot_err_deg]);
+                c.translation_error[k].push([x, e.trans_dir_err_deg]);
+            }
+        }
+    }
+    c
+}
+
+/// Histogram of `log10(w / w_max)` of an iteration's samples: (bin centre, count).
+pub fn weight_histogram(trace: &Trace, iteration: usize, bins: usize) -> Vec<(f64, usize)> {
+    let Some(it) = trace.iterations.get(iteration) else {
+        return Vec::new();
+    };
+    let max = it.samples.iter().map(|s| s.weight).fold(0.0, f64::max);
+    let low = -8.0;
+    let width = -low / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for s in &it.samples {
+        if s.weight > 0.0 && max > 0.0 {
+            let x = (s.weight / max).log10().max(low);
+            counts[(((x - low) / width) as usize).min(bins - 1)] += 1;
+        }
+    }
+    counts.into_iter().enumerate().map(|(i, n)| (low + (i as f64 + 0.5) * width, n)).collect()
+}
+
+const CAMERA_COLORS: [Color32; 6] = [
+    Color32::from_rgb(255, 120, 80),
+    Color32::from_rgb(90, 200, 255),
+    Color32::from_rgb(150, 230, 90),
+    Color32::from_rgb(240, 200, 60),
+    Color32::from_rgb(220, 120, 240),
+    Color32::from_rgb(160, 160, 160),
+];
+
+fn camera_color(k: usize) -> Color32 {
+    CAMERA_COLORS[k % CAMERA_COLORS.len()]
+}
+
+fn plot(id: &str, height: f32, legend: bool) -> Plot<'static> {
+    let plot = Plot::new(id.to_string()).height(height).allow_scroll(false);
+    if legend {
+        plot.legend(Legend::default().position(egui_plot::Corner::RightTop))
+    } else {
+        plot
+    }
+}
+
+/// ESS, log-likelihood and (with ground truth) error of the posterior mean against the
+/// iteration, the chosen iteration marked. `compact`: ESS and rotation error only.
+pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera_names: &[String], compact: bool) {
+    let c = convergence(trace);
+    let rows = if compact { 1.0 } else { 2.0 };
+    let height = ((ui.available_height() - rows * 22.0) / rows - 4.0).clamp(60.0, 320.0);
+    // Unnamed, so it stays out of the legend.
+    let marker = || VLine::new("", iteration as f64).color(Color32::from_white_alpha(120));
+    let name = |k: usize| camera_names.get(k + 1).cloned().unwrap_or_else(|| format!("camera {}", k + 1));
+    let ess_ui = |ui: &mut egui::Ui| {
+        ui.label("effective sample size");
+        plot("ess", height, true).show(ui, |p| {
+            p.line(Line::new("ESS", PlotPoints::from(c.ess.clone())).color(Color32::LIGHT_BLUE));
+            p.line(Line::new("refit ESS", PlotPoints::from(c.refit_ess.clone())).color(Color32::KHAKI));
+            p.vline(marker());
+        });
+    };
+    let error_ui = |ui: &mut egui::Ui, id: &str, title: &str, series: &[Vec<[f64; 2]>]| {
+        ui.label(title);
+        if series.is_empty() {
+            ui.label("no ground truth: no error curves");
+            return;
+        }
+        plot(id, height, true).show(ui, |p| {
+            for (k, s) in series.iter().enumerate() {
+                p.line(Line::new(name(k), PlotPoints::from(s.clone())).color(camera_color(k)));
+            }
+            p.vline(marker());
+        });
+    };
+    if compact {
+        ui.columns(2, |columns| {
+            ess_ui(&mut columns[0]);
+            error_ui(&mut columns[1], "rot-err", "rotation error of the posterior mean (°)", &c.rotation_error);
+        });
+        return;
+    }
+    ui.columns(2, |columns| {
+        ess_ui(&mut columns[0]);
+        columns[1].label("log-likelihood of the iteration's samples");
+        plot("loglik", height, true).show(&mut columns[1], |p| {
+            p.line(Line::new("best", PlotPoints::from(c.best_log_likelihood.clone())).color(Color32::GOLD));
+            p.line(Line::new("mean", PlotPoints::from(c.mean_log_likelihood.clone())).color(Color32::LIGHT_GREEN));
+            p.vline(marker());
+        });
+    });
+    ui.columns(2, |columns| {
+        error_ui(&mut columns[0], "rot-err", "rotation error of the posterior mean (°)", &c.rotation_error);
+        error_ui(&mut columns[1], "trans-err", "translation direction error (°)", &c.translation_error);
+    });
+}
+
+/// The weight histogram and the PCA embedding of the chosen iteration's samples.
+pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize) {
+    let height = (ui.available_height() - 30.0).clamp(120.0, 320.0);
+    ui.columns(2, |columns| {
+        let bars: Vec<Bar> = weight_histogram(trace, iteration, 32)
+            .into_iter()
+            .map(|(x, n)| Bar::new(x, n as f64).width(0.25))
+            .collect();
+        Plot::new("weights")
+            .height(height)
+            .x_axis_label("log10(w / w_max)")
+            .y_axis_label("samples")
+            .allow_scroll(false)
+            .show(&mut columns[0], |p| p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE)));
+        embedding_ui(&mut columns[1], trace, iteration, height);
+    });
+}
+
+fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, height: f32) {
+    let Some(it) = trace.iterations.get(iteration) else {
+        return;
+    };
+    let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
+    let (coords, share) = embed_samples(&samples, &it.posterior_mean);
+    let finite: Vec<f64> = it.samples.iter().map(|s| s.log_likelihood).filter(|v| v.is_finite()).collect();
+    let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    // One series per colour bin: egui_plot colours a series, not a point.
+    const BINS: usize = 12;
+    let mut binned: Vec<Vec<[f64; 2]>> = vec![Vec::new(); BINS + 1];
+    for (s, c) in it.samples.iter().zip(&coords) {
+        let bin = if s.log_likelihood.is_finite() && hi > lo {
+            (((s.log_likelihood - lo) / (hi - lo)) * (BINS - 1) as f64).round() as usize + 1
+        } else if s.log_likelihood.is_finite() {
+            BINS
+        } else {
+            0
+        };
+        binned[bin].push(*c);
+    }
+    Plot::new("embedding")
+        .height(height)
+        .data_aspect(1.0)
+        .x_axis_label(format!("PC1 ({:.0}%)", 100.0 * share[0]))
+        .y_axis_label(format!("PC2 ({:.0}%)", 100.0 * share[1]))
+        .allow_scroll(false)
+        .show(ui, |p| {
+            for (bin, points) in binned.into_iter().enumerate() {
+                if points.is_empty() {
+                    continue;
+                }
+                let (name, color) = if bin == 0 {
+                    ("masked".to_string(), Color32::DARK_GRAY)
+                } else {
+                    let t = (bin - 1) as f64 / (BINS - 1) as f64;
+                    (format!("log L ~ {:.0}", lo + t * (hi - lo)), viridis(t))
+                };
+                p.points(Points::new(name, PlotPoints::from(points)).color(color).radius(2.0));
+            }
+        });
+}
+
+pub fn kind_name(kind: LikelihoodKind) -> &'static str {
+    match kind {
+        LikelihoodKind::Product => "product",
+        LikelihoodKind::HeatmapPoints => "heatmap-points",
+        LikelihoodKind::Points => "points",
+        LikelihoodKind::Paper => "paper",
+    }
+}
+
+/// One plot per likelihood: log L - max along the sweep through the estimate and through the
+/// ground truth.
+pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Color32) {
+    let kinds = landscape
+        .through_estimate
+        .as_ref()
+        .or(landscape.through_truth.as_ref())
+        .map_or(0, Vec::len);
+    if kinds == 0 {
+        ui.label("Nothing to sweep: no estimate and no ground truth.");
+        return;
+    }
+    let height = (ui.available_height() - 30.0).clamp(120.0, 400.0);
+    ui.columns(kinds, |columns| {
+        for (i, column) in columns.iter_mut().enumerate() {
+            let curve = |set: &Option<Vec<crate::analysis::SweepCurve>>| {
+                set.as_ref().map(|c| {
+                    (
+                        c[i].kind,
+                        landscape
+                            .angles_deg
+                            .iter()
+                            .zip(&c[i].log_likelihood)
+                            .filter(|(_, v)| v.is_finite())
+                            .map(|(a, v)| [*a, v.max(-400.0)])
+                            .collect::<Vec<_>>(),
+                    )
+                })
+            };
+            let estimate = curve(&landscape.through_estimate);
+            let truth = curve(&landscape.through_truth);
+            let kind = estimate.as_ref().or(truth.as_ref()).map(|c| c.0).unwrap_or(LikelihoodKind::Product);
+            column.label(egui::RichText::new(kind_name(kind)).strong());
+            Plot::new(format!("landscape-{i}"))
+                .height(height)
+                .legend(Legend::default())
+                .x_axis_label("turn (°)")
+                .y_axis_label("log L - max")
+                .allow_scroll(false)
+                .show(column, |p| {
+                    if let Some((_, points)) = estimate {
+                        p.line(Line::new("through the estimate", PlotPoints::from(points)).color(estimate_color));
+                    }
+                    if let Some((_, points)) = truth {
+                        p.line(Line::new("through the truth", PlotPoints::from(points)).color(Color32::LIGHT_GRAY));
+                    }
+                    p.vline(VLine::new("0°", 0.0).color(Color32::from_white_alpha(60)));
+                });
+        }
+    });
+}
+
+/// Legend of the methods' colours.
+pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method]) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label(egui::RichText::new("ground truth").color(super::style::TRUTH));
+        for m in methods {
+            ui.label(egui::RichText::new(m.name()).color(method_color(*m)));
+        }
+    });
+}

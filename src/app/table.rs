@@ -1,0 +1,137 @@
+//! The comparison table: every method's metrics (BRIEF §3) for the analysed window or the
+//! whole clip, the best in each column marked among the methods that use no ground truth.
+
+use egui::{Color32, RichText};
+
+use super::style::method_color;
+use crate::estimate::Method;
+use crate::eval::{EvalReport, MethodReport};
+
+struct Column {
+    title: &'static str,
+    value: fn(&MethodReport) -> f64,
+    digits: usize,
+    timing: bool,
+}
+
+const COLUMNS: [Column; 8] = [
+    Column {
+        title: "E_R",
+        value: |m| m.e_r,
+        digits: 4,
+        timing: false,
+    },
+    Column {
+        title: "rot. err °",
+        value: |m| m.rot_err_deg,
+        digits: 2,
+        timing: false,
+    },
+    Column {
+        title: "worst cam ° (median)",
+        value: |m| m.worst_rot_err_deg_median,
+        digits: 2,
+        timing: false,
+    },
+    Column {
+        title: "E_t mm",
+        value: |m| m.e_t_mm,
+        digits: 0,
+        timing: false,
+    },
+    Column {
+        title: "E_2D px",
+        value: |m| m.e_2d_px,
+        digits: 1,
+        timing: false,
+    },
+    Column {
+        title: "MPJPE mm",
+        value: |m| m.mpjpe_mm,
+        digits: 1,
+        timing: false,
+    },
+    Column {
+        title: "time s",
+        value: |m| m.seconds,
+        digits: 3,
+        timing: true,
+    },
+    Column {
+        title: "failed",
+        value: |m| m.failures as f64,
+        digits: 0,
+        timing: false,
+    },
+];
+
+fn method_of(name: &str) -> Option<Method> {
+    [
+        Method::Calibrated,
+        Method::Ransac8,
+        Method::Ba,
+        Method::BaRansac,
+        Method::BaGt,
+        Method::Pt,
+        Method::PtPoints,
+    ]
+    .into_iter()
+    .find(|m| m.name() == name)
+}
+
+/// Index of the best (smallest finite) value per column among methods without ground truth.
+pub fn best_rows(report: &EvalReport) -> Vec<Option<usize>> {
+    COLUMNS
+        .iter()
+        .map(|c| {
+            report
+                .methods
+                .iter()
+                .enumerate()
+                .filter(|(_, m)| !method_of(&m.name).is_some_and(Method::needs_ground_truth))
+                .map(|(i, m)| (i, (c.value)(m)))
+                .filter(|(_, v)| v.is_finite())
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        })
+        .collect()
+}
+
+/// `hide_timings` replaces measured times (snapshots must not depend on the clock).
+pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: bool) {
+    let best = best_rows(report);
+    egui::Grid::new(id).striped(true).spacing([14.0, 4.0]).show(ui, |ui| {
+        ui.label(RichText::new("method").strong());
+        for c in &COLUMNS {
+            ui.label(RichText::new(c.title).strong());
+        }
+        ui.end_row();
+        for (i, m) in report.methods.iter().enumerate() {
+            let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
+            ui.label(RichText::new(&m.name).color(color));
+            for (c, best_row) in COLUMNS.iter().zip(&best) {
+                let v = (c.value)(m);
+                let text = if c.timing && hide_timings {
+                    "—".to_string()
+                } else if v.is_finite() {
+                    format!("{v:.*}", c.digits)
+                } else {
+                    "n/a".to_string()
+                };
+                if *best_row == Some(i) && !(c.timing && hide_timings) {
+                    ui.label(RichText::new(format!("{text} *")).strong().color(Color32::from_rgb(120, 230, 140)));
+                } else {
+                    ui.label(text);
+                }
+            }
+            ui.end_row();
+        }
+    });
+    ui.label(
+        RichText::new(format!(
+            "{} · {} frames · window {} · * best among methods without ground truth (calibrated and ba-gt use it)",
+            report.dataset, report.frames, report.window
+        ))
+        .small(),
+    );
+}
