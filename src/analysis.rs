@@ -78,9 +78,9 @@ pub fn embed_samples(samples: &[(&[Isometry3<f64>], f64)], center: &[Isometry3<f
         })
         .collect();
     let share = |n: usize| {
-        order
-            .get(n)
-            .map_or(0.0, |&i| svd.singular_values[i].powi(2) / variance.max(f64::MIN_POSITIVE))
+        order.get(n).map_or(0.0, |&i| {
+            svd.singular_values[i].powi(2) / variance.max(f64::MIN_POSITIVE)
+        })
     };
     (coords, [share(0), share(1)])
 }
@@ -129,7 +129,11 @@ pub fn rotation_sweep(
                     log_likelihood(&evidence, &turned, &options)
                 })
                 .collect();
-            let best = values.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+            let best = values
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(f64::NEG_INFINITY, f64::max);
             if best.is_finite() {
                 values.iter_mut().for_each(|v| *v -= best);
             }
@@ -159,7 +163,10 @@ mod tests {
 
     #[test]
     fn embedding_finds_the_axis_the_samples_spread_along() {
-        let center = vec![Isometry3::identity(), pose(Vector3::y(), 0.3, Vector3::new(1.0, 0.0, 0.0))];
+        let center = vec![
+            Isometry3::identity(),
+            pose(Vector3::y(), 0.3, Vector3::new(1.0, 0.0, 0.0)),
+        ];
         // Spread along camera 1's rotation about z only.
         let hypotheses: Vec<Vec<Isometry3<f64>>> = (-10..=10)
             .map(|i| {

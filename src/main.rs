@@ -144,7 +144,12 @@ fn snapshot(args: SnapshotArgs) -> Result<(), String> {
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
         .filter(|&(w, h)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
-        .ok_or_else(|| format!("--size {}: expected WxH, 64 to 8192 pixels each, e.g. 1600x1000", args.size))?;
+        .ok_or_else(|| {
+            format!(
+                "--size {}: expected WxH, 64 to 8192 pixels each, e.g. 1600x1000",
+                args.size
+            )
+        })?;
     let mut config = args.app.config();
     config.hide_timings = args.hide_timings;
     let start = std::time::Instant::now();

@@ -52,9 +52,14 @@ pub fn heatmap_image(maps: &Heatmaps, joint: Option<usize>) -> egui::ColorImage 
     let (w, h) = (maps.width, maps.height);
     let value = |row: usize, col: usize| match joint {
         Some(j) => maps.values[(j * h + row) * w + col],
-        None => (0..maps.joints).map(|j| maps.values[(j * h + row) * w + col]).fold(0f32, f32::max),
+        None => (0..maps.joints)
+            .map(|j| maps.values[(j * h + row) * w + col])
+            .fold(0f32, f32::max),
     };
-    let max = (0..h).flat_map(|r| (0..w).map(move |c| (r, c))).map(|(r, c)| value(r, c)).fold(0f32, f32::max);
+    let max = (0..h)
+        .flat_map(|r| (0..w).map(move |c| (r, c)))
+        .map(|(r, c)| value(r, c))
+        .fold(0f32, f32::max);
     let pixels = (0..h)
         .flat_map(|r| (0..w).map(move |c| (r, c)))
         .map(|(r, c)| inferno(if max > 0.0 { (value(r, c) / max) as f64 } else { 0.0 }))
@@ -91,7 +96,17 @@ pub fn cameras_ui(
         let min = area.min + egui::vec2(col as f32 * cell.x, row as f32 * cell.y);
         let rect = Rect::from_min_size(min, cell).shrink(3.0);
         let response = ui.interact(rect, ui.scope_id().with(("camera-view", camera)), Sense::click());
-        if let Some(selection) = camera_ui(ui, rect, &response, scene, analysis, analysis_key, textures, options, camera) {
+        if let Some(selection) = camera_ui(
+            ui,
+            rect,
+            &response,
+            scene,
+            analysis,
+            analysis_key,
+            textures,
+            options,
+            camera,
+        ) {
             clicked = Some(selection);
         }
     }
@@ -113,9 +128,7 @@ fn camera_ui(
 ) -> Option<Selection> {
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, Color32::from_rgb(12, 12, 16));
-    let Some(frame) = scene.frames.get(analysis.frames.start) else {
-        return None;
-    };
+    let frame = scene.frames.get(analysis.frames.start)?;
     let view = &frame.views[camera];
     let title_height = 16.0;
     let image_rect = Rect::from_min_max(rect.min + egui::vec2(0.0, title_height), rect.max);
@@ -146,19 +159,30 @@ fn camera_ui(
     painter.text(
         rect.min + egui::vec2(4.0, 1.0),
         egui::Align2::LEFT_TOP,
-        format!("{} · {} joints", scene.cameras[camera].name, view.iter().flatten().count()),
+        format!(
+            "{} · {} joints",
+            scene.cameras[camera].name,
+            view.iter().flatten().count()
+        ),
         egui::FontId::proportional(13.0),
         Color32::WHITE,
     );
     // Detections: bones, then joints sized and lit by confidence.
     for &(a, b) in BONES.iter() {
         if let (Some(oa), Some(ob)) = (&view[a], &view[b]) {
-            painter.line_segment([to_screen(&oa.pixel), to_screen(&ob.pixel)], Stroke::new(1.0, Color32::from_white_alpha(90)));
+            painter.line_segment(
+                [to_screen(&oa.pixel), to_screen(&ob.pixel)],
+                Stroke::new(1.0, Color32::from_white_alpha(90)),
+            );
         }
     }
     for o in view.iter().flatten() {
         let c = o.confidence.clamp(0.0, 1.0) as f32;
-        painter.circle_stroke(to_screen(&o.pixel), 2.0 + 3.0 * c, Stroke::new(1.5, Color32::from_white_alpha((80.0 + 175.0 * c) as u8)));
+        painter.circle_stroke(
+            to_screen(&o.pixel),
+            2.0 + 3.0 * c,
+            Stroke::new(1.5, Color32::from_white_alpha((80.0 + 175.0 * c) as u8)),
+        );
     }
     // Reprojections and residuals of each shown method.
     for run in &analysis.runs {
@@ -166,7 +190,9 @@ fn camera_ui(
             continue;
         }
         let Ok(estimate) = &run.estimate else { continue };
-        let Some(joints) = estimate.joints.first() else { continue };
+        let Some(joints) = estimate.joints.first() else {
+            continue;
+        };
         let color = method_color(run.method);
         for (j, p) in joints.iter().enumerate() {
             let Some(p) = p else { continue };
@@ -177,8 +203,14 @@ fn camera_ui(
             if !rect.contains(s) {
                 continue;
             }
-            painter.line_segment([s - egui::vec2(3.0, 3.0), s + egui::vec2(3.0, 3.0)], Stroke::new(1.5, color));
-            painter.line_segment([s - egui::vec2(3.0, -3.0), s + egui::vec2(3.0, -3.0)], Stroke::new(1.5, color));
+            painter.line_segment(
+                [s - egui::vec2(3.0, 3.0), s + egui::vec2(3.0, 3.0)],
+                Stroke::new(1.5, color),
+            );
+            painter.line_segment(
+                [s - egui::vec2(3.0, -3.0), s + egui::vec2(3.0, -3.0)],
+                Stroke::new(1.5, color),
+            );
             if options.residuals {
                 if let Some(o) = &view[j] {
                     painter.line_segment([to_screen(&o.pixel), s], Stroke::new(1.0, color.gamma_multiply(0.7)));
@@ -197,7 +229,11 @@ fn camera_ui(
 /// Numbers of one detection: pixel, confidence, and each method's residual.
 pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) -> String {
     let mut text = format!("{} in {}", JOINT_NAMES[joint], scene.cameras[camera].name);
-    let Some(o) = scene.frames.get(analysis.frames.start).and_then(|f| f.views[camera][joint].as_ref()) else {
+    let Some(o) = scene
+        .frames
+        .get(analysis.frames.start)
+        .and_then(|f| f.views[camera][joint].as_ref())
+    else {
         text.push_str(": not detected (not used)");
         return text;
     };

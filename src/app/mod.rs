@@ -31,8 +31,8 @@ use crate::scene::synthetic::{NoiseModel, Preset, SyntheticOptions};
 use crate::scene::Scene;
 use cameras_view::{cameras_ui, detection_text, CamerasOptions, TextureCache};
 use model::{
-    analyse, analyse_steps, evaluate_clip, evaluate_clip_steps, landscape, methods_for, FrameAnalysis, Job,
-    Landscape, LandscapeRequest, Poll, RunSettings, SceneSource, WindowChoice,
+    analyse, analyse_steps, evaluate_clip, evaluate_clip_steps, landscape, methods_for, FrameAnalysis, Job, Landscape,
+    LandscapeRequest, Poll, RunSettings, SceneSource, WindowChoice,
 };
 use view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
 use volume_view::{volume_ui, VolumeOptions};
@@ -154,7 +154,7 @@ pub struct TriscopeApp {
     analysis_key: u64,
     clip: Option<EvalReport>,
     landscape: Option<Landscape>,
-    scene_job: Option<Job<Result<Scene, String>>>,
+    scene_job: Option<Job<(SceneSource, Result<Scene, String>)>>,
     analysis_job: Option<Job<FrameAnalysis>>,
     clip_job: Option<Job<EvalReport>>,
     landscape_job: Option<Job<Landscape>>,
@@ -244,18 +244,47 @@ impl TriscopeApp {
         move || ctx.request_repaint()
     }
 
+    /// Opens another scene; on failure the error is shown and the current one stays.
+    pub fn open(&mut self, source: SceneSource) {
+        self.load_scene(source);
+    }
+
+    pub fn analysis(&self) -> Option<&FrameAnalysis> {
+        self.analysis.as_deref()
+    }
+
+    pub fn errors(&self) -> &[String] {
+        &self.errors
+    }
+
+    /// Whether a computation is still running.
+    pub fn busy(&self) -> bool {
+        self.scene_job.is_some()
+            || self.analysis_job.is_some()
+            || self.clip_job.is_some()
+            || self.landscape_job.is_some()
+    }
+
     fn load_scene(&mut self, source: SceneSource) {
         let job_source = source.clone();
-        self.scene_job = Some(Job::spawn(format!("loading {}", source.label()), 1, self.wake(), move |_| {
-            job_source.load()
-        }));
-        self.source = source;
+        self.scene_job = Some(Job::spawn(
+            format!("loading {}", source.label()),
+            1,
+            self.wake(),
+            move |_| {
+                let result = job_source.load();
+                (job_source, result)
+            },
+        ));
     }
 
     fn start_analysis(&mut self) {
         let Some(scene) = self.scene.clone() else { return };
         let settings = self.settings.clone();
-        let label = format!("analysing frame {}", scene.frames.get(settings.first_frame).map_or(0, |f| f.number));
+        let label = format!(
+            "analysing frame {}",
+            scene.frames.get(settings.first_frame).map_or(0, |f| f.number)
+        );
         self.analysis_job = Some(Job::spawn(label, analyse_steps(&scene), self.wake(), move |tick| {
             analyse(&scene, &settings, tick)
         }));
@@ -290,7 +319,7 @@ impl TriscopeApp {
         for _ in 0..4 {
             if let Some(job) = self.scene_job.take() {
                 match job.wait() {
-                    Some(result) => self.scene_loaded(result),
+                    Some((source, result)) => self.scene_loaded(source, result),
                     None => self.errors.push("loading the scene failed unexpectedly".into()),
                 }
             }
@@ -311,9 +340,10 @@ impl TriscopeApp {
         }
     }
 
-    fn scene_loaded(&mut self, result: Result<Scene, String>) {
+    fn scene_loaded(&mut self, source: SceneSource, result: Result<Scene, String>) {
         match result {
             Ok(scene) => {
+                self.source = source;
                 for w in &scene.warnings {
                     self.notices.push(format!("{}: {w}", scene.name));
                 }
@@ -328,7 +358,7 @@ impl TriscopeApp {
                 self.start_analysis();
                 self.start_clip();
             }
-            Err(e) => self.errors.push(format!("could not open {}: {e}", self.source.label())),
+            Err(e) => self.errors.push(format!("could not open {}: {e}", source.label())),
         }
     }
 
@@ -337,7 +367,10 @@ impl TriscopeApp {
             let after = self.launched.elapsed();
             self.first_result_after = Some(after);
             if !self.config.blocking {
-                eprintln!("triscope: first analysis shown {:.2} s after launch", after.as_secs_f64());
+                eprintln!(
+                    "triscope: first analysis shown {:.2} s after launch",
+                    after.as_secs_f64()
+                );
             }
         }
         for run in &analysis.runs {
@@ -354,9 +387,9 @@ impl TriscopeApp {
         if let Some(job) = &self.scene_job {
             match job.poll() {
                 Poll::Running => {}
-                Poll::Done(result) => {
+                Poll::Done((source, result)) => {
                     self.scene_job = None;
-                    self.scene_loaded(result);
+                    self.scene_loaded(source, result);
                 }
                 Poll::Lost => {
                     self.scene_job = None;
@@ -373,7 +406,8 @@ impl TriscopeApp {
                 }
                 Poll::Lost => {
                     self.analysis_job = None;
-                    self.errors.push("the analysis failed unexpectedly (a bug: please report it)".into());
+                    self.errors
+                        .push("the analysis failed unexpectedly (a bug: please report it)".into());
                 }
             }
         }
@@ -429,7 +463,9 @@ impl TriscopeApp {
 
     fn iteration(&self) -> usize {
         let n = self.iteration_count();
-        self.view.iteration.map_or(n.saturating_sub(1), |i| i.min(n.saturating_sub(1)))
+        self.view
+            .iteration
+            .map_or(n.saturating_sub(1), |i| i.min(n.saturating_sub(1)))
     }
 
     fn step_iteration(&mut self, delta: isize) {
@@ -484,7 +520,9 @@ impl TriscopeApp {
     /// Writes the shown method's cameras of the current window as a Pose2Sim calibration,
     /// scaled by the default body height.
     pub fn export_calibration(&self, path: &std::path::Path) -> Result<String, String> {
-        use crate::calibrate::{calibration_from_estimate, ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M};
+        use crate::calibrate::{
+            calibration_from_estimate, ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
+        };
         let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) else {
             return Err("nothing to export yet: no analysis".into());
         };
@@ -523,7 +561,13 @@ impl TriscopeApp {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
-        let (left, right, shift) = ctx.input(|i| (i.key_pressed(Key::ArrowLeft), i.key_pressed(Key::ArrowRight), i.modifiers.shift));
+        let (left, right, shift) = ctx.input(|i| {
+            (
+                i.key_pressed(Key::ArrowLeft),
+                i.key_pressed(Key::ArrowRight),
+                i.modifiers.shift,
+            )
+        });
         let delta = right as isize - left as isize;
         if delta != 0 {
             if shift {
@@ -546,11 +590,15 @@ impl TriscopeApp {
                 ui.separator();
                 if ui.button("Export calibration…").clicked() {
                     self.ask(|| {
-                        DialogAnswer::ExportCalibration(rfd::FileDialog::new().set_file_name("Calib_triscope.toml").save_file())
+                        DialogAnswer::ExportCalibration(
+                            rfd::FileDialog::new().set_file_name("Calib_triscope.toml").save_file(),
+                        )
                     });
                 }
                 if ui.button("Export trace…").clicked() {
-                    self.ask(|| DialogAnswer::ExportTrace(rfd::FileDialog::new().set_file_name("trace.json").save_file()));
+                    self.ask(|| {
+                        DialogAnswer::ExportTrace(rfd::FileDialog::new().set_file_name("trace.json").save_file())
+                    });
                 }
                 ui.separator();
                 if ui.button("Quit").clicked() {
@@ -614,7 +662,11 @@ impl TriscopeApp {
         ui.add(egui::Slider::new(&mut self.settings.first_frame, 0..=frames.saturating_sub(1)).text("first frame"));
         ui.add(egui::DragValue::new(&mut self.settings.seed).prefix("seed "));
         let pt = &mut self.settings.pt;
-        ui.add(egui::Slider::new(&mut pt.samples, 16..=2048).logarithmic(true).text("samples"));
+        ui.add(
+            egui::Slider::new(&mut pt.samples, 16..=2048)
+                .logarithmic(true)
+                .text("samples"),
+        );
         ui.add(egui::Slider::new(&mut pt.iterations, 1..=12).text("iterations"));
         egui::ComboBox::from_label("Init")
             .selected_text(format!("{:?}", pt.init).to_lowercase())
@@ -626,7 +678,12 @@ impl TriscopeApp {
         egui::ComboBox::from_label("Likelihood (pt)")
             .selected_text(plots::kind_name(pt.likelihood.kind))
             .show_ui(ui, |ui| {
-                for v in [LikelihoodKind::Product, LikelihoodKind::HeatmapPoints, LikelihoodKind::Points, LikelihoodKind::Paper] {
+                for v in [
+                    LikelihoodKind::Product,
+                    LikelihoodKind::HeatmapPoints,
+                    LikelihoodKind::Points,
+                    LikelihoodKind::Paper,
+                ] {
                     ui.selectable_value(&mut pt.likelihood.kind, v, plots::kind_name(v));
                 }
             });
@@ -653,11 +710,18 @@ impl TriscopeApp {
             });
         ui.horizontal(|ui| {
             let changed = self.analysis.as_ref().is_some_and(|a| a.settings != self.settings);
-            let run = ui.add_enabled(self.scene.is_some(), egui::Button::new(if changed { "Run *" } else { "Run" }));
+            let run = ui.add_enabled(
+                self.scene.is_some(),
+                egui::Button::new(if changed { "Run *" } else { "Run" }),
+            );
             if run.clicked() {
                 self.start_analysis();
             }
-            if ui.button("Evaluate clip").on_hover_text("every frame, every method, for the table").clicked() {
+            if ui
+                .button("Evaluate clip")
+                .on_hover_text("every frame, every method, for the table")
+                .clicked()
+            {
                 self.config.evaluate_clip = true;
                 self.start_clip();
             }
@@ -710,7 +774,10 @@ impl TriscopeApp {
             Selection::Camera { method, camera } => {
                 let pose = match method {
                     None => truth.map(|t| t[camera]),
-                    Some(m) => analysis.run(m).and_then(|r| r.estimate.as_ref().ok()).map(|e| e.camera_from_cam0[camera]),
+                    Some(m) => analysis
+                        .run(m)
+                        .and_then(|r| r.estimate.as_ref().ok())
+                        .map(|e| e.camera_from_cam0[camera]),
                 };
                 let Some(pose) = pose else { return String::new() };
                 let c = camera_center(&pose);
@@ -736,7 +803,10 @@ impl TriscopeApp {
                 text
             }
             Selection::Sample { iteration, sample } => {
-                let Some(s) = self.trace().and_then(|t| t.iterations.get(iteration)).and_then(|i| i.samples.get(sample))
+                let Some(s) = self
+                    .trace()
+                    .and_then(|t| t.iterations.get(iteration))
+                    .and_then(|i| i.samples.get(sample))
                 else {
                     return String::new();
                 };
@@ -803,7 +873,11 @@ impl TriscopeApp {
                 }
             }
             if let Some(it) = self.trace().and_then(|t| t.iterations.get(current)) {
-                let phase = if current == 0 { "initialisation".to_string() } else { format!("iteration {current}") };
+                let phase = if current == 0 {
+                    "initialisation".to_string()
+                } else {
+                    format!("iteration {current}")
+                };
                 ui.label(format!(
                     "{phase} of {}: {} samples, T = {:.2}, ESS {:.1}, best log L {:.1}",
                     n.saturating_sub(1),
@@ -952,7 +1026,10 @@ impl TriscopeApp {
         match analysis.trace(self.view.trace_method) {
             Some(trace) => volume_ui(ui, trace, analysis.truth_joints.first(), &mut self.view.volume),
             None => {
-                ui.label(format!("{} left no trace on this window.", self.view.trace_method.name()));
+                ui.label(format!(
+                    "{} left no trace on this window.",
+                    self.view.trace_method.name()
+                ));
             }
         }
     }
@@ -963,7 +1040,10 @@ impl TriscopeApp {
             return;
         };
         let Some(trace) = analysis.trace(self.view.trace_method) else {
-            ui.label(format!("{} left no trace on this window.", self.view.trace_method.name()));
+            ui.label(format!(
+                "{} left no trace on this window.",
+                self.view.trace_method.name()
+            ));
             return;
         };
         let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
@@ -1052,7 +1132,10 @@ impl TriscopeApp {
         let bottom = egui::Rect::from_min_max(egui::pos2(rect.left(), top.bottom() + 6.0), rect.max);
         let (bottom_left, bottom_right) = split_columns(bottom, 0.42);
         ui.scope_builder(egui::UiBuilder::new().max_rect(left), |ui| self.view3d_panel_ui(ui));
-        ui.scope_builder(egui::UiBuilder::new().max_rect(right.shrink2(egui::vec2(4.0, 0.0))), |ui| self.cameras_panel_ui(ui));
+        ui.scope_builder(
+            egui::UiBuilder::new().max_rect(right.shrink2(egui::vec2(4.0, 0.0))),
+            |ui| self.cameras_panel_ui(ui),
+        );
         ui.scope_builder(egui::UiBuilder::new().max_rect(bottom_left), |ui| {
             if let (Some(scene), Some(trace)) = (self.scene.clone(), self.trace().cloned()) {
                 let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
@@ -1061,7 +1144,10 @@ impl TriscopeApp {
                 waiting_ui(ui);
             }
         });
-        ui.scope_builder(egui::UiBuilder::new().max_rect(bottom_right.shrink2(egui::vec2(6.0, 0.0))), |ui| self.table_panel_ui(ui));
+        ui.scope_builder(
+            egui::UiBuilder::new().max_rect(bottom_right.shrink2(egui::vec2(6.0, 0.0))),
+            |ui| self.table_panel_ui(ui),
+        );
         ui.allocate_rect(rect, egui::Sense::hover());
     }
 }
@@ -1120,6 +1206,10 @@ pub fn run_native(config: AppConfig) -> Result<(), String> {
             .with_title("triscope"),
         ..Default::default()
     };
-    eframe::run_native("triscope", options, Box::new(|cc| Ok(Box::new(TriscopeApp::new(cc, config)))))
-        .map_err(|e| format!("could not open a window ({e}); `triscope snapshot` renders without a display"))
+    eframe::run_native(
+        "triscope",
+        options,
+        Box::new(|cc| Ok(Box::new(TriscopeApp::new(cc, config)))),
+    )
+    .map_err(|e| format!("could not open a window ({e}); `triscope snapshot` renders without a display"))
 }

@@ -176,7 +176,10 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
         None => Vec::new(),
     };
     let heatmaps = window_scene.frames.first().map_or_else(Vec::new, |f| {
-        f.views.iter().map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap)).collect()
+        f.views
+            .iter()
+            .map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
+            .collect()
     });
     FrameAnalysis {
         settings: settings.clone(),

@@ -67,7 +67,11 @@ pub fn weight_histogram(trace: &Trace, iteration: usize, bins: usize) -> Vec<(f6
             counts[(((x - low) / width) as usize).min(bins - 1)] += 1;
         }
     }
-    counts.into_iter().enumerate().map(|(i, n)| (low + (i as f64 + 0.5) * width, n)).collect()
+    counts
+        .into_iter()
+        .enumerate()
+        .map(|(i, n)| (low + (i as f64 + 0.5) * width, n))
+        .collect()
 }
 
 const CAMERA_COLORS: [Color32; 6] = [
@@ -100,7 +104,12 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     let height = ((ui.available_height() - rows * 22.0) / rows - 4.0).clamp(60.0, 320.0);
     // Unnamed, so it stays out of the legend.
     let marker = || VLine::new("", iteration as f64).color(Color32::from_white_alpha(120));
-    let name = |k: usize| camera_names.get(k + 1).cloned().unwrap_or_else(|| format!("camera {}", k + 1));
+    let name = |k: usize| {
+        camera_names
+            .get(k + 1)
+            .cloned()
+            .unwrap_or_else(|| format!("camera {}", k + 1))
+    };
     let ess_ui = |ui: &mut egui::Ui| {
         ui.label("effective sample size");
         plot("ess", height, true).show(ui, |p| {
@@ -125,7 +134,12 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     if compact {
         ui.columns(2, |columns| {
             ess_ui(&mut columns[0]);
-            error_ui(&mut columns[1], "rot-err", "rotation error of the posterior mean (°)", &c.rotation_error);
+            error_ui(
+                &mut columns[1],
+                "rot-err",
+                "rotation error of the posterior mean (°)",
+                &c.rotation_error,
+            );
         });
         return;
     }
@@ -139,8 +153,18 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
         });
     });
     ui.columns(2, |columns| {
-        error_ui(&mut columns[0], "rot-err", "rotation error of the posterior mean (°)", &c.rotation_error);
-        error_ui(&mut columns[1], "trans-err", "translation direction error (°)", &c.translation_error);
+        error_ui(
+            &mut columns[0],
+            "rot-err",
+            "rotation error of the posterior mean (°)",
+            &c.rotation_error,
+        );
+        error_ui(
+            &mut columns[1],
+            "trans-err",
+            "translation direction error (°)",
+            &c.translation_error,
+        );
     });
 }
 
@@ -157,7 +181,9 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize) {
             .x_axis_label("log10(w / w_max)")
             .y_axis_label("samples")
             .allow_scroll(false)
-            .show(&mut columns[0], |p| p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE)));
+            .show(&mut columns[0], |p| {
+                p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE))
+            });
         embedding_ui(&mut columns[1], trace, iteration, height);
     });
 }
@@ -168,8 +194,15 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, height: f32)
     };
     let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
     let (coords, share) = embed_samples(&samples, &it.posterior_mean);
-    let finite: Vec<f64> = it.samples.iter().map(|s| s.log_likelihood).filter(|v| v.is_finite()).collect();
-    let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let finite: Vec<f64> = it
+        .samples
+        .iter()
+        .map(|s| s.log_likelihood)
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = finite
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     // One series per colour bin: egui_plot colours a series, not a point.
     const BINS: usize = 12;
     let mut binned: Vec<Vec<[f64; 2]>> = vec![Vec::new(); BINS + 1];
@@ -245,7 +278,11 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
             };
             let estimate = curve(&landscape.through_estimate);
             let truth = curve(&landscape.through_truth);
-            let kind = estimate.as_ref().or(truth.as_ref()).map(|c| c.0).unwrap_or(LikelihoodKind::Product);
+            let kind = estimate
+                .as_ref()
+                .or(truth.as_ref())
+                .map(|c| c.0)
+                .unwrap_or(LikelihoodKind::Product);
             column.label(egui::RichText::new(kind_name(kind)).strong());
             Plot::new(format!("landscape-{i}"))
                 .height(height)
@@ -260,7 +297,7 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
                     if let Some((_, points)) = truth {
                         p.line(Line::new("through the truth", PlotPoints::from(points)).color(Color32::LIGHT_GRAY));
                     }
-                    p.vline(VLine::new("0°", 0.0).color(Color32::from_white_alpha(60)));
+                    p.vline(VLine::new("", 0.0).color(Color32::from_white_alpha(60)));
                 });
         }
     });

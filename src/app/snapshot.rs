@@ -24,7 +24,7 @@ pub fn harness(config: AppConfig, size: [u32; 2]) -> Harness<'static, TriscopeAp
 /// Renders the app as configured to an image.
 pub fn render(config: AppConfig, size: [u32; 2]) -> Result<image::RgbaImage, String> {
     let mut harness = harness(config, size);
-    harness
-        .render()
-        .map_err(|e| format!("headless rendering failed: {e} (is a Vulkan or GL driver installed, e.g. mesa-vulkan-drivers?)"))
+    harness.render().map_err(|e| {
+        format!("headless rendering failed: {e} (is a Vulkan or GL driver installed, e.g. mesa-vulkan-drivers?)")
+    })
 }

@@ -119,7 +119,11 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
                     "n/a".to_string()
                 };
                 if *best_row == Some(i) && !(c.timing && hide_timings) {
-                    ui.label(RichText::new(format!("{text} *")).strong().color(Color32::from_rgb(120, 230, 140)));
+                    ui.label(
+                        RichText::new(format!("{text} *"))
+                            .strong()
+                            .color(Color32::from_rgb(120, 230, 140)),
+                    );
                 } else {
                     ui.label(text);
                 }

@@ -51,7 +51,11 @@ impl Eye {
             return Self::default();
         }
         let centre = points.iter().copied().sum::<Vec3>() / points.len() as f32;
-        let radius = points.iter().map(|p| (*p - centre).length()).fold(0.0, f32::max).max(0.1);
+        let radius = points
+            .iter()
+            .map(|p| (*p - centre).length())
+            .fold(0.0, f32::max)
+            .max(0.1);
         Self {
             target: centre,
             distance: 3.4 * radius,
@@ -68,7 +72,12 @@ impl Eye {
     pub fn clip_from_world(&self, aspect: f32) -> Mat4 {
         let view = glam::camera::rh::view::look_at_mat4(self.position(), self.target, UP);
         let near = (0.01 * self.distance).max(1e-4);
-        let projection = glam::camera::rh::proj::directx::perspective(45f32.to_radians(), aspect.max(1e-3), near, 100.0 * self.distance);
+        let projection = glam::camera::rh::proj::directx::perspective(
+            45f32.to_radians(),
+            aspect.max(1e-3),
+            near,
+            100.0 * self.distance,
+        );
         projection * view
     }
 
@@ -183,10 +192,12 @@ fn scene_size(poses: &[Isometry3<f64>]) -> f64 {
 pub fn build_scene3d(analysis: &FrameAnalysis, cameras: &[Camera], options: &Scene3dOptions) -> Scene3d {
     let mut lines = Vec::new();
     let mut out = Scene3d::default();
-    let reference_poses = analysis
-        .truth
-        .clone()
-        .or_else(|| analysis.run(options.trace_method).and_then(|r| r.estimate.as_ref().ok()).map(|e| e.camera_from_cam0.clone()));
+    let reference_poses = analysis.truth.clone().or_else(|| {
+        analysis
+            .run(options.trace_method)
+            .and_then(|r| r.estimate.as_ref().ok())
+            .map(|e| e.camera_from_cam0.clone())
+    });
     let size = reference_poses.as_deref().map_or(1.0, scene_size) * 0.12;
 
     if let Some(truth) = &analysis.truth {
@@ -197,7 +208,10 @@ pub fn build_scene3d(analysis: &FrameAnalysis, cameras: &[Camera], options: &Sce
             out.extent.push(c);
             out.pickables.push(Pickable {
                 position: c,
-                selection: Selection::Camera { method: None, camera: k },
+                selection: Selection::Camera {
+                    method: None,
+                    camera: k,
+                },
             });
         }
         if options.show_skeletons {
@@ -382,7 +396,13 @@ pub fn view3d_ui(ui: &mut egui::Ui, id: egui::Id, scene: &Scene3d, eye: &mut Eye
     }
     for (p, text, color) in &scene.labels {
         if let Some(s) = project(&clip_from_world, rect, *p) {
-            painter.text(s + egui::vec2(4.0, -4.0), egui::Align2::LEFT_BOTTOM, text, egui::FontId::proportional(12.0), *color);
+            painter.text(
+                s + egui::vec2(4.0, -4.0),
+                egui::Align2::LEFT_BOTTOM,
+                text,
+                egui::FontId::proportional(12.0),
+                *color,
+            );
         }
     }
     let clicked = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;

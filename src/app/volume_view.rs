@@ -30,8 +30,11 @@ impl Default for VolumeOptions {
     }
 }
 
-pub fn record<'a>(trace: &'a Trace, source: Option<usize>) -> Option<&'a VolumeRecord> {
-    trace.volumes.iter().find(|v| v.frame == 0 && v.sample.map(|(i, _)| i) == source)
+pub fn record(trace: &Trace, source: Option<usize>) -> Option<&VolumeRecord> {
+    trace
+        .volumes
+        .iter()
+        .find(|v| v.frame == 0 && v.sample.map(|(i, _)| i) == source)
 }
 
 /// The two in-plane axes of a view across `axis`.
@@ -74,9 +77,17 @@ fn image(v: &JointVolume, axis: usize, slice: Option<usize>) -> Vec<f32> {
     out
 }
 
-fn image_ui(ui: &mut egui::Ui, v: &JointVolume, axis: usize, slice: Option<usize>, truth: Option<Point3<f64>>, title: &str) {
+fn image_ui(
+    ui: &mut egui::Ui,
+    v: &JointVolume,
+    axis: usize,
+    slice: Option<usize>,
+    truth: Option<Point3<f64>>,
+    title: &str,
+    side: f32,
+) {
     let n = v.n;
-    let side = 180f32.min(ui.available_width() - 8.0).max(60.0);
+    let side = side.max(60.0);
     ui.vertical(|ui| {
         ui.label(title);
         let (rect, _) = ui.allocate_exact_size(egui::vec2(side, side), egui::Sense::hover());
@@ -86,7 +97,10 @@ fn image_ui(ui: &mut egui::Ui, v: &JointVolume, axis: usize, slice: Option<usize
         let cell = side / n as f32;
         for b in 0..n {
             for a in 0..n {
-                let r = Rect::from_min_size(rect.min + egui::vec2(a as f32 * cell, b as f32 * cell), egui::vec2(cell, cell));
+                let r = Rect::from_min_size(
+                    rect.min + egui::vec2(a as f32 * cell, b as f32 * cell),
+                    egui::vec2(cell, cell),
+                );
                 painter.rect_filled(r, 0.0, inferno((pixels[b * n + a] / max) as f64));
             }
         }
@@ -94,13 +108,22 @@ fn image_ui(ui: &mut egui::Ui, v: &JointVolume, axis: usize, slice: Option<usize
         let step = v.side / (n.max(2) - 1) as f64;
         let to_screen = |p: &Point3<f64>| {
             let c = (p - v.corner) / step;
-            Pos2::new(rect.left() + (c[u] as f32 + 0.5) * cell, rect.top() + (c[w] as f32 + 0.5) * cell)
+            Pos2::new(
+                rect.left() + (c[u] as f32 + 0.5) * cell,
+                rect.top() + (c[w] as f32 + 0.5) * cell,
+            )
         };
         painter.circle_stroke(to_screen(&v.soft_argmax), 5.0, Stroke::new(2.0, Color32::WHITE));
         if let Some(t) = truth {
             let s = to_screen(&t);
-            painter.line_segment([s - egui::vec2(5.0, 0.0), s + egui::vec2(5.0, 0.0)], Stroke::new(2.0, Color32::GREEN));
-            painter.line_segment([s - egui::vec2(0.0, 5.0), s + egui::vec2(0.0, 5.0)], Stroke::new(2.0, Color32::GREEN));
+            painter.line_segment(
+                [s - egui::vec2(5.0, 0.0), s + egui::vec2(5.0, 0.0)],
+                Stroke::new(2.0, Color32::GREEN),
+            );
+            painter.line_segment(
+                [s - egui::vec2(0.0, 5.0), s + egui::vec2(0.0, 5.0)],
+                Stroke::new(2.0, Color32::GREEN),
+            );
         }
     });
 }
@@ -108,7 +131,12 @@ fn image_ui(ui: &mut egui::Ui, v: &JointVolume, axis: usize, slice: Option<usize
 const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Controls and images of the volume view.
-pub fn volume_ui(ui: &mut egui::Ui, trace: &Trace, truth: Option<&crate::scene::Skeleton3>, options: &mut VolumeOptions) {
+pub fn volume_ui(
+    ui: &mut egui::Ui,
+    trace: &Trace,
+    truth: Option<&crate::scene::Skeleton3>,
+    options: &mut VolumeOptions,
+) {
     let sources: Vec<Option<usize>> = std::iter::once(None)
         .chain(trace.volumes.iter().filter_map(|v| v.sample.map(|(i, _)| Some(i))))
         .collect();
@@ -144,15 +172,29 @@ pub fn volume_ui(ui: &mut egui::Ui, trace: &Trace, truth: Option<&crate::scene::
         return;
     };
     let Some(volume) = record.joints.iter().find(|v| v.joint == options.joint) else {
-        ui.label(format!("No volume for {} (seen in fewer than two views).", JOINT_NAMES[options.joint]));
+        ui.label(format!(
+            "No volume for {} (seen in fewer than two views).",
+            JOINT_NAMES[options.joint]
+        ));
         return;
     };
     ui.add(egui::Slider::new(&mut options.slice, 0..=volume.n.saturating_sub(1)).text("Slice"));
     let truth_point = truth.and_then(|s| s[options.joint]);
+    let side = ((ui.available_width() - 40.0) / 4.0)
+        .min(ui.available_height() - 90.0)
+        .min(360.0);
     ui.horizontal_wrapped(|ui| {
         for axis in [2, 1, 0] {
             let (u, w) = plane(axis);
-            image_ui(ui, volume, axis, None, truth_point, &format!("max over {} ({}–{})", AXES[axis], AXES[u], AXES[w]));
+            image_ui(
+                ui,
+                volume,
+                axis,
+                None,
+                truth_point,
+                &format!("max over {} ({}–{})", AXES[axis], AXES[u], AXES[w]),
+                side,
+            );
         }
         image_ui(
             ui,
@@ -161,6 +203,7 @@ pub fn volume_ui(ui: &mut egui::Ui, trace: &Trace, truth: Option<&crate::scene::
             Some(options.slice),
             truth_point,
             &format!("slice {} = {}", AXES[options.axis], options.slice),
+            side,
         );
     });
     ui.label(format!(

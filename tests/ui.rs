@@ -1,0 +1,170 @@
+//! UI tests: the app on the bundled demo, rendered headless by egui_kittest's wgpu renderer
+//! (lavapipe in CI), driven by role and label. Every random choice comes from the fixed seed,
+//! the clock is kittest's, and measured times are hidden, so the images are reproducible.
+//! Views with the 3D paint callback get a looser pixel budget, as rerun does for 3D.
+//!
+//! `UPDATE_SNAPSHOTS=1 cargo test --test ui` rewrites tests/snapshots/.
+#![cfg(feature = "gui")]
+
+use egui::Key;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{OsThreshold, SnapshotOptions};
+use triscope::app::model::SceneSource;
+use triscope::app::snapshot::harness;
+use triscope::app::{AppConfig, Tab};
+use triscope::estimate::Method;
+
+const SIZE: [u32; 2] = [1400, 900];
+
+fn config(tab: Tab) -> AppConfig {
+    AppConfig {
+        tab,
+        evaluate_clip: false,
+        hide_timings: true,
+        ..AppConfig::default()
+    }
+}
+
+/// Lines drawn by the GPU may differ by a few pixels across drivers.
+fn loose() -> SnapshotOptions {
+    SnapshotOptions::new().max_failed_pixels(OsThreshold::new(400))
+}
+
+fn differing_pixels(a: &image::RgbaImage, b: &image::RgbaImage) -> usize {
+    assert_eq!(a.dimensions(), b.dimensions());
+    a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
+}
+
+#[test]
+fn overview_shows_every_method_on_the_demo() {
+    let mut h = harness(config(Tab::Overview), SIZE);
+    let analysis = h.state().analysis().expect("blocking mode finishes the analysis");
+    assert_eq!(analysis.runs.len(), 7);
+    assert!(analysis.trace(Method::Pt).is_some() && analysis.trace(Method::PtPoints).is_some());
+    // The table lists every method; the timeline shows the last iteration.
+    for m in ["calibrated", "ransac8", "ba-ransac", "ba-gt", "pt-points"] {
+        assert!(h.query_all_by_label(m).count() >= 1, "no {m} in the overview");
+    }
+    h.get_by_label_contains("iteration 3 of 3:");
+    h.snapshot_options("overview", &loose());
+}
+
+#[test]
+fn stepping_the_timeline_redraws_the_hypotheses() {
+    let mut h = harness(config(Tab::View3d), SIZE);
+    let last = h.render().expect("render");
+    h.get_by_label("|< Initialisation").click();
+    h.run_steps(2);
+    h.get_by_label_contains("initialisation of 3:");
+    let first = h.render().expect("render");
+    // The initial proposal's samples are spread far wider than the last iteration's.
+    assert!(differing_pixels(&last, &first) > 2000, "the 3D view did not change");
+    h.snapshot_options("3d_initialisation", &loose());
+
+    h.get_by_label("Next >").click();
+    h.run_steps(2);
+    h.get_by_label_contains("iteration 1 of 3:");
+    h.key_press(Key::ArrowRight);
+    h.run_steps(2);
+    h.get_by_label_contains("iteration 2 of 3:");
+    h.key_press(Key::ArrowLeft);
+    h.key_press(Key::ArrowLeft);
+    h.run_steps(2);
+    h.get_by_label_contains("initialisation of 3:");
+}
+
+#[test]
+fn switching_views_by_their_tabs() {
+    let mut h = harness(config(Tab::Overview), SIZE);
+    h.get_by_label("Volume").click();
+    h.run_steps(3);
+    h.get_by_label_contains("ring: soft-argmax");
+    h.snapshot("volume");
+
+    h.get_by_label("Cameras").click();
+    h.run_steps(3);
+    h.get_by_label("Heatmap");
+    h.snapshot("cameras");
+
+    h.get_by_label("Plots").click();
+    h.run_steps(3);
+    h.get_by_label("effective sample size");
+    h.snapshot("plots");
+}
+
+#[test]
+fn landscape_sweeps_every_likelihood() {
+    let mut h = harness(config(Tab::Landscape), SIZE);
+    for kind in ["product", "heatmap-points", "points", "paper"] {
+        assert!(h.query_all_by_label(kind).count() >= 1, "no {kind} plot");
+    }
+    h.snapshot("landscape");
+}
+
+#[test]
+fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
+    let mut h = harness(config(Tab::Table), SIZE);
+    let missing = std::env::temp_dir().join("triscope-no-such-dataset");
+    h.state_mut().open(SceneSource::Dataset(missing));
+    for _ in 0..500 {
+        h.step();
+        if !h.state().busy() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    h.run_steps(2);
+    assert_eq!(h.state().errors().len(), 1, "{:?}", h.state().errors());
+    h.get_by_label_contains("Error: could not open");
+    // The demo's analysis is still there and still shown.
+    assert!(h.state().analysis().is_some());
+    h.get_by_label("This window");
+    assert!(
+        h.query_all_by_label("pt-points").count() >= 2,
+        "pt-points is in the controls and the table"
+    );
+    h.get_by_label("Dismiss").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Error: could not open").is_none());
+}
+
+#[test]
+fn exports_round_trip() {
+    let h = harness(config(Tab::Overview), SIZE);
+    let dir = std::env::temp_dir().join(format!("triscope-ui-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+
+    let trace_path = dir.join("trace.json");
+    h.state().export_trace(&trace_path).expect("trace export");
+    let text = std::fs::read_to_string(&trace_path).unwrap();
+    let trace: triscope::trace::Trace = serde_json::from_str(&text).expect("the trace reads back");
+    let shown = h.state().analysis().unwrap().trace(Method::Pt).unwrap();
+    assert_eq!(trace.iterations.len(), shown.iterations.len());
+    assert_eq!(trace.posterior_mean, shown.posterior_mean);
+    assert_eq!(trace.map, shown.map);
+
+    let calibration_path = dir.join("Calib.toml");
+    let note = h
+        .state()
+        .export_calibration(&calibration_path)
+        .expect("calibration export");
+    assert!(note.contains("body height"), "{note}");
+    let cameras = triscope::scene::io::calibration::read_calibration(&calibration_path).expect("reads back");
+    let estimate = h
+        .state()
+        .analysis()
+        .unwrap()
+        .run(Method::Pt)
+        .unwrap()
+        .estimate
+        .clone()
+        .unwrap();
+    assert_eq!(cameras.len(), estimate.camera_from_cam0.len());
+    // The export's world is its own (z up, on the floor); relative rotations are the estimate's.
+    let world_from_cam0 = cameras[0].camera_from_world.unwrap().inverse();
+    for (c, e) in cameras.iter().zip(&estimate.camera_from_cam0) {
+        let cam_from_cam0 = c.camera_from_world.unwrap() * world_from_cam0;
+        assert!(cam_from_cam0.rotation.angle_to(&e.rotation) < 1e-6);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
