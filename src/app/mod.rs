@@ -296,11 +296,21 @@ impl TriscopeApp {
             return;
         }
         let settings = self.settings.clone();
+        let blocking = self.config.blocking;
         self.clip_job = Some(Job::spawn(
             "evaluating every frame",
             evaluate_clip_steps(&scene),
             self.wake(),
-            move |tick| evaluate_clip(&scene, &settings, tick),
+            move |tick| {
+                // Its own pool, so that the analysis the user waits for is not queued behind
+                // a hundred background frames in rayon's global pool.
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let threads = if blocking { cores } else { (cores / 2).max(1) };
+                match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, tick)),
+                    Err(_) => evaluate_clip(&scene, &settings, tick),
+                }
+            },
         ));
     }
 
@@ -355,8 +365,8 @@ impl TriscopeApp {
                 self.landscape = None;
                 self.view.eye = None;
                 self.view.selection = None;
+                self.clip_job = None;
                 self.start_analysis();
-                self.start_clip();
             }
             Err(e) => self.errors.push(format!("could not open {}: {e}", source.label())),
         }
@@ -381,6 +391,10 @@ impl TriscopeApp {
         self.analysis = Some(Arc::new(analysis));
         self.analysis_key += 1;
         self.landscape = None;
+        // The clip's table comes after the first screen is ready.
+        if self.clip.is_none() && self.clip_job.is_none() {
+            self.start_clip();
+        }
     }
 
     fn poll_jobs(&mut self) {
