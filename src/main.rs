@@ -47,6 +47,19 @@ enum Command {
     /// Render the app without a display and save it as a PNG.
     #[cfg(feature = "gui")]
     Snapshot(SnapshotArgs),
+    /// Time the app's frames (headless, 3D view) with many hypotheses drawn.
+    #[cfg(feature = "gui")]
+    BenchUi {
+        /// Samples per iteration (the hypotheses drawn).
+        #[arg(long, default_value_t = 1024)]
+        hypotheses: usize,
+        /// Frames to time.
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+        /// Window size in pixels, `WxH`.
+        #[arg(long, default_value = "1600x1000")]
+        size: String,
+    },
     /// Run methods over a dataset or a synthetic scene and print their metrics.
     Eval(EvalArgs),
     /// Summarise a dataset or synthetic scene: cameras, frames, detections, warnings.
@@ -138,18 +151,27 @@ struct SnapshotArgs {
 }
 
 #[cfg(feature = "gui")]
-fn snapshot(args: SnapshotArgs) -> Result<(), String> {
-    let (w, h) = args
-        .size
-        .split_once('x')
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    text.split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
         .filter(|&(w, h)| (64..=8192).contains(&w) && (64..=8192).contains(&h))
-        .ok_or_else(|| {
-            format!(
-                "--size {}: expected WxH, 64 to 8192 pixels each, e.g. 1600x1000",
-                args.size
-            )
-        })?;
+        .ok_or_else(|| format!("--size {text}: expected WxH, 64 to 8192 pixels each, e.g. 1600x1000"))
+}
+
+#[cfg(feature = "gui")]
+fn bench_ui(hypotheses: usize, frames: usize, size: &str) -> Result<(), String> {
+    let (w, h) = parse_size(size)?;
+    let t = triscope::app::snapshot::bench_frames(hypotheses.clamp(1, 65536), frames, [w, h])?;
+    println!(
+        "3D view, {w}×{h}, {} hypotheses ({} segments), {} frames: egui pass {:.2} ms, GPU render + readback {:.2} ms (medians)",
+        t.hypotheses, t.segments, t.frames, t.ui_ms, t.render_ms
+    );
+    Ok(())
+}
+
+#[cfg(feature = "gui")]
+fn snapshot(args: SnapshotArgs) -> Result<(), String> {
+    let (w, h) = parse_size(&args.size)?;
     let mut config = args.app.config();
     config.hide_timings = args.hide_timings;
     let start = std::time::Instant::now();
@@ -550,6 +572,12 @@ fn main() -> ExitCode {
         Some(Command::App(args)) => triscope::app::run_native(args.config()),
         #[cfg(feature = "gui")]
         Some(Command::Snapshot(args)) => snapshot(args),
+        #[cfg(feature = "gui")]
+        Some(Command::BenchUi {
+            hypotheses,
+            frames,
+            size,
+        }) => bench_ui(hypotheses, frames, &size),
         #[cfg(feature = "gui")]
         None => triscope::app::run_native(Cli::parse_from(["triscope", "app"]).app_config()),
         #[cfg(not(feature = "gui"))]

@@ -3,6 +3,9 @@
 //! the clock is kittest's, and measured times are hidden, so the images are reproducible.
 //! Views with the 3D paint callback get a looser pixel budget, as rerun does for 3D.
 //!
+//! They need a graphics adapter (lavapipe will do: `apt-get install mesa-vulkan-drivers`).
+//! Without one they say so and pass, unless `TRISCOPE_REQUIRE_GPU` is set, as CI sets it.
+//!
 //! `UPDATE_SNAPSHOTS=1 cargo test --test ui` rewrites tests/snapshots/.
 #![cfg(feature = "gui")]
 
@@ -10,11 +13,21 @@ use egui::Key;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{OsThreshold, SnapshotOptions};
 use triscope::app::model::SceneSource;
-use triscope::app::snapshot::harness;
+use triscope::app::snapshot::{gpu_available, NO_ADAPTER};
 use triscope::app::{AppConfig, Tab};
 use triscope::estimate::Method;
 
 const SIZE: [u32; 2] = [1400, 900];
+
+/// The app on `config`, or `None` (with a note) where no adapter exists and none is required.
+fn harness(config: AppConfig, size: [u32; 2]) -> Option<egui_kittest::Harness<'static, triscope::app::TriscopeApp>> {
+    if !gpu_available() {
+        assert!(std::env::var_os("TRISCOPE_REQUIRE_GPU").is_none(), "{NO_ADAPTER}");
+        eprintln!("skipping a UI test: {NO_ADAPTER}");
+        return None;
+    }
+    Some(triscope::app::snapshot::harness(config, size))
+}
 
 fn config(tab: Tab) -> AppConfig {
     AppConfig {
@@ -37,7 +50,9 @@ fn differing_pixels(a: &image::RgbaImage, b: &image::RgbaImage) -> usize {
 
 #[test]
 fn overview_shows_every_method_on_the_demo() {
-    let mut h = harness(config(Tab::Overview), SIZE);
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
     let analysis = h.state().analysis().expect("blocking mode finishes the analysis");
     assert_eq!(analysis.runs.len(), 7);
     assert!(analysis.trace(Method::Pt).is_some() && analysis.trace(Method::PtPoints).is_some());
@@ -51,7 +66,9 @@ fn overview_shows_every_method_on_the_demo() {
 
 #[test]
 fn stepping_the_timeline_redraws_the_hypotheses() {
-    let mut h = harness(config(Tab::View3d), SIZE);
+    let Some(mut h) = harness(config(Tab::View3d), SIZE) else {
+        return;
+    };
     let last = h.render().expect("render");
     h.get_by_label("|< Initialisation").click();
     h.run_steps(2);
@@ -75,7 +92,9 @@ fn stepping_the_timeline_redraws_the_hypotheses() {
 
 #[test]
 fn switching_views_by_their_tabs() {
-    let mut h = harness(config(Tab::Overview), SIZE);
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
     h.get_by_label("Volume").click();
     h.run_steps(3);
     h.get_by_label_contains("ring: soft-argmax");
@@ -94,7 +113,9 @@ fn switching_views_by_their_tabs() {
 
 #[test]
 fn landscape_sweeps_every_likelihood() {
-    let mut h = harness(config(Tab::Landscape), SIZE);
+    let Some(mut h) = harness(config(Tab::Landscape), SIZE) else {
+        return;
+    };
     for kind in ["product", "heatmap-points", "points", "paper"] {
         assert!(h.query_all_by_label(kind).count() >= 1, "no {kind} plot");
     }
@@ -103,7 +124,9 @@ fn landscape_sweeps_every_likelihood() {
 
 #[test]
 fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
-    let mut h = harness(config(Tab::Table), SIZE);
+    let Some(mut h) = harness(config(Tab::Table), SIZE) else {
+        return;
+    };
     let missing = std::env::temp_dir().join("triscope-no-such-dataset");
     h.state_mut().open(SceneSource::Dataset(missing));
     for _ in 0..500 {
@@ -130,7 +153,9 @@ fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
 
 #[test]
 fn exports_round_trip() {
-    let h = harness(config(Tab::Overview), SIZE);
+    let Some(h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
     let dir = std::env::temp_dir().join(format!("triscope-ui-export-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
 

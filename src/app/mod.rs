@@ -257,6 +257,20 @@ impl TriscopeApp {
         &self.errors
     }
 
+    /// Turns the 3D eye (benchmarks).
+    pub fn turn_eye(&mut self, yaw: f32) {
+        if let Some(eye) = &mut self.view.eye {
+            eye.yaw += yaw;
+        }
+    }
+
+    /// Hypotheses and line segments the 3D view drew last.
+    pub fn drawn(&self) -> (usize, usize) {
+        self.scene3d_cache
+            .as_ref()
+            .map_or((0, 0), |(_, _, s)| (s.hypotheses, s.lines.len() / 2))
+    }
+
     /// Whether a computation is still running.
     pub fn busy(&self) -> bool {
         self.scene_job.is_some()
