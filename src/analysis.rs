@@ -8,8 +8,9 @@
 //! principal axes of the weighted cloud.
 //!
 //! Sweep: camera `k` is turned by `θ` about an axis of its own frame, keeping its centre
-//! (`R' = R(axis, θ) · R`, `t' = −R' c`), and every likelihood is evaluated on the same
-//! evidence. Curves are shifted so that each one's maximum is 0, since only their shapes
+//! (`R' = R(axis, θ) · R`, `t' = −R' c`), or its translation direction is turned by `θ` about
+//! one of the two axes perpendicular to it (`t' = R(u, θ) · t`, `R` and `‖t‖` kept), and every
+//! likelihood is evaluated on the same evidence. Curves are shifted so that each one's maximum is 0, since only their shapes
 //! compare across likelihoods.
 //!
 //! Pitfalls: the rotation log is taken of `R_k R̄_kᵀ`, not of `R_k − R̄_k`, so that samples near
@@ -94,6 +95,38 @@ pub fn turn_camera(pose: &Isometry3<f64>, axis_in_camera: Vector3<f64>, angle: f
     Isometry3::from_parts(Translation3::from(t), rotation)
 }
 
+/// `camera_from_cam0` with its translation direction turned by `angle` about tangent axis
+/// `tangent` (0 or 1) of `t`; rotation and `‖t‖` kept.
+pub fn turn_translation(pose: &Isometry3<f64>, tangent: usize, angle: f64) -> Isometry3<f64> {
+    let t = pose.translation.vector;
+    let norm = t.norm();
+    if norm == 0.0 {
+        return *pose;
+    }
+    let (u, v) = crate::geometry::tangent_basis(&(t / norm));
+    let axis = if tangent == 0 { u } else { v };
+    let turned = UnitQuaternion::from_scaled_axis(axis.normalize() * angle) * t;
+    Isometry3::from_parts(Translation3::from(turned), pose.rotation)
+}
+
+/// What a sweep varies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SweepKind {
+    /// Turn the camera about this axis of its own frame, its centre kept.
+    Rotation(Vector3<f64>),
+    /// Turn the translation direction about tangent axis 0 or 1.
+    TranslationDirection(usize),
+}
+
+impl SweepKind {
+    pub fn apply(&self, pose: &Isometry3<f64>, angle: f64) -> Isometry3<f64> {
+        match *self {
+            Self::Rotation(axis) => turn_camera(pose, axis, angle),
+            Self::TranslationDirection(tangent) => turn_translation(pose, tangent, angle),
+        }
+    }
+}
+
 /// One likelihood's curve along a sweep, shifted so its maximum is 0 (`−∞` where masked).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepCurve {
@@ -101,8 +134,8 @@ pub struct SweepCurve {
     pub log_likelihood: Vec<f64>,
 }
 
-/// The log-likelihood of every `kinds` along a rotation sweep of camera `camera` about
-/// `axis_in_camera` through `poses`, at `angles` (radians).
+/// The log-likelihood of every `kinds` along a sweep of camera `camera` through `poses`, at
+/// `angles` (radians).
 #[allow(clippy::too_many_arguments)]
 pub fn rotation_sweep(
     frames: &[Frame],
@@ -112,7 +145,7 @@ pub fn rotation_sweep(
     kinds: &[LikelihoodKind],
     poses: &[Isometry3<f64>],
     camera: usize,
-    axis_in_camera: Vector3<f64>,
+    sweep: SweepKind,
     angles: &[f64],
 ) -> Vec<SweepCurve> {
     use rayon::prelude::*;
@@ -125,7 +158,7 @@ pub fn rotation_sweep(
                 .par_iter()
                 .map(|&angle| {
                     let mut turned = poses.to_vec();
-                    turned[camera] = turn_camera(&poses[camera], axis_in_camera, angle);
+                    turned[camera] = sweep.apply(&poses[camera], angle);
                     log_likelihood(&evidence, &turned, &options)
                 })
                 .collect();
@@ -159,6 +192,18 @@ mod tests {
         let q = turn_camera(&p, Vector3::x(), 0.25);
         assert!((camera_center(&p) - camera_center(&q)).norm() < 1e-12);
         assert!((q.rotation.angle_to(&p.rotation) - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn turning_the_translation_keeps_rotation_and_length() {
+        let p = pose(Vector3::y(), 0.7, Vector3::new(0.3, -0.1, 2.0));
+        for tangent in [0, 1] {
+            let q = turn_translation(&p, tangent, 0.3);
+            assert_eq!(q.rotation, p.rotation);
+            let (t, u) = (p.translation.vector, q.translation.vector);
+            assert!((t.norm() - u.norm()).abs() < 1e-12);
+            assert!((t.angle(&u) - 0.3).abs() < 1e-12);
+        }
     }
 
     #[test]

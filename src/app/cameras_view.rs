@@ -156,14 +156,25 @@ fn camera_ui(
             Color32::WHITE,
         );
     }
+    // Which joints this view gives the estimator: every detected one, weighted by confidence.
+    let missing: Vec<&str> = (0..JOINT_COUNT)
+        .filter(|&j| view[j].is_none())
+        .map(|j| JOINT_NAMES[j])
+        .collect();
+    let title = if missing.is_empty() {
+        format!("{} · all {JOINT_COUNT} joints used", scene.cameras[camera].name)
+    } else {
+        format!(
+            "{} · {} joints used, not detected: {}",
+            scene.cameras[camera].name,
+            JOINT_COUNT - missing.len(),
+            missing.join(", ")
+        )
+    };
     painter.text(
         rect.min + egui::vec2(4.0, 1.0),
         egui::Align2::LEFT_TOP,
-        format!(
-            "{} · {} joints",
-            scene.cameras[camera].name,
-            view.iter().flatten().count()
-        ),
+        title,
         egui::FontId::proportional(13.0),
         Color32::WHITE,
     );

@@ -1098,10 +1098,17 @@ impl TriscopeApp {
                         ui.selectable_value(&mut request.camera, k, &c.name);
                     }
                 });
-            egui::ComboBox::from_label("Turn about")
-                .selected_text(["x (tilt)", "y (pan)", "z (roll)"][request.axis])
+            const SWEEPS: [&str; 5] = [
+                "rotation about x (tilt)",
+                "rotation about y (pan)",
+                "rotation about z (roll)",
+                "translation direction (1st tangent)",
+                "translation direction (2nd tangent)",
+            ];
+            egui::ComboBox::from_label("Sweep")
+                .selected_text(SWEEPS[request.axis.min(4)])
                 .show_ui(ui, |ui| {
-                    for (a, name) in ["x (tilt)", "y (pan)", "z (roll)"].iter().enumerate() {
+                    for (a, name) in SWEEPS.iter().enumerate() {
                         ui.selectable_value(&mut request.axis, a, *name);
                     }
                 });
@@ -1117,7 +1124,7 @@ impl TriscopeApp {
         });
         ui.label(
             RichText::new(
-                "log-likelihood along a turn of one camera about its own axis (centre kept), through the estimate and through the ground truth; each curve's maximum is 0",
+                "log-likelihood along a turn of one camera about its own axis (centre kept) or of its translation direction, through the estimate and through the ground truth; each curve's maximum is 0",
             )
             .weak(),
         );

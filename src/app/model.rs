@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Vector3};
 
-use crate::analysis::{rotation_sweep, SweepCurve};
+use crate::analysis::{rotation_sweep, SweepCurve, SweepKind};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::estimate::probtri::PtOptions;
 use crate::estimate::{Estimate, Method};
@@ -215,7 +215,8 @@ pub fn evaluate_clip_steps(scene: &Scene) -> usize {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LandscapeRequest {
     pub camera: usize,
-    /// 0, 1, 2: the camera's own x (tilt), y (pan), z (roll) axis.
+    /// 0, 1, 2: turn about the camera's own x (tilt), y (pan), z (roll) axis; 3, 4: turn its
+    /// translation direction about either axis perpendicular to it.
     pub axis: usize,
     pub half_range_deg: f64,
     pub steps: usize,
@@ -258,7 +259,10 @@ pub fn landscape(scene: &Scene, analysis: &FrameAnalysis, request: &LandscapeReq
         .map(|i| -request.half_range_deg + 2.0 * request.half_range_deg * i as f64 / (steps - 1) as f64)
         .collect();
     let angles: Vec<f64> = angles_deg.iter().map(|a| a.to_radians()).collect();
-    let axis = Vector3::ith(request.axis.min(2), 1.0);
+    let sweep_kind = match request.axis {
+        a @ 0..=2 => SweepKind::Rotation(Vector3::ith(a, 1.0)),
+        a => SweepKind::TranslationDirection((a - 3).min(1)),
+    };
     let camera = request.camera.min(scene.cameras.len().saturating_sub(1)).max(1);
     let sweep = |poses: &[Isometry3<f64>]| {
         rotation_sweep(
@@ -269,7 +273,7 @@ pub fn landscape(scene: &Scene, analysis: &FrameAnalysis, request: &LandscapeReq
             &LANDSCAPE_KINDS,
             poses,
             camera,
-            axis,
+            sweep_kind,
             &angles,
         )
     };
