@@ -66,4 +66,28 @@ proptest! {
         let mapping = triscope::scene::heatmap::PixelMapping { scale: 1.0, offset: nalgebra::Vector2::zeros() };
         let _ = triscope::scene::io::heatmaps::read_heatmap_file(&path, mapping);
     }
+
+    #[test]
+    fn npz_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400), keep in 0..200usize) {
+        // The start of a real archive (one stored .npy) followed by random bytes, and random bytes alone.
+        let mut archive = Vec::new();
+        {
+            let mut zip = zip::ZipWriter::new(std::io::Cursor::new(&mut archive));
+            zip.start_file("0000.npy", zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored)).unwrap();
+            std::io::Write::write_all(&mut zip, b"\x93NUMPY\x01\x00\x76\x00{'descr': '<f4', 'fortran_order': False, 'shape': (17, 2, 2), }").unwrap();
+            zip.finish().unwrap();
+        }
+        let mut file = archive[..keep.min(archive.len())].to_vec();
+        file.extend_from_slice(&bytes);
+        let dir = std::env::temp_dir().join(format!("triscope-fuzz-npz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cam01.npz");
+        std::fs::write(&path, &file).unwrap();
+        let mapping = triscope::scene::heatmap::PixelMapping { scale: 1.0, offset: nalgebra::Vector2::zeros() };
+        if let Ok(arrays) = triscope::scene::io::heatmaps::read_npz(&path) {
+            for (_, npy) in arrays {
+                let _ = triscope::scene::io::heatmaps::heatmap_from_npy(&path, &npy, mapping);
+            }
+        }
+    }
 }

@@ -164,3 +164,72 @@ fn bad_heatmap_files_are_named() {
         .to_string()
         .contains("no mapping"));
 }
+
+/// Packs `dir/camNN/*.npy` into `dir/camNN.npz` (as numpy.savez does: arrays named by the file
+/// stem) with `camNN.json` beside it, and removes the folders.
+fn pack_npz(dir: &Path, cameras: usize, compressed: bool) {
+    use std::io::Write;
+    for k in 0..cameras {
+        let folder = dir.join(format!("cam{:02}", k + 1));
+        let mut npy: Vec<PathBuf> = fs::read_dir(&folder)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+            .collect();
+        npy.sort();
+        let file = fs::File::create(dir.join(format!("cam{:02}.npz", k + 1))).unwrap();
+        let mut zip = zip::ZipWriter::new(file);
+        let method = if compressed {
+            zip::CompressionMethod::Deflated
+        } else {
+            zip::CompressionMethod::Stored
+        };
+        let options = zip::write::SimpleFileOptions::default().compression_method(method);
+        for p in &npy {
+            zip.start_file(p.file_name().unwrap().to_string_lossy(), options)
+                .unwrap();
+            zip.write_all(&fs::read(p).unwrap()).unwrap();
+        }
+        zip.finish().unwrap();
+        // One mapping for the archive: the first frame's (the test scene's box moves little,
+        // so the comparison below uses the loaded mapping, not each frame's).
+        fs::copy(npy[0].with_extension("json"), dir.join(format!("cam{:02}.json", k + 1))).unwrap();
+        fs::remove_dir_all(&folder).unwrap();
+    }
+}
+
+#[test]
+fn npz_archives_load_like_npy_folders() {
+    let scene = generate(&SyntheticOptions {
+        frames: 3,
+        ..Default::default()
+    })
+    .unwrap();
+    let k = scene.cameras.len();
+    for compressed in [false, true] {
+        let dir = temp_dir(if compressed { "npz-deflate" } else { "npz" });
+        export(&scene, &dir);
+        let from_npy = load_heatmaps(&dir, &scene).unwrap();
+        pack_npz(&dir, k, compressed);
+        let from_npz = load_heatmaps(&dir, &scene).unwrap();
+        for (a, b) in from_npy.iter().flatten().zip(from_npz.iter().flatten()) {
+            let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+            assert_eq!((a.width, a.height), (b.width, b.height));
+            assert_eq!(a.values, b.values);
+        }
+        assert_eq!(from_npz.iter().flatten().filter(|m| m.is_some()).count(), 3 * k);
+        // Errors name the archive and the array.
+        let file = fs::File::create(dir.join("cam01.npz")).unwrap();
+        let mut zip = zip::ZipWriter::new(file);
+        zip.start_file("oops.npy", zip::write::SimpleFileOptions::default())
+            .unwrap();
+        std::io::Write::write_all(&mut zip, b"not numpy").unwrap();
+        zip.finish().unwrap();
+        let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
+        assert!(err.contains("cam01.npz:oops") && err.contains("frame"), "{err}");
+        fs::write(dir.join("cam01.npz"), b"not a zip").unwrap();
+        let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
+        assert!(err.contains("cam01.npz") && err.contains("not a NumPy .npz"), "{err}");
+        fs::remove_dir_all(&dir).ok();
+    }
+}

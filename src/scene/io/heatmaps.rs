@@ -1,10 +1,15 @@
-//! Bring your own heatmaps: per-view 2D heatmaps from a network, as NumPy `.npy` files.
+//! Bring your own heatmaps: per-view 2D heatmaps from a network, as NumPy `.npy` files, or
+//! one `.npz` archive per view.
 //!
 //! ```text
 //! DIR/camNN/FRAME.npy     float32 or float64, shape (17, H, W), Human3.6M joint order
 //! DIR/camNN/mapping.json  {"scale": s, "offset": [ox, oy]}   pixel = offset + s · (col, row)
 //!                         or {"matrix": [[s, 0, ox], [0, s, oy], [0, 0, 1]]}
 //! DIR/camNN/FRAME.json    (optional) the same for one frame, overriding mapping.json
+//!
+//! DIR/camNN.npz           or: one archive per view (numpy.savez or savez_compressed), one
+//!                         (17, H, W) array per frame, named by the frame number ("0042")
+//! DIR/camNN.json          its mapping, as mapping.json above
 //! ```
 //!
 //! `camNN` is matched to a dataset camera by its number (`cam01` ↔ `cam_01`), `FRAME` to a frame
@@ -99,10 +104,41 @@ pub fn read_heatmap_file(path: &Path, mapping: PixelMapping) -> Result<Heatmaps,
         path: path.to_path_buf(),
         source,
     })?;
+    heatmap_from_npy(path, &bytes, mapping)
+}
+
+/// The arrays of an `.npz` archive: (name, `.npy` bytes), in archive order.
+pub fn read_npz(path: &Path) -> Result<Vec<(String, Vec<u8>)>, LoadError> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let not_npz = |e: zip::result::ZipError| LoadError::invalid(path, format!("not a NumPy .npz archive: {e}"));
+    let mut archive = zip::ZipArchive::new(std::io::BufReader::new(file)).map_err(not_npz)?;
+    let mut arrays = Vec::new();
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i).map_err(not_npz)?;
+        let Some(name) = npyz::npz::array_name_from_file_name(entry.name()).map(str::to_string) else {
+            continue;
+        };
+        // Declared sizes are untrusted: read what is there, up to a bound.
+        let mut bytes = Vec::new();
+        (&mut entry)
+            .take(1 << 31)
+            .read_to_end(&mut bytes)
+            .map_err(|e| LoadError::invalid(path, format!("array {name:?}: {e}")))?;
+        arrays.push((name, bytes));
+    }
+    Ok(arrays)
+}
+
+/// Parses one `.npy` image of a view's heatmaps; `path` names it in errors.
+pub fn heatmap_from_npy(path: &Path, bytes: &[u8], mapping: PixelMapping) -> Result<Heatmaps, LoadError> {
     fn npy<'a>(path: &Path, bytes: &'a [u8]) -> Result<npyz::NpyFile<&'a [u8]>, LoadError> {
         npyz::NpyFile::new(bytes).map_err(|e| LoadError::invalid(path, format!("not a NumPy .npy file: {e}")))
     }
-    let file = npy(path, &bytes)?;
+    let file = npy(path, bytes)?;
     let shape: Vec<u64> = file.shape().to_vec();
     if file.order() != npyz::Order::C {
         return Err(LoadError::invalid(
@@ -126,7 +162,7 @@ pub fn read_heatmap_file(path: &Path, mapping: PixelMapping) -> Result<Heatmaps,
     }
     let mut values: Vec<f32> = match file.into_vec::<f32>() {
         Ok(v) => v,
-        Err(_) => npy(path, &bytes)?
+        Err(_) => npy(path, bytes)?
             .into_vec::<f64>()
             .map_err(|e| LoadError::invalid(path, format!("data must be float32 or float64: {e}")))?
             .into_iter()
@@ -161,7 +197,7 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
     if !dir.is_dir() {
         return Err(LoadError::invalid(
             dir,
-            "not a folder of per-camera heatmap folders (camNN/FRAME.npy)",
+            "not a folder of per-camera heatmaps (camNN/FRAME.npy or camNN.npz)",
         ));
     }
     let camera_numbers: Vec<Option<i64>> = scene.cameras.iter().map(|c| number_in(&c.name)).collect();
@@ -172,7 +208,48 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
         source,
     })?;
     let mut found = 0;
-    for entry in entries.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.is_dir()) {
+    let entries: Vec<std::path::PathBuf> = entries.filter_map(|e| e.ok()).map(|e| e.path()).collect();
+    for archive in entries
+        .iter()
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "npz"))
+    {
+        let stem = archive
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let Some(k) = number_in(&stem).and_then(|n| camera_numbers.iter().position(|c| *c == Some(n))) else {
+            return Err(LoadError::invalid(
+                archive,
+                "matches no camera of the dataset by number",
+            ));
+        };
+        if dir.join(&stem).is_dir() {
+            return Err(LoadError::invalid(
+                archive,
+                format!("camera {stem} has both this archive and a folder; keep one"),
+            ));
+        }
+        let sidecar = archive.with_extension("json");
+        if !sidecar.is_file() {
+            return Err(LoadError::invalid(
+                archive,
+                format!("no mapping: give {stem}.json beside it"),
+            ));
+        }
+        let mapping = parse_mapping(&sidecar, &read_text(&sidecar)?)?;
+        for (name, bytes) in read_npz(archive)? {
+            let label = std::path::PathBuf::from(format!("{}:{name}", archive.display()));
+            let Some(f) = name.parse::<i64>().ok().and_then(|n| frame_index.get(&n).copied()) else {
+                return Err(LoadError::invalid(
+                    &label,
+                    "the array's name is not the number of a frame of the dataset",
+                ));
+            };
+            out[f][k] = Some(heatmap_from_npy(&label, &bytes, mapping)?);
+            found += 1;
+        }
+    }
+    for entry in entries.into_iter().filter(|p| p.is_dir()) {
         let name = entry
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
@@ -219,7 +296,7 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
         }
     }
     if found == 0 {
-        return Err(LoadError::invalid(dir, "no camNN/FRAME.npy heatmap files"));
+        return Err(LoadError::invalid(dir, "no camNN/FRAME.npy or camNN.npz heatmap files"));
     }
     Ok(out)
 }
