@@ -443,6 +443,10 @@ impl TriscopeApp {
             match job.poll() {
                 Poll::Running => {}
                 Poll::Done(r) => {
+                    eprintln!(
+                        "triscope: whole clip evaluated in {:.1} s",
+                        job.started.elapsed().as_secs_f64()
+                    );
                     self.clip_job = None;
                     self.clip = Some(r);
                 }
