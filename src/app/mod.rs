@@ -1019,7 +1019,14 @@ impl TriscopeApp {
         };
         let eye = self.view.eye.get_or_insert_with(|| Eye::fit(&scene3d.extent));
         plots::method_legend_ui(ui, &self.view.methods);
-        if let Some(s) = view3d_ui(ui, egui::Id::unique("view3d"), &scene3d, eye, self.gpu) {
+        if let Some(s) = view3d_ui(
+            ui,
+            egui::Id::unique("view3d"),
+            &scene3d,
+            eye,
+            self.gpu,
+            self.view.selection.as_ref(),
+        ) {
             self.view.selection = Some(s);
         }
     }

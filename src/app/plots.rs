@@ -23,6 +23,8 @@ pub struct Convergence {
     /// posterior mean.
     pub rotation_error: Vec<Vec<[f64; 2]>>,
     pub translation_error: Vec<Vec<[f64; 2]>>,
+    /// The same for the best sample so far.
+    pub best_rotation_error: Vec<Vec<[f64; 2]>>,
 }
 
 pub fn convergence(trace: &Trace) -> Convergence {
@@ -46,6 +48,12 @@ pub fn convergence(trace: &Trace) -> Convergence {
             for (k, e) in errors.iter().enumerate() {
                 c.rotation_error[k].push([x, e.rot_err_deg]);
                 c.translation_error[k].push([x, e.trans_dir_err_deg]);
+            }
+        }
+        if let Some(errors) = &it.best_errors {
+            c.best_rotation_error.resize(errors.len(), Vec::new());
+            for (k, e) in errors.iter().enumerate() {
+                c.best_rotation_error[k].push([x, e.rot_err_deg]);
             }
         }
     }
@@ -118,7 +126,8 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
             p.vline(marker());
         });
     };
-    let error_ui = |ui: &mut egui::Ui, id: &str, title: &str, series: &[Vec<[f64; 2]>]| {
+    // `dashed`: the best sample's error, drawn dashed beside the mean's, unnamed in the legend.
+    let error_ui = |ui: &mut egui::Ui, id: &str, title: &str, series: &[Vec<[f64; 2]>], dashed: &[Vec<[f64; 2]>]| {
         ui.label(title);
         if series.is_empty() {
             ui.label("no ground truth: no error curves");
@@ -127,6 +136,13 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
         plot(id, height, true).show(ui, |p| {
             for (k, s) in series.iter().enumerate() {
                 p.line(Line::new(name(k), PlotPoints::from(s.clone())).color(camera_color(k)));
+            }
+            for (k, s) in dashed.iter().enumerate() {
+                p.line(
+                    Line::new("", PlotPoints::from(s.clone()))
+                        .color(camera_color(k))
+                        .style(egui_plot::LineStyle::dashed_loose()),
+                );
             }
             p.vline(marker());
         });
@@ -137,8 +153,9 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
             error_ui(
                 &mut columns[1],
                 "rot-err",
-                "rotation error of the posterior mean (°)",
+                "rotation error (°): posterior mean, best sample dashed",
                 &c.rotation_error,
+                &c.best_rotation_error,
             );
         });
         return;
@@ -156,14 +173,16 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
         error_ui(
             &mut columns[0],
             "rot-err",
-            "rotation error of the posterior mean (°)",
+            "rotation error (°): posterior mean, best sample dashed",
             &c.rotation_error,
+            &c.best_rotation_error,
         );
         error_ui(
             &mut columns[1],
             "trans-err",
-            "translation direction error (°)",
+            "translation direction error of the posterior mean (°)",
             &c.translation_error,
+            &[],
         );
     });
 }

@@ -349,7 +349,14 @@ pub fn project(clip_from_world: &Mat4, rect: Rect, p: Vec3) -> Option<Pos2> {
 
 /// Draws `scene` with `eye` (orbit: drag; pan: right-drag or shift-drag; zoom: scroll;
 /// double-click: reset) and returns what was clicked.
-pub fn view3d_ui(ui: &mut egui::Ui, id: egui::Id, scene: &Scene3d, eye: &mut Eye, gpu: bool) -> Option<Selection> {
+pub fn view3d_ui(
+    ui: &mut egui::Ui,
+    id: egui::Id,
+    scene: &Scene3d,
+    eye: &mut Eye,
+    gpu: bool,
+    selected: Option<&Selection>,
+) -> Option<Selection> {
     let rect = ui.available_rect_before_wrap();
     let response = ui.allocate_rect(rect, Sense::click_and_drag());
     if response.dragged_by(egui::PointerButton::Secondary)
@@ -403,6 +410,14 @@ pub fn view3d_ui(ui: &mut egui::Ui, id: egui::Id, scene: &Scene3d, eye: &mut Eye
                 egui::FontId::proportional(12.0),
                 *color,
             );
+        }
+    }
+    // Ring the selected object wherever it is now.
+    if let Some(selected) = selected {
+        for p in scene.pickables.iter().filter(|p| &p.selection == selected) {
+            if let Some(s) = project(&clip_from_world, rect, p.position) {
+                painter.circle_stroke(s, 7.0, egui::Stroke::new(2.0, Color32::WHITE));
+            }
         }
     }
     let clicked = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
