@@ -7,7 +7,8 @@
 //! or a camera more than 10° off.
 //!
 //! Determinism: window `w` of method `m` draws from ChaCha8 seeded with `seed`, stream
-//! `w · 64 + m`, whatever thread runs it.
+//! `w · 64 + m.stream()` (a number fixed per method, not its place in the list), whatever thread
+//! runs it and whichever other methods run beside it.
 
 use std::time::Instant;
 
@@ -189,14 +190,13 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
     options
         .methods
         .iter()
-        .enumerate()
-        .map(|(m, &method)| {
+        .map(|&method| {
             ranges
                 .par_iter()
                 .enumerate()
                 .map(|(w, range)| {
                     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-                    rng.set_stream((w as u64) * 64 + m as u64);
+                    rng.set_stream((w as u64) * 64 + method.stream());
                     let frames = &scene.frames[range.clone()];
                     let start = Instant::now();
                     let (result, volume_joints, trace) = match method {

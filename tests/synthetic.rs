@@ -160,3 +160,38 @@ fn same_seed_same_report_whatever_the_thread_count() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// A method's answer does not depend on which other methods are evaluated beside it.
+#[test]
+fn a_methods_result_does_not_depend_on_the_others_listed() {
+    use triscope::estimate::Method;
+    use triscope::eval::{evaluate, EvalOptions, Window};
+    let scene = triscope::scene::synthetic::generate(&triscope::scene::synthetic::SyntheticOptions {
+        frames: 2,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.05,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let alone = evaluate(
+        &scene,
+        &EvalOptions::new(vec![Method::PtPoints], Window::Frames(1), 7),
+        &|| {},
+    );
+    let listed = evaluate(
+        &scene,
+        &EvalOptions::new(
+            vec![Method::Ransac8, Method::Ba, Method::PtPoints],
+            Window::Frames(1),
+            7,
+        ),
+        &|| {},
+    );
+    let (a, b) = (&alone.methods[0], &listed.methods[2]);
+    assert_eq!(a.name, b.name);
+    assert_eq!(a.rot_err_deg.to_bits(), b.rot_err_deg.to_bits());
+    assert_eq!(a.mpjpe_mm.to_bits(), b.mpjpe_mm.to_bits());
+}

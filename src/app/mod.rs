@@ -1018,7 +1018,8 @@ impl TriscopeApp {
             return;
         };
         let eye = self.view.eye.get_or_insert_with(|| Eye::fit(&scene3d.extent));
-        plots::method_legend_ui(ui, &self.view.methods);
+        let truth = self.analysis.as_ref().is_some_and(|a| a.truth.is_some());
+        plots::method_legend_ui(ui, &self.view.methods, truth);
         if let Some(s) = view3d_ui(
             ui,
             egui::Id::unique("view3d"),

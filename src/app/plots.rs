@@ -323,9 +323,11 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
 }
 
 /// Legend of the methods' colours.
-pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method]) {
+pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], truth: bool) {
     ui.horizontal_wrapped(|ui| {
-        ui.label(egui::RichText::new("ground truth").color(super::style::TRUTH));
+        if truth {
+            ui.label(egui::RichText::new("ground truth").color(super::style::TRUTH));
+        }
         for m in methods {
             ui.label(egui::RichText::new(m.name()).color(method_color(*m)));
         }

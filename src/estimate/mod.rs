@@ -54,6 +54,20 @@ impl Method {
         }
     }
 
+    /// The random stream of this method's runs: its place in the full list, so that a method's
+    /// result does not depend on which others are evaluated with it.
+    pub fn stream(self) -> u64 {
+        match self {
+            Self::Calibrated => 0,
+            Self::Ransac8 => 1,
+            Self::Ba => 2,
+            Self::BaRansac => 3,
+            Self::BaGt => 4,
+            Self::Pt => 5,
+            Self::PtPoints => 6,
+        }
+    }
+
     pub fn needs_ground_truth(self) -> bool {
         matches!(self, Self::Calibrated | Self::BaGt)
     }
