@@ -63,7 +63,7 @@ proptest! {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("h.npy");
         std::fs::write(&path, &file).unwrap();
-        let mapping = triscope::scene::heatmap::PixelMapping { scale: 1.0, offset: nalgebra::Vector2::zeros() };
+        let mapping = triscope::scene::heatmap::PixelMapping::scaled(1.0, nalgebra::Vector2::zeros());
         let _ = triscope::scene::io::heatmaps::read_heatmap_file(&path, mapping);
     }
 
@@ -83,7 +83,7 @@ proptest! {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("cam01.npz");
         std::fs::write(&path, &file).unwrap();
-        let mapping = triscope::scene::heatmap::PixelMapping { scale: 1.0, offset: nalgebra::Vector2::zeros() };
+        let mapping = triscope::scene::heatmap::PixelMapping::scaled(1.0, nalgebra::Vector2::zeros());
         if let Ok(arrays) = triscope::scene::io::heatmaps::read_npz(&path) {
             for (_, npy) in arrays {
                 let _ = triscope::scene::io::heatmaps::heatmap_from_npy(&path, &npy, mapping);

@@ -54,7 +54,9 @@ fn export(scene: &triscope::scene::Scene, dir: &Path) -> Vec<Vec<Heatmaps>> {
                 folder.join(format!("{:04}.json", frame.number)),
                 format!(
                     "{{\"scale\": {}, \"offset\": [{}, {}]}}",
-                    m.scale, m.offset.x, m.offset.y
+                    m.scale(),
+                    m.offset.x,
+                    m.offset.y
                 ),
             )
             .unwrap();
@@ -80,7 +82,7 @@ fn exported_heatmaps_load_back_normalised_to_peak_one() {
             let l = loaded[f][k].as_ref().unwrap();
             assert_eq!((l.width, l.height), (r.width, r.height));
             // (JSON text round trip: equal to 1e-12 px.)
-            assert!((l.image_from_heatmap.scale - r.image_from_heatmap.scale).abs() < 1e-12);
+            assert!((l.image_from_heatmap.linear - r.image_from_heatmap.linear).norm() < 1e-12);
             assert!((l.image_from_heatmap.offset - r.image_from_heatmap.offset).norm() < 1e-9);
             for j in 0..17 {
                 let max = r.joint(j).iter().copied().fold(0.0f32, f32::max);
@@ -150,14 +152,18 @@ fn bad_heatmap_files_are_named() {
     write_npy(&folder.join("0000.npy"), &[17, 8, 8], &vec![0.5; 17 * 64]);
     fs::write(
         folder.join("mapping.json"),
-        "{\"matrix\": [[2, 1, 0], [0, 2, 0], [0, 0, 1]]}",
+        "{\"matrix\": [[2, 1, 0], [0, 2, 0], [0.001, 0, 1]]}",
     )
     .unwrap();
     let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
-    assert!(
-        err.contains("mapping.json") && err.contains("scale and offset"),
-        "{err}"
-    );
+    assert!(err.contains("mapping.json") && err.contains("affine"), "{err}");
+    fs::write(
+        folder.join("mapping.json"),
+        "{\"matrix\": [[2, 4, 0], [1, 2, 0], [0, 0, 1]]}",
+    )
+    .unwrap();
+    let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
+    assert!(err.contains("mapping.json") && err.contains("not invertible"), "{err}");
     fs::remove_file(folder.join("mapping.json")).unwrap();
     assert!(load_heatmaps(&dir, &scene)
         .unwrap_err()
@@ -232,4 +238,70 @@ fn npz_archives_load_like_npy_folders() {
         assert!(err.contains("cam01.npz") && err.contains("not a NumPy .npz"), "{err}");
         fs::remove_dir_all(&dir).ok();
     }
+}
+
+/// A grid turned by 90° with the mapping that says so (`[[0, −s], [s, 0]]`, not symmetric, so a
+/// transposed inverse would show) reads the same values at every point, through the loader and
+/// through the likelihood's own lookup.
+#[test]
+fn an_affine_mapping_reads_the_same_heatmaps() {
+    use nalgebra::Vector2;
+    use triscope::estimate::probtri::likelihood::ViewHeatmaps;
+    let scene = generate(&SyntheticOptions {
+        frames: 1,
+        ..Default::default()
+    })
+    .unwrap();
+    let dir = temp_dir("affine");
+    let view = &scene.frames[0].views[1];
+    let maps = Heatmaps::render(view, &HeatmapOptions::default()).unwrap();
+    let (w, h) = (maps.width, maps.height);
+    let mut transposed = vec![0f32; maps.values.len()];
+    for j in 0..17 {
+        for r in 0..h {
+            for c in 0..w {
+                // New row (w − 1 − c), new column r: pixel = o + s · (c, r) = o' + L · (col', row').
+                transposed[(j * w + (w - 1 - c)) * h + r] = maps.values[(j * h + r) * w + c];
+            }
+        }
+    }
+    let folder = dir.join("cam02");
+    fs::create_dir_all(&folder).unwrap();
+    write_npy(&folder.join("0000.npy"), &[17, w, h], &transposed);
+    let s = maps.image_from_heatmap.scale();
+    let o = maps.image_from_heatmap.offset;
+    fs::write(
+        folder.join("mapping.json"),
+        format!(
+            "{{\"matrix\": [[0, {}, {}], [{s}, 0, {}], [0, 0, 1]]}}",
+            -s,
+            o.x + s * (w - 1) as f64,
+            o.y
+        ),
+    )
+    .unwrap();
+    let loaded = load_heatmaps(&dir, &scene).unwrap()[0][1].clone().unwrap();
+    let camera = &scene.cameras[1];
+    let (original, through_affine) = (
+        ViewHeatmaps::new(maps.clone(), camera),
+        ViewHeatmaps::new(loaded.clone(), camera),
+    );
+    let mut compared = 0;
+    for (j, o) in view.iter().enumerate() {
+        let Some(o) = o else { continue };
+        for (dx, dy) in [(0.0, 0.0), (3.3, -2.1), (-5.0, 4.0), (0.7, 0.2)] {
+            let pixel = o.pixel + Vector2::new(dx, dy);
+            let max = maps.joint(j).iter().copied().fold(0.0f32, f32::max);
+            assert!((loaded.sample(j, pixel) - maps.sample(j, pixel) / max).abs() < 1e-5);
+            let n = camera.normalized_from_pixel(pixel).unwrap();
+            let (a, b) = (
+                original.value(j, n.x as f32, n.y as f32),
+                through_affine.value(j, n.x as f32, n.y as f32),
+            );
+            assert!((b - a / max).abs() < 1e-4, "joint {j}: {a} vs {b}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 40);
+    fs::remove_dir_all(&dir).ok();
 }

@@ -136,8 +136,19 @@ fn camera_ui(
     let side = image_rect.width().min(image_rect.height());
     let square = Rect::from_center_size(image_rect.center(), egui::vec2(side, side));
     let maps = analysis.heatmaps.get(camera).and_then(Option::as_ref);
-    let (offset, extent) = match maps {
-        Some(m) => (m.image_from_heatmap.offset, m.image_from_heatmap.scale * m.width as f64),
+    // The grid's outer corners in pixels (cell centres sit at integer cells, so the grid spans
+    // −½ … n − ½); the view frames their bounding box, or the whole image without heatmaps.
+    let corners: Option<[Vector2<f64>; 4]> = maps.map(|m| {
+        let (w, h) = (m.width as f64 - 0.5, m.height as f64 - 0.5);
+        let at = |c: f64, r: f64| m.image_from_heatmap.pixel_from_cell(Vector2::new(c, r));
+        [at(-0.5, -0.5), at(w, -0.5), at(w, h), at(-0.5, h)]
+    });
+    let (offset, extent) = match &corners {
+        Some(cs) => {
+            let lo = cs.iter().fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(p));
+            let hi = cs.iter().fold(Vector2::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+            (lo, (hi - lo).max().max(1e-9))
+        }
         None => {
             let [w, h] = scene.cameras[camera].image_size;
             (Vector2::zeros(), w.max(h))
@@ -147,14 +158,20 @@ fn camera_ui(
         let u = ((p - offset) / extent).map(|v| v as f32);
         square.min + egui::vec2(u.x, u.y) * side
     };
-    if let Some(maps) = maps {
+    if let (Some(maps), Some(cs)) = (maps, corners) {
         let texture = textures.get(ui.ctx(), analysis_key, camera, options.joint, maps);
-        painter.image(
-            texture.id(),
-            square,
-            Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
-            Color32::WHITE,
-        );
+        // A textured quad: the mapping may shear or rotate the grid.
+        let mut mesh = egui::Mesh::with_texture(texture.id());
+        for (p, uv) in cs.iter().zip([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]) {
+            mesh.vertices.push(egui::epaint::Vertex {
+                pos: to_screen(p),
+                uv: Pos2::new(uv.0, uv.1),
+                color: Color32::WHITE,
+            });
+        }
+        mesh.add_triangle(0, 1, 2);
+        mesh.add_triangle(0, 2, 3);
+        painter.add(egui::Shape::mesh(mesh));
     }
     // Which joints this view gives the estimator: every detected one, weighted by confidence.
     let missing: Vec<&str> = (0..JOINT_COUNT)

@@ -1,7 +1,9 @@
 //! 2D joint heatmaps rendered from keypoints, on a grid over the person's box in each view.
 //!
 //! Cell `(col, row)` of a view's grid has its centre at pixel
-//! `image_from_heatmap · (col, row) = offset + scale · (col, row)`. Joint `j`'s map is an
+//! `image_from_heatmap · (col, row) = offset + linear · (col, row)`: an affine map, a plain
+//! scale for the grids rendered here, any invertible 2×2 `linear` (anisotropic, sheared,
+//! rotated crops) for a user's. Joint `j`'s map is an
 //! unnormalised Gaussian with peak 1 at the keypoint and standard deviation
 //! `σ = σ₀ / √max(confidence, 0.05)` cells, so that a less confident keypoint spreads wider;
 //! a joint not detected in the view has an all-zero map.
@@ -12,25 +14,57 @@
 //! - Sampling is bilinear between cell centres and zero outside the grid: a projection off the
 //!   person's box reads 0, not the edge value.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{View, JOINT_COUNT};
 
-/// `pixel = offset + scale · (col, row)`.
+/// `pixel = offset + linear · (col, row)`; `linear` is invertible.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PixelMapping {
-    pub scale: f64,
+    pub linear: Matrix2<f64>,
     pub offset: Vector2<f64>,
 }
 
 impl PixelMapping {
+    /// A uniform scale: `pixel = offset + scale · (col, row)`.
+    pub fn scaled(scale: f64, offset: Vector2<f64>) -> Self {
+        Self {
+            linear: Matrix2::from_diagonal_element(scale),
+            offset,
+        }
+    }
+
+    /// A general affine map; `None` unless `linear` is finite and invertible.
+    pub fn affine(linear: Matrix2<f64>, offset: Vector2<f64>) -> Option<Self> {
+        let ok = linear.iter().chain(offset.iter()).all(|v| v.is_finite())
+            && linear.determinant().abs() > 1e-12 * linear.norm_squared().max(f64::MIN_POSITIVE);
+        ok.then_some(Self { linear, offset })
+    }
+
+    /// Pixels per cell (the square root of the area scale).
+    pub fn scale(&self) -> f64 {
+        self.linear.determinant().abs().sqrt()
+    }
+
     pub fn pixel_from_cell(&self, cell: Vector2<f64>) -> Vector2<f64> {
-        self.offset + cell * self.scale
+        self.offset + self.linear * cell
     }
 
     pub fn cell_from_pixel(&self, pixel: Vector2<f64>) -> Vector2<f64> {
-        (pixel - self.offset) / self.scale
+        self.solve(pixel - self.offset)
+    }
+
+    /// `linear⁻¹ · v`. A diagonal map divides (bit-identical to the scale-only mapping this
+    /// generalises); `linear` is invertible by construction (`scaled` with a non-zero scale,
+    /// or `affine`).
+    pub fn solve(&self, v: Vector2<f64>) -> Vector2<f64> {
+        let l = &self.linear;
+        if l[(0, 1)] == 0.0 && l[(1, 0)] == 0.0 {
+            Vector2::new(v.x / l[(0, 0)], v.y / l[(1, 1)])
+        } else {
+            l.try_inverse().unwrap_or_else(Matrix2::zeros) * v
+        }
     }
 }
 
@@ -79,10 +113,7 @@ impl Heatmaps {
         let side = (hi - lo).max().max(32.0) * (1.0 + 2.0 * options.margin);
         let centre = (lo + hi) / 2.0;
         let scale = side / (options.size - 1) as f64;
-        let mapping = PixelMapping {
-            scale,
-            offset: centre - Vector2::repeat(side / 2.0),
-        };
+        let mapping = PixelMapping::scaled(scale, centre - Vector2::repeat(side / 2.0));
         let n = options.size;
         let mut values = vec![0f32; JOINT_COUNT * n * n];
         for (j, obs) in view.iter().enumerate() {
@@ -181,7 +212,7 @@ mod tests {
             "peak {peak} at {:?}",
             maps.image_from_heatmap.cell_from_pixel(pixel)
         );
-        let off = pixel + Vector2::new(3.0 * maps.image_from_heatmap.scale, 0.0);
+        let off = pixel + Vector2::new(3.0 * maps.image_from_heatmap.scale(), 0.0);
         assert!(
             maps.sample(1, off) > 2.0 * maps.sample(0, off),
             "low confidence spreads wider"
@@ -192,6 +223,6 @@ mod tests {
         let centre = maps
             .image_from_heatmap
             .pixel_from_cell(Vector2::new(col as f64, row as f64));
-        assert!((centre - Vector2::new(500.0, 600.0)).norm() <= maps.image_from_heatmap.scale && v > 0.5);
+        assert!((centre - Vector2::new(500.0, 600.0)).norm() <= maps.image_from_heatmap.scale() && v > 0.5);
     }
 }

@@ -89,10 +89,10 @@ impl ViewHeatmaps {
         let p0 = camera.pixel_from_normalized(n0);
         let px = (camera.pixel_from_normalized(n0 + Vector2::new(h, 0.0)) - p0) / h;
         let py = (camera.pixel_from_normalized(n0 + Vector2::new(0.0, h)) - p0) / h;
-        let s = mapping.scale;
-        // cell = (p0 + J (n − n0) − offset) / s
-        let c0 = (p0 - px * n0.x - py * n0.y - mapping.offset) / s;
-        let a = [px.x / s, py.x / s, c0.x, px.y / s, py.y / s, c0.y];
+        // cell = L⁻¹ (p0 + J (n − n0) − offset), L the mapping's linear part.
+        let (ax, ay) = (mapping.solve(px), mapping.solve(py));
+        let c0 = mapping.solve(p0 - px * n0.x - py * n0.y - mapping.offset);
+        let a = [ax.x, ay.x, c0.x, ax.y, ay.y, c0.y];
         Self {
             maps,
             cell_from_normalized: a.map(|v| v as f32),

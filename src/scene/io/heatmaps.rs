@@ -4,7 +4,8 @@
 //! ```text
 //! DIR/camNN/FRAME.npy     float32 or float64, shape (17, H, W), Human3.6M joint order
 //! DIR/camNN/mapping.json  {"scale": s, "offset": [ox, oy]}   pixel = offset + s · (col, row)
-//!                         or {"matrix": [[s, 0, ox], [0, s, oy], [0, 0, 1]]}
+//!                         or {"scale": [sx, sy], "offset": [ox, oy]}
+//!                         or {"matrix": [[a, b, ox], [c, d, oy], [0, 0, 1]]} (any invertible affine map)
 //! DIR/camNN/FRAME.json    (optional) the same for one frame, overriding mapping.json
 //!
 //! DIR/camNN.npz           or: one archive per view (numpy.savez or savez_compressed), one
@@ -20,12 +21,12 @@
 //! # Pitfalls
 //! - Networks often crop and resize the person before predicting: the mapping must take heatmap
 //!   cells to pixels of the *original* image, undistorted or not exactly as the keypoints are.
-//! - Only scale-and-offset mappings are supported (no rotation, shear or projective part).
+//! - The mapping is affine (scale, shear, rotation and offset); a projective one is rejected.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 
 use super::{number_in, read_text, LoadError};
 use crate::scene::heatmap::{Heatmaps, PixelMapping};
@@ -59,32 +60,30 @@ pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError>
                 a[i][j] = number(v, "matrix")?;
             }
         }
-        if a[0][1] != 0.0
-            || a[1][0] != 0.0
-            || a[2] != [0.0, 0.0, 1.0]
-            || (a[0][0] - a[1][1]).abs() > 1e-9 * a[0][0].abs()
-        {
+        if a[2] != [0.0, 0.0, 1.0] {
             return Err(LoadError::field(
                 path,
                 "matrix",
-                "only [[s, 0, ox], [0, s, oy], [0, 0, 1]] (scale and offset) is supported",
+                "its last row must be [0, 0, 1]: only affine mappings are supported, not projective ones",
             ));
         }
-        if a[0][0] <= 0.0 {
-            return Err(LoadError::field(path, "matrix", "the scale must be positive"));
-        }
-        return Ok(PixelMapping {
-            scale: a[0][0],
-            offset: Vector2::new(a[0][2], a[1][2]),
-        });
+        let linear = Matrix2::new(a[0][0], a[0][1], a[1][0], a[1][1]);
+        return PixelMapping::affine(linear, Vector2::new(a[0][2], a[1][2]))
+            .ok_or_else(|| LoadError::field(path, "matrix", "its 2×2 part is not invertible"));
     }
-    let scale = number(
-        value
-            .get("scale")
-            .ok_or_else(|| LoadError::field(path, "scale", "missing (or give \"matrix\")"))?,
-        "scale",
-    )?;
-    if scale <= 0.0 {
+    let scale_value = value
+        .get("scale")
+        .ok_or_else(|| LoadError::field(path, "scale", "missing (or give \"matrix\")"))?;
+    // One scale for both axes, or [sx, sy] for a crop resized to another aspect ratio.
+    let (sx, sy) = match scale_value.as_array() {
+        Some(pair) if pair.len() == 2 => (number(&pair[0], "scale")?, number(&pair[1], "scale")?),
+        Some(_) => return Err(LoadError::field(path, "scale", "not a number or [sx, sy]")),
+        None => {
+            let s = number(scale_value, "scale")?;
+            (s, s)
+        }
+    };
+    if sx <= 0.0 || sy <= 0.0 {
         return Err(LoadError::field(path, "scale", "must be positive"));
     }
     let offset = value
@@ -92,10 +91,9 @@ pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError>
         .and_then(|o| o.as_array())
         .filter(|o| o.len() == 2)
         .ok_or_else(|| LoadError::field(path, "offset", "missing or not [ox, oy]"))?;
-    Ok(PixelMapping {
-        scale,
-        offset: Vector2::new(number(&offset[0], "offset")?, number(&offset[1], "offset")?),
-    })
+    let offset = Vector2::new(number(&offset[0], "offset")?, number(&offset[1], "offset")?);
+    PixelMapping::affine(Matrix2::new(sx, 0.0, 0.0, sy), offset)
+        .ok_or_else(|| LoadError::field(path, "scale", "must be positive and finite"))
 }
 
 /// Reads one `(17, H, W)` heatmap file and normalises every joint's map to peak 1.
