@@ -248,6 +248,15 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
         .collect()
 }
 
+/// Every method the scene supports (those needing ground truth only when it has some), in
+/// [`Method::ALL`] order: the default of `triscope eval` and of the app.
+pub fn default_methods(scene: &Scene) -> Vec<Method> {
+    Method::ALL
+        .into_iter()
+        .filter(|m| scene.camera_from_world.is_some() || !m.needs_ground_truth())
+        .collect()
+}
+
 /// Number of method × window runs an evaluation makes (for progress bars).
 pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
     options.methods.len() * windows(scene.frames.len(), options.window).len()

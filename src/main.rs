@@ -368,23 +368,13 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
     Ok(scene)
 }
 
-fn default_methods(scene: &Scene) -> Vec<Method> {
-    let mut methods = vec![Method::Ransac8, Method::Ba, Method::BaRansac];
-    if scene.camera_from_world.is_some() {
-        methods.insert(0, Method::Calibrated);
-        methods.push(Method::BaGt);
-    }
-    methods.extend([Method::Pt, Method::PtPoints]);
-    methods
-}
-
 fn eval(args: EvalArgs) -> Result<(), String> {
     let scene = load_scene(&args.scene)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
     let methods = if args.methods.is_empty() {
-        default_methods(&scene)
+        triscope::eval::default_methods(&scene)
     } else {
         args.methods.clone()
     };

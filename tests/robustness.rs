@@ -6,15 +6,7 @@ use triscope::eval::{evaluate, EvalOptions, Window};
 use triscope::scene::synthetic::{generate, SyntheticOptions};
 use triscope::scene::{Observation, Scene};
 
-const ALL: [Method; 7] = [
-    Method::Calibrated,
-    Method::Ransac8,
-    Method::Ba,
-    Method::BaRansac,
-    Method::BaGt,
-    Method::Pt,
-    Method::PtPoints,
-];
+const ALL: [Method; 7] = Method::ALL;
 
 /// Re-observes every frame's reference joints through the scene's cameras (noise-free).
 fn reobserve(scene: &mut Scene) {

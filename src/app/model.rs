@@ -96,13 +96,7 @@ impl RunSettings {
 
 /// The methods the app runs on a scene: all that it supports.
 pub fn methods_for(scene: &Scene) -> Vec<Method> {
-    let mut methods = vec![Method::Ransac8, Method::Ba, Method::BaRansac];
-    if scene.camera_from_world.is_some() {
-        methods.insert(0, Method::Calibrated);
-        methods.push(Method::BaGt);
-    }
-    methods.extend([Method::Pt, Method::PtPoints]);
-    methods
+    crate::eval::default_methods(scene)
 }
 
 /// One method's answer on the analysed window.

@@ -66,17 +66,7 @@ const COLUMNS: [Column; 8] = [
 ];
 
 fn method_of(name: &str) -> Option<Method> {
-    [
-        Method::Calibrated,
-        Method::Ransac8,
-        Method::Ba,
-        Method::BaRansac,
-        Method::BaGt,
-        Method::Pt,
-        Method::PtPoints,
-    ]
-    .into_iter()
-    .find(|m| m.name() == name)
+    Method::ALL.into_iter().find(|m| m.name() == name)
 }
 
 /// Index of the best (smallest finite) value per column among methods without ground truth.

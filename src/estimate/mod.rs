@@ -42,6 +42,16 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the order of their random streams ([`Method::stream`]).
+    pub const ALL: [Method; 7] = [
+        Self::Calibrated,
+        Self::Ransac8,
+        Self::Ba,
+        Self::BaRansac,
+        Self::BaGt,
+        Self::Pt,
+        Self::PtPoints,
+    ];
     pub fn name(self) -> &'static str {
         match self {
             Self::Calibrated => "calibrated",
@@ -54,18 +64,10 @@ impl Method {
         }
     }
 
-    /// The random stream of this method's runs: its place in the full list, so that a method's
-    /// result does not depend on which others are evaluated with it.
+    /// The random stream of this method's runs: its place in [`Method::ALL`], so that a
+    /// method's result does not depend on which others are evaluated with it.
     pub fn stream(self) -> u64 {
-        match self {
-            Self::Calibrated => 0,
-            Self::Ransac8 => 1,
-            Self::Ba => 2,
-            Self::BaRansac => 3,
-            Self::BaGt => 4,
-            Self::Pt => 5,
-            Self::PtPoints => 6,
-        }
+        Self::ALL.iter().position(|&m| m == self).map_or(0, |i| i as u64)
     }
 
     pub fn needs_ground_truth(self) -> bool {
