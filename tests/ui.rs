@@ -193,3 +193,40 @@ fn exports_round_trip() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_controls_generate_a_synthetic_scene_and_run_a_window() {
+    let Some(mut h) = harness(config(Tab::Table), SIZE) else {
+        return;
+    };
+    let settle = |h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>| {
+        for _ in 0..2000 {
+            h.step();
+            if !h.state().busy() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        h.run_steps(2);
+    };
+    h.get_by_label("Synthetic scene").click();
+    h.run_steps(2);
+    h.get_by_label("Generate").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    assert!(h.query_all_by_label_contains("synthetic h36m, seed 0").count() >= 1);
+    h.get_by_label_contains("frame 0 (1 of 50)");
+
+    // A 20-frame window: the Run button marks the unapplied change, then runs it.
+    h.get_by_label("20").click();
+    h.run_steps(2);
+    h.get_by_label("Run *").click();
+    settle(&mut h);
+    h.get_by_label_contains("frames 0–19 (20 frames)");
+    let analysis = h.state().analysis().unwrap();
+    assert_eq!(analysis.frames, 0..20);
+    assert!(analysis.truth.is_some());
+    // Applied: the button is plain "Run" again.
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Run");
+    assert!(h.query_by_label("Run *").is_none());
+}
