@@ -1,0 +1,234 @@
+//! The app's pages (tabs): each turns the current analysis into a view.
+
+use egui::RichText;
+
+use super::cameras_view::{cameras_ui, CamerasOptions};
+use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
+use super::volume_view::volume_ui;
+use super::{plots, style, table, TriscopeApp};
+use crate::estimate::Method;
+use crate::scene::skeleton::JOINT_NAMES;
+
+impl TriscopeApp {
+    pub(super) fn scene3d(&mut self) -> Option<Scene3d> {
+        let analysis = self.analysis.clone()?;
+        let scene = self.scene.clone()?;
+        let options = Scene3dOptions {
+            methods: self.view.methods.clone(),
+            trace_method: self.view.trace_method,
+            iteration: self.iteration(),
+            show_hypotheses: self.view.show_hypotheses,
+            show_voxels: self.view.show_voxels,
+            show_skeletons: self.view.show_skeletons,
+        };
+        if let Some((key, o, s)) = &self.scene3d_cache {
+            if *key == self.analysis_key && *o == options {
+                return Some(s.clone());
+            }
+        }
+        let built = build_scene3d(&analysis, &scene.cameras, &options);
+        self.scene3d_cache = Some((self.analysis_key, options, built.clone()));
+        Some(built)
+    }
+
+    pub(super) fn view3d_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(scene3d) = self.scene3d() else {
+            waiting_ui(ui);
+            return;
+        };
+        let eye = self.view.eye.get_or_insert_with(|| Eye::fit(&scene3d.extent));
+        let truth = self.analysis.as_ref().is_some_and(|a| a.truth.is_some());
+        plots::method_legend_ui(ui, &self.view.methods, truth);
+        if let Some(s) = view3d_ui(
+            ui,
+            egui::Id::unique("view3d"),
+            &scene3d,
+            eye,
+            self.gpu,
+            self.view.selection.as_ref(),
+        ) {
+            self.view.selection = Some(s);
+        }
+    }
+
+    pub(super) fn cameras_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
+            waiting_ui(ui);
+            return;
+        };
+        ui.horizontal(|ui| {
+            egui::ComboBox::from_label("Heatmap")
+                .selected_text(self.view.heatmap_joint.map_or("all joints (max)", |j| JOINT_NAMES[j]))
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.view.heatmap_joint, None, "all joints (max)");
+                    for (j, name) in JOINT_NAMES.iter().enumerate() {
+                        ui.selectable_value(&mut self.view.heatmap_joint, Some(j), *name);
+                    }
+                });
+            ui.label(RichText::new("circle: detection (size: confidence), cross: reprojection, line: residual").weak());
+        });
+        let options = CamerasOptions {
+            methods: self.view.methods.clone(),
+            joint: self.view.heatmap_joint,
+            residuals: self.view.residuals,
+        };
+        if let Some(s) = cameras_ui(ui, &scene, &analysis, self.analysis_key, &mut self.textures, &options) {
+            self.view.selection = Some(s);
+        }
+    }
+
+    pub(super) fn volume_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(analysis) = self.analysis.clone() else {
+            waiting_ui(ui);
+            return;
+        };
+        match analysis.trace(self.view.trace_method) {
+            Some(trace) => volume_ui(ui, trace, analysis.truth_joints.first(), &mut self.view.volume),
+            None => {
+                ui.label(format!(
+                    "{} left no trace on this window.",
+                    self.view.trace_method.name()
+                ));
+            }
+        }
+    }
+
+    pub(super) fn plots_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
+            waiting_ui(ui);
+            return;
+        };
+        let Some(trace) = analysis.trace(self.view.trace_method) else {
+            ui.label(format!(
+                "{} left no trace on this window.",
+                self.view.trace_method.name()
+            ));
+            return;
+        };
+        let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
+        let iteration = self.iteration();
+        let total = ui.available_height();
+        ui.allocate_ui(egui::vec2(ui.available_width(), total * 0.6), |ui| {
+            plots::convergence_ui(ui, trace, iteration, &names, false);
+        });
+        ui.label(format!("iteration {iteration}: weights (left) and samples on their two principal axes, coloured by log-likelihood (right)"));
+        plots::samples_ui(ui, trace, iteration);
+    }
+
+    pub(super) fn landscape_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(scene) = self.scene.clone() else {
+            waiting_ui(ui);
+            return;
+        };
+        let request = &mut self.view.landscape;
+        ui.horizontal(|ui| {
+            egui::ComboBox::from_label("Camera")
+                .selected_text(scene.cameras.get(request.camera).map_or("", |c| c.name.as_str()))
+                .show_ui(ui, |ui| {
+                    for (k, c) in scene.cameras.iter().enumerate().skip(1) {
+                        ui.selectable_value(&mut request.camera, k, &c.name);
+                    }
+                });
+            const SWEEPS: [&str; 5] = [
+                "rotation about x (tilt)",
+                "rotation about y (pan)",
+                "rotation about z (roll)",
+                "translation direction (1st tangent)",
+                "translation direction (2nd tangent)",
+            ];
+            egui::ComboBox::from_label("Sweep")
+                .selected_text(SWEEPS[request.axis.min(4)])
+                .show_ui(ui, |ui| {
+                    for (a, name) in SWEEPS.iter().enumerate() {
+                        ui.selectable_value(&mut request.axis, a, *name);
+                    }
+                });
+            egui::ComboBox::from_label("Range")
+                .selected_text(format!("±{:.0}°", request.half_range_deg))
+                .show_ui(ui, |ui| {
+                    for r in [10.0, 45.0, 180.0] {
+                        ui.selectable_value(&mut request.half_range_deg, r, format!("±{r:.0}°"));
+                    }
+                });
+            ui.selectable_value(&mut request.through, Method::Pt, "through pt");
+            ui.selectable_value(&mut request.through, Method::PtPoints, "through pt-points");
+        });
+        ui.label(
+            RichText::new(
+                "log-likelihood along a turn of one camera about its own axis (centre kept) or of its translation direction, through the estimate and through the ground truth; each curve's maximum is 0",
+            )
+            .weak(),
+        );
+        let stale = self.landscape.as_ref().is_none_or(|l| l.request != self.view.landscape);
+        if stale && self.landscape_job.is_none() && self.analysis.is_some() {
+            self.start_landscape();
+        }
+        match &self.landscape {
+            Some(l) => plots::landscape_ui(ui, l, style::method_color(l.request.through)),
+            None => waiting_ui(ui),
+        }
+    }
+
+    pub(super) fn table_panel_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(analysis) = self.analysis.clone() else {
+            waiting_ui(ui);
+            return;
+        };
+        egui::ScrollArea::vertical().id_salt("tables").show(ui, |ui| {
+            ui.label(RichText::new("This window").strong());
+            table::table_ui(ui, "window-table", &analysis.report, self.config.hide_timings);
+            ui.add_space(10.0);
+            ui.label(RichText::new("Whole clip, per frame").strong());
+            match (&self.clip, &self.clip_job) {
+                (Some(clip), _) => table::table_ui(ui, "clip-table", clip, self.config.hide_timings),
+                (None, Some(job)) => {
+                    ui.add(egui::ProgressBar::new(job.fraction()).text("evaluating every frame…"));
+                }
+                (None, None) => {
+                    ui.label("Not evaluated (press “Evaluate clip”).");
+                }
+            }
+        });
+    }
+
+    pub(super) fn overview_ui(&mut self, ui: &mut egui::Ui) {
+        let rect = ui.available_rect_before_wrap();
+        let top = egui::Rect::from_min_max(rect.min, egui::pos2(rect.max.x, rect.top() + rect.height() * 0.62));
+        let (left, right) = split_columns(top, 0.5);
+        let bottom = egui::Rect::from_min_max(egui::pos2(rect.left(), top.bottom() + 6.0), rect.max);
+        let (bottom_left, bottom_right) = split_columns(bottom, 0.42);
+        ui.scope_builder(egui::UiBuilder::new().max_rect(left), |ui| self.view3d_panel_ui(ui));
+        ui.scope_builder(
+            egui::UiBuilder::new().max_rect(right.shrink2(egui::vec2(4.0, 0.0))),
+            |ui| self.cameras_panel_ui(ui),
+        );
+        ui.scope_builder(egui::UiBuilder::new().max_rect(bottom_left), |ui| {
+            if let (Some(scene), Some(trace)) = (self.scene.clone(), self.trace().cloned()) {
+                let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
+                plots::convergence_ui(ui, &trace, self.iteration(), &names, true);
+            } else {
+                waiting_ui(ui);
+            }
+        });
+        ui.scope_builder(
+            egui::UiBuilder::new().max_rect(bottom_right.shrink2(egui::vec2(6.0, 0.0))),
+            |ui| self.table_panel_ui(ui),
+        );
+        ui.allocate_rect(rect, egui::Sense::hover());
+    }
+}
+
+fn split_columns(rect: egui::Rect, fraction: f32) -> (egui::Rect, egui::Rect) {
+    let x = rect.left() + rect.width() * fraction;
+    (
+        egui::Rect::from_min_max(rect.min, egui::pos2(x, rect.bottom())),
+        egui::Rect::from_min_max(egui::pos2(x, rect.top()), rect.max),
+    )
+}
+
+fn waiting_ui(ui: &mut egui::Ui) {
+    ui.horizontal(|ui| {
+        ui.spinner();
+        ui.label("computing…");
+    });
+}

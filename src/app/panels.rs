@@ -1,0 +1,400 @@
+//! The app's fixed panels: menu, controls, selection, timeline, messages.
+
+use std::time::Duration;
+
+use egui::{Color32, RichText};
+
+use super::cameras_view::detection_text;
+use super::model::SceneSource;
+use super::model::{methods_for, WindowChoice};
+use super::{plots, style, DialogAnswer, Selection, Tab, TriscopeApp};
+use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::estimate::probtri::{Init, Output, ProposalKind, Strategy};
+use crate::estimate::Method;
+use crate::geometry::camera_center;
+use crate::geometry::metrics::camera_error;
+use crate::scene::skeleton::JOINT_NAMES;
+use crate::scene::synthetic::Preset;
+
+impl TriscopeApp {
+    pub(super) fn menu_ui(&mut self, ui: &mut egui::Ui) {
+        egui::MenuBar::new().ui(ui, |ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("Open dataset…").clicked() {
+                    self.ask(|| DialogAnswer::OpenDataset(rfd::FileDialog::new().pick_folder()));
+                }
+                if ui.button("Bundled demo").clicked() {
+                    self.load_scene(SceneSource::Demo);
+                }
+                ui.separator();
+                if ui.button("Export calibration…").clicked() {
+                    self.ask(|| {
+                        DialogAnswer::ExportCalibration(
+                            rfd::FileDialog::new().set_file_name("Calib_triscope.toml").save_file(),
+                        )
+                    });
+                }
+                if ui.button("Export trace…").clicked() {
+                    self.ask(|| {
+                        DialogAnswer::ExportTrace(rfd::FileDialog::new().set_file_name("trace.json").save_file())
+                    });
+                }
+                ui.separator();
+                if ui.button("Quit").clicked() {
+                    ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            });
+            ui.menu_button("View", |ui| {
+                for tab in Tab::ALL {
+                    if ui.selectable_label(self.view.tab == tab, tab.title()).clicked() {
+                        self.view.tab = tab;
+                    }
+                }
+            });
+            ui.separator();
+            ui.label(RichText::new(self.source.label()).weak());
+        });
+    }
+
+    pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Scene");
+        ui.label(self.source.label());
+        ui.horizontal(|ui| {
+            if ui.button("Demo").clicked() {
+                self.load_scene(SceneSource::Demo);
+            }
+            if ui.button("Open dataset…").clicked() {
+                self.ask(|| DialogAnswer::OpenDataset(rfd::FileDialog::new().pick_folder()));
+            }
+        });
+        egui::CollapsingHeader::new("Synthetic scene").show(ui, |ui| {
+            let o = &mut self.draft_source;
+            egui::ComboBox::from_label("Preset")
+                .selected_text(format!("{:?}", o.preset).to_lowercase())
+                .show_ui(ui, |ui| {
+                    for p in [Preset::H36m, Preset::Panoptic, Preset::Random] {
+                        ui.selectable_value(&mut o.preset, p, format!("{p:?}").to_lowercase());
+                    }
+                });
+            ui.add(egui::Slider::new(&mut o.noise.noise_px, 0.0..=20.0).text("noise px"));
+            ui.add(egui::Slider::new(&mut o.noise.outliers, 0.0..=0.5).text("outliers"));
+            ui.add(egui::Slider::new(&mut o.noise.missing, 0.0..=0.5).text("missing"));
+            ui.add(egui::DragValue::new(&mut o.seed).prefix("seed "));
+            if ui.button("Generate").clicked() {
+                let source = SceneSource::Synthetic(*o);
+                self.load_scene(source);
+            }
+        });
+        ui.separator();
+        ui.heading("Run");
+        let frames = self.scene.as_ref().map_or(1, |s| s.frames.len());
+        ui.horizontal(|ui| {
+            ui.label("Window");
+            for (label, w) in [
+                ("1 frame", WindowChoice::Frames(1)),
+                ("20", WindowChoice::Frames(20)),
+                ("all", WindowChoice::All),
+            ] {
+                ui.selectable_value(&mut self.settings.window, w, label);
+            }
+        });
+        ui.add(egui::Slider::new(&mut self.settings.first_frame, 0..=frames.saturating_sub(1)).text("first frame"));
+        ui.add(egui::DragValue::new(&mut self.settings.seed).prefix("seed "));
+        let pt = &mut self.settings.pt;
+        ui.add(
+            egui::Slider::new(&mut pt.samples, 16..=2048)
+                .logarithmic(true)
+                .text("samples"),
+        );
+        ui.add(egui::Slider::new(&mut pt.iterations, 1..=12).text("iterations"));
+        egui::ComboBox::from_label("Init")
+            .selected_text(format!("{:?}", pt.init).to_lowercase())
+            .show_ui(ui, |ui| {
+                for v in [Init::Search, Init::Mixture, Init::Uniform] {
+                    ui.selectable_value(&mut pt.init, v, format!("{v:?}").to_lowercase());
+                }
+            });
+        egui::ComboBox::from_label("Likelihood (pt)")
+            .selected_text(plots::kind_name(pt.likelihood.kind))
+            .show_ui(ui, |ui| {
+                for v in [
+                    LikelihoodKind::Product,
+                    LikelihoodKind::HeatmapPoints,
+                    LikelihoodKind::Points,
+                    LikelihoodKind::Paper,
+                ] {
+                    ui.selectable_value(&mut pt.likelihood.kind, v, plots::kind_name(v));
+                }
+            });
+        egui::ComboBox::from_label("Strategy")
+            .selected_text(format!("{:?}", pt.strategy).to_lowercase())
+            .show_ui(ui, |ui| {
+                for v in [Strategy::Is, Strategy::Elite] {
+                    ui.selectable_value(&mut pt.strategy, v, format!("{v:?}").to_lowercase());
+                }
+            });
+        egui::ComboBox::from_label("Proposal")
+            .selected_text(format!("{:?}", pt.proposal).to_lowercase())
+            .show_ui(ui, |ui| {
+                for v in [ProposalKind::Coupled, ProposalKind::Independent] {
+                    ui.selectable_value(&mut pt.proposal, v, format!("{v:?}").to_lowercase());
+                }
+            });
+        egui::ComboBox::from_label("Output")
+            .selected_text(format!("{:?}", pt.output).to_lowercase())
+            .show_ui(ui, |ui| {
+                for v in [Output::Map, Output::Mean] {
+                    ui.selectable_value(&mut pt.output, v, format!("{v:?}").to_lowercase());
+                }
+            });
+        ui.horizontal(|ui| {
+            let changed = self.analysis.as_ref().is_some_and(|a| a.settings != self.settings);
+            let run = ui.add_enabled(
+                self.scene.is_some(),
+                egui::Button::new(if changed { "Run *" } else { "Run" }),
+            );
+            if run.clicked() {
+                self.start_analysis();
+            }
+            if ui
+                .button("Evaluate clip")
+                .on_hover_text("every frame, every method, for the table")
+                .clicked()
+            {
+                self.config.evaluate_clip = true;
+                self.start_clip();
+            }
+        });
+        ui.separator();
+        ui.heading("Show");
+        let methods = self.scene.as_ref().map_or_else(Vec::new, |s| methods_for(s));
+        ui.horizontal_wrapped(|ui| {
+            for m in &methods {
+                let mut on = self.view.methods.contains(m);
+                let text = RichText::new(m.name()).color(style::method_color(*m));
+                if ui.checkbox(&mut on, text).changed() {
+                    if on {
+                        self.view.methods.push(*m);
+                    } else {
+                        self.view.methods.retain(|x| x != m);
+                    }
+                }
+            }
+        });
+        ui.checkbox(&mut self.view.show_hypotheses, "sampled hypotheses");
+        ui.checkbox(&mut self.view.show_voxels, "volume voxels (>= half max)");
+        ui.checkbox(&mut self.view.show_skeletons, "skeletons");
+        ui.checkbox(&mut self.view.residuals, "2D residuals");
+        ui.horizontal(|ui| {
+            ui.label("Trace of");
+            ui.selectable_value(&mut self.view.trace_method, Method::Pt, "pt");
+            ui.selectable_value(&mut self.view.trace_method, Method::PtPoints, "pt-points");
+        });
+        style::color_bar_ui(ui, style::viridis, "w/w_max 1e-4", "1");
+        ui.separator();
+        ui.heading("Selection");
+        match &self.view.selection {
+            None => {
+                ui.label(RichText::new("Click a camera, a sample or a joint.").weak());
+            }
+            Some(s) => {
+                let text = self.selection_text(s);
+                ui.label(RichText::new(text).monospace());
+            }
+        }
+    }
+
+    pub(super) fn selection_text(&self, selection: &Selection) -> String {
+        let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) else {
+            return String::new();
+        };
+        let truth = analysis.truth.as_ref();
+        match *selection {
+            Selection::Camera { method, camera } => {
+                let pose = match method {
+                    None => truth.map(|t| t[camera]),
+                    Some(m) => analysis
+                        .run(m)
+                        .and_then(|r| r.estimate.as_ref().ok())
+                        .map(|e| e.camera_from_cam0[camera]),
+                };
+                let Some(pose) = pose else { return String::new() };
+                let c = camera_center(&pose);
+                let mut text = format!(
+                    "{} of {}\ncentre ({:.3}, {:.3}, {:.3})\nrotation {:.2}° about ({:.2}, {:.2}, {:.2})",
+                    scene.cameras[camera].name,
+                    method.map_or("ground truth", |m| m.name()),
+                    c.x,
+                    c.y,
+                    c.z,
+                    pose.rotation.angle().to_degrees(),
+                    pose.rotation.axis().map_or(0.0, |a| a.x),
+                    pose.rotation.axis().map_or(0.0, |a| a.y),
+                    pose.rotation.axis().map_or(0.0, |a| a.z),
+                );
+                if let (Some(t), Some(_)) = (truth, method) {
+                    let e = camera_error(&pose, &t[camera]);
+                    text.push_str(&format!(
+                        "\nerror: rotation {:.2}°, translation direction {:.2}°",
+                        e.rot_err_deg, e.trans_dir_err_deg
+                    ));
+                }
+                text
+            }
+            Selection::Sample { iteration, sample } => {
+                let Some(s) = self
+                    .trace()
+                    .and_then(|t| t.iterations.get(iteration))
+                    .and_then(|i| i.samples.get(sample))
+                else {
+                    return String::new();
+                };
+                let mut text = format!(
+                    "sample {sample} of iteration {iteration}\nlog L {:.2}\nlog q {:.2}\nweight {:.3e}\nrefit weight {:.3e}",
+                    s.log_likelihood, s.log_proposal, s.weight, s.refit_weight
+                );
+                if let Some(t) = truth {
+                    for (k, (p, tp)) in s.poses.iter().zip(t).enumerate().skip(1) {
+                        let e = camera_error(p, tp);
+                        text.push_str(&format!(
+                            "\n{}: {:.2}° / {:.2}°",
+                            scene.cameras[k].name, e.rot_err_deg, e.trans_dir_err_deg
+                        ));
+                    }
+                }
+                text
+            }
+            Selection::Joint { method, joint } => {
+                let p = method
+                    .and_then(|m| analysis.run(m))
+                    .and_then(|r| r.estimate.as_ref().ok())
+                    .and_then(|e| e.joints.first().and_then(|s| s[joint]));
+                let Some(p) = p else { return String::new() };
+                let mut text = format!(
+                    "{} of {}\n({:.3}, {:.3}, {:.3})",
+                    JOINT_NAMES[joint],
+                    method.map_or("reference", |m| m.name()),
+                    p.x,
+                    p.y,
+                    p.z
+                );
+                if let Some(t) = analysis.truth_joints.first().and_then(|s| s[joint]) {
+                    text.push_str(&format!("\n{:.4} from the reference (normalised)", (p - t).norm()));
+                }
+                text
+            }
+            Selection::Detection { camera, joint } => detection_text(scene, analysis, camera, joint),
+        }
+    }
+
+    pub(super) fn timeline_ui(&mut self, ui: &mut egui::Ui) {
+        let n = self.iteration_count();
+        let current = self.iteration();
+        ui.horizontal(|ui| {
+            if ui.button("|< Initialisation").clicked() {
+                self.view.iteration = Some(0);
+            }
+            if ui.button("< Previous").clicked() {
+                self.step_iteration(-1);
+            }
+            let mut i = current;
+            if n > 0 && ui.add(egui::Slider::new(&mut i, 0..=n - 1).text("iteration")).changed() {
+                self.view.iteration = Some(i);
+            }
+            if ui.button("Next >").clicked() {
+                self.step_iteration(1);
+            }
+            let play_label = if self.view.playing { "Pause" } else { "Play" };
+            if ui.button(play_label).clicked() {
+                self.view.playing = !self.view.playing;
+                if self.view.playing && current + 1 >= n {
+                    self.view.iteration = Some(0);
+                }
+            }
+            if let Some(it) = self.trace().and_then(|t| t.iterations.get(current)) {
+                let phase = if current == 0 {
+                    "initialisation".to_string()
+                } else {
+                    format!("iteration {current}")
+                };
+                ui.label(format!(
+                    "{phase} of {}: {} samples, T = {:.2}, ESS {:.1}, best log L {:.1}",
+                    n.saturating_sub(1),
+                    it.samples.len(),
+                    it.temperature,
+                    it.ess,
+                    it.best_log_likelihood
+                ));
+            } else {
+                ui.label(format!("no trace for {}", self.view.trace_method.name()));
+            }
+        });
+        ui.horizontal(|ui| {
+            if ui.button("< Previous frame").clicked() {
+                self.step_frame(-1);
+            }
+            if ui.button("Next frame >").clicked() {
+                self.step_frame(1);
+            }
+            if let (Some(scene), Some(a)) = (&self.scene, &self.analysis) {
+                let numbers: Vec<i64> = scene.frames[a.frames.clone()].iter().map(|f| f.number).collect();
+                ui.label(match numbers.as_slice() {
+                    [one] => format!("frame {one} ({} of {})", a.frames.start + 1, scene.frames.len()),
+                    [first, .., last] => format!("frames {first}–{last} ({} frames)", numbers.len()),
+                    [] => String::new(),
+                });
+            }
+            ui.label(RichText::new("keys: Left/Right iteration, Shift+Left/Right frame").weak());
+            for job in [
+                self.scene_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.analysis_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.clip_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.landscape_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                ui.add(egui::ProgressBar::new(job.1).desired_width(160.0).text(job.0));
+            }
+        });
+        if self.view.playing {
+            let now = ui.input(|i| i.time);
+            if now - self.view.last_step > 0.6 {
+                self.view.last_step = now;
+                if current + 1 >= n {
+                    self.view.playing = false;
+                } else {
+                    self.step_iteration(1);
+                }
+            }
+            ui.ctx().request_repaint_after(Duration::from_millis(100));
+        }
+    }
+
+    pub(super) fn messages_ui(&mut self, ui: &mut egui::Ui) {
+        let mut dismiss = None;
+        for (i, e) in self.errors.iter().enumerate() {
+            ui.horizontal(|ui| {
+                ui.label(RichText::new(format!("Error: {e}")).color(Color32::LIGHT_RED));
+                if ui.small_button("Dismiss").clicked() {
+                    dismiss = Some(i);
+                }
+            });
+        }
+        if let Some(i) = dismiss {
+            self.errors.remove(i);
+        }
+        if !self.notices.is_empty() {
+            egui::CollapsingHeader::new(format!("{} notes", self.notices.len()))
+                .id_salt("notices")
+                .show(ui, |ui| {
+                    for n in &self.notices {
+                        ui.label(RichText::new(n).weak());
+                    }
+                    if ui.small_button("Clear").clicked() {
+                        self.notices.clear();
+                    }
+                });
+        }
+    }
+}
