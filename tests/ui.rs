@@ -43,6 +43,18 @@ fn loose() -> SnapshotOptions {
     SnapshotOptions::new().max_failed_pixels(OsThreshold::new(400))
 }
 
+/// Steps the app until its background jobs are done (at most 10 s), then lets it draw.
+fn settle(h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>) {
+    for _ in 0..2000 {
+        h.step();
+        if !h.state().busy() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    h.run_steps(2);
+}
+
 fn differing_pixels(a: &image::RgbaImage, b: &image::RgbaImage) -> usize {
     assert_eq!(a.dimensions(), b.dimensions());
     a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
@@ -129,14 +141,7 @@ fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
     };
     let missing = std::env::temp_dir().join("triscope-no-such-dataset");
     h.state_mut().open(SceneSource::Dataset(missing));
-    for _ in 0..500 {
-        h.step();
-        if !h.state().busy() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-    h.run_steps(2);
+    settle(&mut h);
     assert_eq!(h.state().errors().len(), 1, "{:?}", h.state().errors());
     h.get_by_label_contains("Error: could not open");
     // The demo's analysis is still there and still shown.
@@ -198,16 +203,6 @@ fn exports_round_trip() {
 fn the_controls_generate_a_synthetic_scene_and_run_a_window() {
     let Some(mut h) = harness(config(Tab::Table), SIZE) else {
         return;
-    };
-    let settle = |h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>| {
-        for _ in 0..2000 {
-            h.step();
-            if !h.state().busy() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(5));
-        }
-        h.run_steps(2);
     };
     h.get_by_label("Synthetic scene").click();
     h.run_steps(2);

@@ -23,13 +23,13 @@ use std::time::{Duration, Instant};
 use egui::Key;
 
 use crate::estimate::Method;
-use crate::eval::EvalReport;
+use crate::eval::{default_methods, EvalReport};
 use crate::scene::synthetic::{NoiseModel, SyntheticOptions};
 use crate::scene::Scene;
 use cameras_view::TextureCache;
 use model::{
-    analyse, analyse_steps, evaluate_clip, evaluate_clip_steps, landscape, methods_for, FrameAnalysis, Job, Landscape,
-    LandscapeRequest, Poll, RunSettings, SceneSource, WindowChoice,
+    analyse, analyse_steps, evaluate_clip, evaluate_clip_steps, landscape, settle, FrameAnalysis, Job, Landscape,
+    LandscapeRequest, RunSettings, SceneSource, WindowChoice,
 };
 use view3d::{Eye, Scene3d, Scene3dOptions};
 use volume_view::VolumeOptions;
@@ -161,7 +161,8 @@ pub struct TriscopeApp {
     notices: Vec<String>,
     gpu: bool,
     textures: TextureCache,
-    scene3d_cache: Option<(u64, Scene3dOptions, Scene3d)>,
+    scene3d_cache: Option<(u64, Scene3dOptions, Arc<Scene3d>)>,
+    embedding_cache: Option<((u64, Method, usize), Arc<plots::Embedding>)>,
     launched: Instant,
     first_result_after: Option<Duration>,
     ctx: egui::Context,
@@ -224,6 +225,7 @@ impl TriscopeApp {
             gpu,
             textures: TextureCache::default(),
             scene3d_cache: None,
+            embedding_cache: None,
             launched: Instant::now(),
             first_result_after: None,
             ctx: cc.egui_ctx.clone(),
@@ -335,28 +337,20 @@ impl TriscopeApp {
         }));
     }
 
-    /// Waits for every job (headless mode).
+    /// Waits for every job, and for those they start (headless mode).
     fn finish_jobs(&mut self) {
-        for _ in 0..4 {
-            if let Some(job) = self.scene_job.take() {
-                match job.wait() {
-                    Some((source, result)) => self.scene_loaded(source, result),
-                    None => self.errors.push("loading the scene failed unexpectedly".into()),
-                }
-            }
-            if let Some(job) = self.analysis_job.take() {
-                if let Some(a) = job.wait() {
-                    self.analysis_done(a);
-                }
-            }
-            if let Some(job) = self.clip_job.take() {
-                self.clip = job.wait();
-            }
-            if self.view.tab == Tab::Landscape && self.landscape.is_none() {
+        let mut landscape_started = false;
+        loop {
+            self.settle_jobs(true);
+            if self.view.tab == Tab::Landscape
+                && self.landscape.is_none()
+                && self.analysis.is_some()
+                && !landscape_started
+            {
+                landscape_started = true;
                 self.start_landscape();
-            }
-            if let Some(job) = self.landscape_job.take() {
-                self.landscape = job.wait();
+            } else if !self.busy() {
+                break;
             }
         }
     }
@@ -368,7 +362,7 @@ impl TriscopeApp {
                 for w in &scene.warnings {
                     self.notices.push(format!("{}: {w}", scene.name));
                 }
-                self.view.methods = methods_for(&scene);
+                self.view.methods = default_methods(&scene);
                 self.settings.first_frame = self.settings.first_frame.min(scene.frames.len().saturating_sub(1));
                 self.scene = Some(Arc::new(scene));
                 self.analysis = None;
@@ -408,75 +402,54 @@ impl TriscopeApp {
         }
     }
 
+    /// Takes what finished jobs answered (waiting for them when `block`), in the order they
+    /// start one another: scene, analysis, clip, landscape.
+    fn settle_jobs(&mut self, block: bool) {
+        if let Some((result, _)) = settle(&mut self.scene_job, block) {
+            match result {
+                Some((source, result)) => self.scene_loaded(source, result),
+                None => self.errors.push("loading the scene failed unexpectedly".into()),
+            }
+        }
+        if let Some((result, _)) = settle(&mut self.analysis_job, block) {
+            match result {
+                Some(analysis) => self.analysis_done(analysis),
+                None => self
+                    .errors
+                    .push("the analysis failed unexpectedly (a bug: please report it)".into()),
+            }
+        }
+        if let Some((result, started)) = settle(&mut self.clip_job, block) {
+            match result {
+                Some(report) => {
+                    if !block {
+                        eprintln!(
+                            "triscope: whole clip evaluated in {:.1} s",
+                            started.elapsed().as_secs_f64()
+                        );
+                    }
+                    self.clip = Some(report);
+                }
+                None => self.errors.push("the clip evaluation failed unexpectedly".into()),
+            }
+        }
+        if let Some((result, _)) = settle(&mut self.landscape_job, block) {
+            match result {
+                Some(landscape) => self.landscape = Some(landscape),
+                None => self.errors.push("the likelihood sweep failed unexpectedly".into()),
+            }
+        }
+    }
+
     fn poll_jobs(&mut self) {
-        if let Some(job) = &self.scene_job {
-            match job.poll() {
-                Poll::Running => {}
-                Poll::Done((source, result)) => {
-                    self.scene_job = None;
-                    self.scene_loaded(source, result);
-                }
-                Poll::Lost => {
-                    self.scene_job = None;
-                    self.errors.push("loading the scene failed unexpectedly".into());
-                }
-            }
-        }
-        if let Some(job) = &self.analysis_job {
-            match job.poll() {
-                Poll::Running => {}
-                Poll::Done(a) => {
-                    self.analysis_job = None;
-                    self.analysis_done(a);
-                }
-                Poll::Lost => {
-                    self.analysis_job = None;
-                    self.errors
-                        .push("the analysis failed unexpectedly (a bug: please report it)".into());
-                }
-            }
-        }
-        if let Some(job) = &self.clip_job {
-            match job.poll() {
-                Poll::Running => {}
-                Poll::Done(r) => {
-                    eprintln!(
-                        "triscope: whole clip evaluated in {:.1} s",
-                        job.started.elapsed().as_secs_f64()
-                    );
-                    self.clip_job = None;
-                    self.clip = Some(r);
-                }
-                Poll::Lost => {
-                    self.clip_job = None;
-                    self.errors.push("the clip evaluation failed unexpectedly".into());
-                }
-            }
-        }
-        if let Some(job) = &self.landscape_job {
-            match job.poll() {
-                Poll::Running => {}
-                Poll::Done(l) => {
-                    self.landscape_job = None;
-                    self.landscape = Some(l);
-                }
-                Poll::Lost => {
-                    self.landscape_job = None;
-                    self.errors.push("the likelihood sweep failed unexpectedly".into());
-                }
-            }
-        }
+        self.settle_jobs(false);
         if let Some(rx) = &self.dialogs {
             if let Ok(answer) = rx.try_recv() {
                 self.dialogs = None;
                 self.dialog_answered(answer);
             }
         }
-        let running = self.scene_job.is_some()
-            || self.analysis_job.is_some()
-            || self.clip_job.is_some()
-            || self.landscape_job.is_some();
-        if running {
+        if self.busy() {
             // Progress bars move; the finished job also wakes the UI.
             self.ctx.request_repaint_after(Duration::from_millis(200));
         }

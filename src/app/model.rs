@@ -15,7 +15,7 @@ use crate::analysis::{rotation_sweep, SweepCurve, SweepKind};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::estimate::probtri::PtOptions;
 use crate::estimate::{Estimate, Method};
-use crate::eval::{evaluate, evaluate_runs, run_count, EvalOptions, EvalReport, Window};
+use crate::eval::{default_methods, evaluate, evaluate_runs, run_count, EvalOptions, EvalReport, Window};
 use crate::geometry::Gauge;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::io::dataset::load_pose2sim;
@@ -94,11 +94,6 @@ impl RunSettings {
     }
 }
 
-/// The methods the app runs on a scene: all that it supports.
-pub fn methods_for(scene: &Scene) -> Vec<Method> {
-    crate::eval::default_methods(scene)
-}
-
 /// One method's answer on the analysed window.
 #[derive(Clone, Debug)]
 pub struct MethodRun {
@@ -138,7 +133,7 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
     let frames = settings.frame_range(scene.frames.len());
     let mut window_scene = scene.clone();
     window_scene.select_frames(frames.clone());
-    let methods = methods_for(scene);
+    let methods = default_methods(scene);
     let mut options = EvalOptions::new(methods.clone(), Window::All, settings.seed);
     options.pt = settings.pt;
     options.trace_window = Some(0);
@@ -188,12 +183,12 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
 
 /// Number of progress ticks [`analyse`] makes.
 pub fn analyse_steps(scene: &Scene) -> usize {
-    methods_for(scene).len()
+    default_methods(scene).len()
 }
 
 /// Every method on every frame of the clip (the paper's per-frame setting).
 pub fn evaluate_clip(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> EvalReport {
-    let mut options = EvalOptions::new(methods_for(scene), Window::Frames(1), settings.seed);
+    let mut options = EvalOptions::new(default_methods(scene), Window::Frames(1), settings.seed);
     options.pt = PtOptions {
         record_sample_volumes: false,
         ..settings.pt
@@ -202,7 +197,7 @@ pub fn evaluate_clip(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn()
 }
 
 pub fn evaluate_clip_steps(scene: &Scene) -> usize {
-    run_count(scene, &EvalOptions::new(methods_for(scene), Window::Frames(1), 0))
+    run_count(scene, &EvalOptions::new(default_methods(scene), Window::Frames(1), 0))
 }
 
 /// Which sweep the landscape view shows.
@@ -345,5 +340,23 @@ impl<T: Send + 'static> Job<T> {
 
     pub fn fraction(&self) -> f32 {
         (self.done.load(Ordering::Relaxed) as f32 / self.total as f32).min(1.0)
+    }
+}
+
+/// Takes a finished job out of `slot` (waiting for it when `block`): `None` while it runs or
+/// when there is none, else its answer (`None` if its worker died) and when it started.
+pub fn settle<T: Send + 'static>(slot: &mut Option<Job<T>>, block: bool) -> Option<(Option<T>, Instant)> {
+    let job = slot.take()?;
+    let started = job.started;
+    if block {
+        return Some((job.wait(), started));
+    }
+    match job.poll() {
+        Poll::Running => {
+            *slot = Some(job);
+            None
+        }
+        Poll::Done(v) => Some((Some(v), started)),
+        Poll::Lost => Some((None, started)),
     }
 }

@@ -1,5 +1,7 @@
 //! The app's pages (tabs): each turns the current analysis into a view.
 
+use std::sync::Arc;
+
 use egui::RichText;
 
 use super::cameras_view::{cameras_ui, CamerasOptions};
@@ -10,7 +12,8 @@ use crate::estimate::Method;
 use crate::scene::skeleton::JOINT_NAMES;
 
 impl TriscopeApp {
-    pub(super) fn scene3d(&mut self) -> Option<Scene3d> {
+    /// The 3D draw data, rebuilt only when the analysis or what is shown changes.
+    fn scene3d(&mut self) -> Option<Arc<Scene3d>> {
         let analysis = self.analysis.clone()?;
         let scene = self.scene.clone()?;
         let options = Scene3dOptions {
@@ -26,7 +29,7 @@ impl TriscopeApp {
                 return Some(s.clone());
             }
         }
-        let built = build_scene3d(&analysis, &scene.cameras, &options);
+        let built = Arc::new(build_scene3d(&analysis, &scene.cameras, &options));
         self.scene3d_cache = Some((self.analysis_key, options, built.clone()));
         Some(built)
     }
@@ -112,7 +115,17 @@ impl TriscopeApp {
             plots::convergence_ui(ui, trace, iteration, &names, false);
         });
         ui.label(format!("iteration {iteration}: weights (left) and samples on their two principal axes, coloured by log-likelihood (right)"));
-        plots::samples_ui(ui, trace, iteration);
+        // The PCA is an SVD over every sample: once per shown iteration, not per frame.
+        let key = (self.analysis_key, self.view.trace_method, iteration);
+        let embedding = match &self.embedding_cache {
+            Some((k, e)) if *k == key => e.clone(),
+            _ => {
+                let e = Arc::new(plots::embedding(trace, iteration));
+                self.embedding_cache = Some((key, e.clone()));
+                e
+            }
+        };
+        plots::samples_ui(ui, trace, iteration, &embedding);
     }
 
     pub(super) fn landscape_panel_ui(&mut self, ui: &mut egui::Ui) {
@@ -203,11 +216,13 @@ impl TriscopeApp {
             |ui| self.cameras_panel_ui(ui),
         );
         ui.scope_builder(egui::UiBuilder::new().max_rect(bottom_left), |ui| {
-            if let (Some(scene), Some(trace)) = (self.scene.clone(), self.trace().cloned()) {
-                let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
-                plots::convergence_ui(ui, &trace, self.iteration(), &names, true);
-            } else {
-                waiting_ui(ui);
+            let (scene, analysis) = (self.scene.clone(), self.analysis.clone());
+            match (scene, analysis.as_deref().and_then(|a| a.trace(self.view.trace_method))) {
+                (Some(scene), Some(trace)) => {
+                    let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
+                    plots::convergence_ui(ui, trace, self.iteration(), &names, true);
+                }
+                _ => waiting_ui(ui),
             }
         });
         ui.scope_builder(

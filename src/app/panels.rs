@@ -6,11 +6,12 @@ use egui::{Color32, RichText};
 
 use super::cameras_view::detection_text;
 use super::model::SceneSource;
-use super::model::{methods_for, WindowChoice};
+use super::model::WindowChoice;
 use super::{plots, style, DialogAnswer, Selection, Tab, TriscopeApp};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::estimate::probtri::{Init, Output, ProposalKind, Strategy};
 use crate::estimate::Method;
+use crate::eval::default_methods;
 use crate::geometry::camera_center;
 use crate::geometry::metrics::camera_error;
 use crate::scene::skeleton::JOINT_NAMES;
@@ -167,7 +168,7 @@ impl TriscopeApp {
         });
         ui.separator();
         ui.heading("Show");
-        let methods = self.scene.as_ref().map_or_else(Vec::new, |s| methods_for(s));
+        let methods = self.scene.as_ref().map_or_else(Vec::new, |s| default_methods(s));
         ui.horizontal_wrapped(|ui| {
             for m in &methods {
                 let mut on = self.view.methods.contains(m);

@@ -187,8 +187,22 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     });
 }
 
-/// The weight histogram and the PCA embedding of the chosen iteration's samples.
-pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize) {
+/// 2D coordinates of an iteration's samples (same order) and the variance share of each axis.
+pub type Embedding = (Vec<[f64; 2]>, [f64; 2]);
+
+/// The weighted PCA of an iteration's samples about its posterior mean
+/// ([`embed_samples`]); empty for an iteration the trace lacks.
+pub fn embedding(trace: &Trace, iteration: usize) -> Embedding {
+    let Some(it) = trace.iterations.get(iteration) else {
+        return (Vec::new(), [0.0, 0.0]);
+    };
+    let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
+    embed_samples(&samples, &it.posterior_mean)
+}
+
+/// The weight histogram and the embedding (from [`embedding`]) of the chosen iteration's
+/// samples.
+pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &Embedding) {
     let height = (ui.available_height() - 30.0).clamp(120.0, 320.0);
     ui.columns(2, |columns| {
         let bars: Vec<Bar> = weight_histogram(trace, iteration, 32)
@@ -203,16 +217,14 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize) {
             .show(&mut columns[0], |p| {
                 p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE))
             });
-        embedding_ui(&mut columns[1], trace, iteration, height);
+        embedding_ui(&mut columns[1], trace, iteration, embedding, height);
     });
 }
 
-fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, height: f32) {
+fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, (coords, share): &Embedding, height: f32) {
     let Some(it) = trace.iterations.get(iteration) else {
         return;
     };
-    let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
-    let (coords, share) = embed_samples(&samples, &it.posterior_mean);
     let finite: Vec<f64> = it
         .samples
         .iter()
@@ -225,7 +237,7 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, height: f32)
     // One series per colour bin: egui_plot colours a series, not a point.
     const BINS: usize = 12;
     let mut binned: Vec<Vec<[f64; 2]>> = vec![Vec::new(); BINS + 1];
-    for (s, c) in it.samples.iter().zip(&coords) {
+    for (s, c) in it.samples.iter().zip(coords.iter()) {
         let bin = if s.log_likelihood.is_finite() && hi > lo {
             (((s.log_likelihood - lo) / (hi - lo)) * (BINS - 1) as f64).round() as usize + 1
         } else if s.log_likelihood.is_finite() {

@@ -51,6 +51,8 @@ struct ViewBuffers {
     vertices: wgpu::Buffer,
     capacity: u64,
     count: u32,
+    /// What `vertices` holds: a frame that only moves the eye uploads nothing.
+    uploaded: Option<Arc<Vec<LineVertex>>>,
 }
 
 /// GPU state shared by every 3D view, kept in egui's callback resources.
@@ -168,17 +170,21 @@ impl CallbackTrait for LinesCallback {
                 vertices: vertex_buffer(device, needed),
                 capacity: needed,
                 count: 0,
+                uploaded: None,
             }
         });
         if view.capacity < needed {
             let capacity = needed.next_power_of_two();
             view.vertices = vertex_buffer(device, capacity);
             view.capacity = capacity;
+            view.uploaded = None;
         }
         queue.write_buffer(&view.uniform, 0, bytemuck::cast_slice(&self.clip_from_world));
-        if !self.vertices.is_empty() {
+        let current = view.uploaded.as_ref().is_some_and(|u| Arc::ptr_eq(u, &self.vertices));
+        if !current && !self.vertices.is_empty() {
             queue.write_buffer(&view.vertices, 0, bytemuck::cast_slice(self.vertices.as_slice()));
         }
+        view.uploaded = Some(self.vertices.clone());
         view.count = self.vertices.len() as u32;
         Vec::new()
     }
