@@ -46,8 +46,9 @@ pub fn time_pt(scene: &Scene, frames: std::ops::Range<usize>, options: &PtOption
     median(&times)
 }
 
-/// Runs the benchmark and returns its report as text.
-pub fn run(repeats: usize) -> String {
+/// Runs the benchmark and returns its report as text; `headline` stops after the one-frame and
+/// whole-clip timings.
+pub fn run(repeats: usize, headline: bool) -> String {
     let mut out = String::new();
     let threads = rayon::current_num_threads();
     out += &format!(
@@ -57,7 +58,8 @@ pub fn run(repeats: usize) -> String {
     let pt = PtOptions::default();
     let points = pt.with_point_likelihood();
     out += &format!(
-        "one frame, K = 4, M = 256 × 4 iterations, cube 5³:  pt {:.1} ms   pt-points {:.1} ms\n",
+        "one frame, K = 4, M = 256 × 4 iterations, cube {}³:  pt {:.1} ms   pt-points {:.1} ms\n",
+        pt.likelihood.cube_points,
         1e3 * time_pt(&four, 0..1, &pt, repeats),
         1e3 * time_pt(&four, 0..1, &points, repeats)
     );
@@ -66,6 +68,9 @@ pub fn run(repeats: usize) -> String {
         time_pt(&four, 0..100, &pt, repeats.min(3)),
         time_pt(&four, 0..100, &points, repeats.min(3))
     );
+    if headline {
+        return out;
+    }
     out += "one frame, pt (ms) against M (samples per iteration):\n";
     for m in [64, 128, 256, 512, 1024] {
         out += &format!(

@@ -7,7 +7,8 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use triscope::estimate::bundle::Robust;
-use triscope::estimate::probtri::likelihood::LikelihoodKind;
+use triscope::estimate::probtri::likelihood::{LikelihoodKind, LikelihoodOptions};
+use triscope::estimate::probtri::search::SearchOptions;
 use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
 use triscope::estimate::{BaselineOptions, Method};
 use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
@@ -72,6 +73,9 @@ enum Command {
         /// Runs per measurement.
         #[arg(long, default_value_t = 9)]
         repeats: usize,
+        /// Only the one-frame and whole-clip timings, not how they scale.
+        #[arg(long)]
+        headline: bool,
     },
 }
 
@@ -251,6 +255,12 @@ struct EvalArgs {
     /// PT: likelihood of `pt` (`pt-points` always uses `points`).
     #[arg(long, value_enum, default_value_t = LikelihoodKind::Product)]
     likelihood: LikelihoodKind,
+    /// PT: points per side of the product likelihood's cube around each joint (n of n³).
+    #[arg(long, default_value_t = LikelihoodOptions::default().cube_points)]
+    cube_points: usize,
+    /// PT (`--init search`): placements drawn per camera by the person search.
+    #[arg(long, default_value_t = SearchOptions::default().per_camera)]
+    search_draws: usize,
     /// PT: answer with the posterior mean or the most likely hypothesis.
     #[arg(long, value_enum, default_value_t = Output::Map)]
     output: Output,
@@ -384,6 +394,12 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             args.samples, args.iterations
         ));
     }
+    if args.cube_points < 1 || args.search_draws < 16 {
+        return Err(format!(
+            "--cube-points must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
+            args.cube_points, args.search_draws
+        ));
+    }
     let mut pt = PtOptions {
         samples: args.samples,
         iterations: args.iterations,
@@ -393,9 +409,14 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         output: args.output,
         record_all_volumes: args.record_volumes,
         record_sample_volumes: args.record_volumes,
+        search: SearchOptions {
+            per_camera: args.search_draws,
+            ..Default::default()
+        },
         ..Default::default()
     };
     pt.likelihood.kind = args.likelihood;
+    pt.likelihood.cube_points = args.cube_points;
     let options = EvalOptions {
         methods,
         window: args.window,
@@ -554,8 +575,8 @@ fn main() -> ExitCode {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Info(args)) => info(args),
         Some(Command::Calibrate(args)) => calibrate(args),
-        Some(Command::Bench { repeats }) => {
-            print!("{}", triscope::bench::run(repeats.max(1)));
+        Some(Command::Bench { repeats, headline }) => {
+            print!("{}", triscope::bench::run(repeats.max(1), headline));
             Ok(())
         }
         #[cfg(feature = "gui")]

@@ -3,7 +3,9 @@
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use triscope::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use triscope::estimate::probtri::likelihood::{
+    log_likelihood, log_likelihood_above, Evidence, LikelihoodKind, LikelihoodOptions,
+};
 use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
 use triscope::estimate::EstimateError;
 use triscope::geometry::metrics::worst_rotation_deg;
@@ -62,6 +64,49 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
             previous = ll;
         }
     }
+}
+
+#[test]
+fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact() {
+    // The person search keeps its best candidates by scoring the rest against a floor: exact
+    // only if a stopped evaluation is always below the floor and an unstopped one unchanged.
+    let scene = generate(&SyntheticOptions {
+        frames: 3,
+        seed: 11,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.1,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let poses = scene.camera_from_world.clone().unwrap();
+    let gauge = Gauge::from_poses(&poses).unwrap();
+    let truth: Vec<Isometry3<f64>> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let mut options = LikelihoodOptions::default();
+    options.kind = LikelihoodKind::Points;
+    let evidence = Evidence::new(&scene.frames, &scene.cameras, &options, None);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut stopped, mut kept) = (0, 0);
+    for _ in 0..300 {
+        let k = rng.random_range(1..truth.len());
+        let axis = Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5);
+        let y = rotated(&truth, k, axis, rng.random_range(0.0..40.0));
+        let full = log_likelihood(&evidence, &y, &options);
+        assert!(full <= 0.0, "point terms are ≤ 0: {full}");
+        let floor = full + rng.random_range(-30.0..30.0);
+        let bounded = log_likelihood_above(&evidence, &y, &options, floor);
+        if bounded == f64::NEG_INFINITY {
+            assert!(full < floor, "stopped at floor {floor} although the value is {full}");
+            stopped += 1;
+        } else {
+            assert_eq!(bounded.to_bits(), full.to_bits(), "floor {floor}");
+            kept += 1;
+        }
+    }
+    // Both branches were exercised.
+    assert!(stopped > 50 && kept > 50, "{stopped} stopped, {kept} kept");
 }
 
 #[test]

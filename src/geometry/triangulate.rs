@@ -22,7 +22,7 @@
 //! - The inhomogeneous form cannot represent points at infinity; for a person in front of the
 //!   cameras that is no loss.
 
-use nalgebra::{Isometry3, Matrix3, Matrix3x4, Point3, Vector2, Vector3, Vector4};
+use nalgebra::{Isometry3, Matrix3x4, Point3, Vector2};
 
 /// One view of one point: the camera's pose, the normalised observation and its weight.
 #[derive(Clone, Copy, Debug)]
@@ -75,56 +75,93 @@ pub fn projection_matrix(camera_from_world: &Isometry3<f64>) -> Matrix3x4<f64> {
     camera_from_world.to_homogeneous().fixed_view::<3, 4>(0, 0).into_owned()
 }
 
-fn solve_rays(rays: &[Ray], weights: &[f64]) -> Option<Point3<f64>> {
-    let mut a = Matrix3::<f64>::zeros();
-    let mut b = Vector3::<f64>::zeros();
+/// The two DLT rows `x p₃ − p₁` and `y p₃ − p₂` of a ray, before weighting: computed once per
+/// ray, reused by every re-weighting pass.
+fn dlt_rows(ray: &Ray) -> [[f64; 4]; 2] {
+    let p = &ray.projection;
+    [(0, ray.normalized.x), (1, ray.normalized.y)]
+        .map(|(row, coordinate)| std::array::from_fn(|c| coordinate * p[(2, c)] - p[(row, c)]))
+}
+
+/// Weighted least squares on the rows: the 3×3 normal equations, accumulated as their upper
+/// triangle (they are symmetric) and solved by the adjugate.
+fn solve_rows(rows: &[[[f64; 4]; 2]], weights: &[f64]) -> Option<Point3<f64>> {
+    let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut b0, mut b1, mut b2) = (0.0, 0.0, 0.0);
     let mut used = 0;
-    for (ray, &w) in rays.iter().zip(weights) {
+    for (pair, &w) in rows.iter().zip(weights) {
         if w <= 0.0 {
             continue;
         }
         used += 1;
-        let p = &ray.projection;
-        for (row, coordinate) in [(0, ray.normalized.x), (1, ray.normalized.y)] {
-            let r = Vector4::new(
-                coordinate * p[(2, 0)] - p[(row, 0)],
-                coordinate * p[(2, 1)] - p[(row, 1)],
-                coordinate * p[(2, 2)] - p[(row, 2)],
-                coordinate * p[(2, 3)] - p[(row, 3)],
-            ) * w;
-            let r3 = r.xyz();
-            a += r3 * r3.transpose();
-            b -= r3 * r[3];
+        for row in pair {
+            let (r0, r1, r2, r3) = (row[0] * w, row[1] * w, row[2] * w, row[3] * w);
+            a00 += r0 * r0;
+            a01 += r0 * r1;
+            a02 += r0 * r2;
+            a11 += r1 * r1;
+            a12 += r1 * r2;
+            a22 += r2 * r2;
+            b0 -= r0 * r3;
+            b1 -= r1 * r3;
+            b2 -= r2 * r3;
         }
     }
     if used < 2 {
         return None;
     }
-    let scale = a.trace();
-    let det = a.determinant();
+    let scale = a00 + a11 + a22;
+    // Cofactors; the determinant expands along the first row.
+    let c00 = a11 * a22 - a12 * a12;
+    let c01 = a02 * a12 - a01 * a22;
+    let c02 = a01 * a12 - a02 * a11;
+    let det = a00 * c00 - a01 * (a01 * a22 - a02 * a12) + a02 * c02;
     if scale.is_nan() || scale <= 0.0 || det <= 1e-15 * scale * scale * scale {
         return None;
     }
-    // A is symmetric positive definite here: the adjugate solve of a 3×3 system is exact and
-    // several times cheaper than a general factorisation in this hot path.
-    let (m00, m01, m02, m11, m12, m22) = (a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]);
-    let c00 = m11 * m22 - m12 * m12;
-    let c01 = m02 * m12 - m01 * m22;
-    let c02 = m01 * m12 - m02 * m11;
-    let c11 = m00 * m22 - m02 * m02;
-    let c12 = m01 * m02 - m00 * m12;
-    let c22 = m00 * m11 - m01 * m01;
+    let c11 = a00 * a22 - a02 * a02;
+    let c12 = a01 * a02 - a00 * a12;
+    let c22 = a00 * a11 - a01 * a01;
     let point = Point3::new(
-        (c00 * b.x + c01 * b.y + c02 * b.z) / det,
-        (c01 * b.x + c11 * b.y + c12 * b.z) / det,
-        (c02 * b.x + c12 * b.y + c22 * b.z) / det,
+        (c00 * b0 + c01 * b1 + c02 * b2) / det,
+        (c01 * b0 + c11 * b1 + c12 * b2) / det,
+        (c02 * b0 + c12 * b1 + c22 * b2) / det,
     );
     point.coords.iter().all(|v| v.is_finite()).then_some(point)
 }
 
+/// Rays per point handled without a heap allocation (more cameras take the allocating path).
+const INLINE_RAYS: usize = 16;
+
 pub fn triangulate_rays_robust(rays: &[Ray], cauchy_scale: f64, passes: usize) -> Option<TriangulatedPoint> {
-    let mut weights: Vec<f64> = rays.iter().map(|r| r.weight).collect();
-    let mut point = solve_rays(rays, &weights)?;
+    if rays.len() > INLINE_RAYS {
+        let mut rows = vec![[[0.0; 4]; 2]; rays.len()];
+        let mut weights = vec![0.0; rays.len()];
+        return robust_with(rays, cauchy_scale, passes, &mut rows, &mut weights);
+    }
+    let mut rows = [[[0.0; 4]; 2]; INLINE_RAYS];
+    let mut weights = [0.0; INLINE_RAYS];
+    robust_with(
+        rays,
+        cauchy_scale,
+        passes,
+        &mut rows[..rays.len()],
+        &mut weights[..rays.len()],
+    )
+}
+
+fn robust_with(
+    rays: &[Ray],
+    cauchy_scale: f64,
+    passes: usize,
+    rows: &mut [[[f64; 4]; 2]],
+    weights: &mut [f64],
+) -> Option<TriangulatedPoint> {
+    for ((row, w), ray) in rows.iter_mut().zip(weights.iter_mut()).zip(rays) {
+        *row = dlt_rows(ray);
+        *w = ray.weight;
+    }
+    let mut point = solve_rows(rows, weights)?;
     let c2 = cauchy_scale * cauchy_scale;
     for _ in 0..passes {
         for (w, ray) in weights.iter_mut().zip(rays) {
@@ -136,7 +173,7 @@ pub fn triangulate_rays_robust(rays: &[Ray], cauchy_scale: f64, passes: usize) -
                 ray.weight / (1.0 + e2 / c2)
             };
         }
-        match solve_rays(rays, &weights) {
+        match solve_rows(rows, weights) {
             Some(next) => point = next,
             None => break,
         }

@@ -42,8 +42,10 @@ pub enum LikelihoodKind {
 pub struct LikelihoodOptions {
     pub kind: LikelihoodKind,
     pub epsilon: f64,
-    /// Cube side in points (n of n³). 5³ measured as good as 6³ on the bundled demo (every 5th frame:
-    /// worst-camera median 7.09° against 7.07°, the same over all frames) at 58% of the cost.
+    /// Cube side in points (n of n³). 5³ costs 58% of 6³ and measured as good on every 5th
+    /// frame of the bundled demo (worst-camera median 7.09° against 7.07°), but over all 100
+    /// frames worse: 7.77° and 27 failures against 7.44° and 25 (`triscope eval --methods pt
+    /// --cube-points 5`, and 6).
     pub cube_points: usize,
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
     /// (single frames: every 5th of 100; all frames for the clip) 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
@@ -202,24 +204,33 @@ fn triangulate_frame_with(
     robust_scale: f64,
 ) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
     let mut rays: Vec<Ray> = Vec::with_capacity(projections.len());
-    std::array::from_fn(|j| {
-        rays.clear();
-        rays.extend(
-            frame
-                .observations
-                .iter()
-                .zip(projections)
-                .filter_map(|(obs, projection)| {
-                    obs[j].map(|(n, c)| Ray {
-                        projection: *projection,
-                        normalized: n,
-                        weight: c,
-                    })
-                }),
-        );
-        let t = triangulate_rays_robust(&rays, robust_scale, 3)?;
-        Some((t.point, t.min_depth > 0.0))
-    })
+    std::array::from_fn(|j| triangulate_joint(frame, projections, j, robust_scale, &mut rays))
+}
+
+/// Robust triangulation of joint `j` (`rays` is scratch space, reused across joints).
+fn triangulate_joint(
+    frame: &FrameEvidence,
+    projections: &[Matrix3x4<f64>],
+    j: usize,
+    robust_scale: f64,
+    rays: &mut Vec<Ray>,
+) -> Option<(Point3<f64>, bool)> {
+    rays.clear();
+    rays.extend(
+        frame
+            .observations
+            .iter()
+            .zip(projections)
+            .filter_map(|(obs, projection)| {
+                obs[j].map(|(n, c)| Ray {
+                    projection: *projection,
+                    normalized: n,
+                    weight: c,
+                })
+            }),
+    );
+    let t = triangulate_rays_robust(rays, robust_scale, 3)?;
+    Some((t.point, t.min_depth > 0.0))
 }
 
 /// Fraction of triangulated joints that must be in front of their cameras.
@@ -403,8 +414,77 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
 
 /// Log-likelihood of a hypothesis (`poses[0]` is camera 0 = identity); `−∞` if masked.
 pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &LikelihoodOptions) -> f64 {
+    log_likelihood_above(evidence, poses, options, f64::NEG_INFINITY)
+}
+
+/// [`log_likelihood`], or `−∞` as soon as it is known to be below `floor`. Only the point
+/// likelihood stops early: its terms are all ≤ 0, so its running sum only falls, and a search
+/// that keeps the best few hypotheses can drop the rest after a few joints. (Heatmap terms
+/// are ≤ 0 only for maps that peak at 1, which a user's maps need not do.) The value returned
+/// when not stopped is bit-identical to [`log_likelihood`]'s.
+pub fn log_likelihood_above(
+    evidence: &Evidence,
+    poses: &[Isometry3<f64>],
+    options: &LikelihoodOptions,
+    floor: f64,
+) -> f64 {
+    match options.kind {
+        LikelihoodKind::Points => point_log_likelihood(evidence, poses, floor),
+        _ => heatmap_log_likelihood(evidence, poses, options),
+    }
+}
+
+/// The floor of a joint behind a camera, per view that sees it (the error of a point at 100×
+/// the Cauchy scale).
+fn behind_camera_point_term() -> f64 {
+    -(1.0 + 1e4f64).ln()
+}
+
+/// `−Σⱼ Σₖ cₖⱼ log(1 + ‖proj(Xⱼ, yₖ) − xₖⱼ‖² / s²)`, joint by joint, stopping below `floor`.
+fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
+    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
+    let s2 = evidence.robust_scale * evidence.robust_scale;
+    let mut rays: Vec<Ray> = Vec::with_capacity(projections.len());
+    let mut total = 0.0;
+    for frame in &evidence.frames {
+        let (mut triangulated, mut in_front) = (0usize, 0usize);
+        for j in 0..JOINT_COUNT {
+            let Some((point, front)) = triangulate_joint(frame, &projections, j, evidence.robust_scale, &mut rays)
+            else {
+                continue;
+            };
+            triangulated += 1;
+            let observing = (0..evidence.cameras).filter_map(|k| frame.observations[k][j].map(|o| (k, o)));
+            if !front {
+                total += observing.count() as f64 * behind_camera_point_term();
+            } else {
+                in_front += 1;
+                for (k, (n, c)) in observing {
+                    let p = poses[k] * point;
+                    let e2 = if p.z > 0.0 {
+                        (Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared()
+                    } else {
+                        1e4 * s2
+                    };
+                    total -= c * (1.0 + e2 / s2).ln();
+                }
+            }
+            if total < floor {
+                return f64::NEG_INFINITY;
+            }
+        }
+        if triangulated > 0 && (in_front as f64) < MIN_IN_FRONT * triangulated as f64 {
+            return f64::NEG_INFINITY;
+        }
+    }
+    total
+}
+
+/// The heatmap likelihoods: every joint of a frame triangulated first (the cube's side follows
+/// the body height), then the terms.
+fn heatmap_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &LikelihoodOptions) -> f64 {
     let eps = options.epsilon as f32;
-    let log_eps = (options.epsilon).ln();
+    let log_eps = options.epsilon.ln();
     let views_f32: Vec<ViewF32> = poses.iter().map(ViewF32::new).collect();
     let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
     let mut total = 0.0;
@@ -423,72 +503,50 @@ pub fn log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &L
             _ => 0.0,
         };
         for (j, joint) in joints.iter().enumerate() {
-            let observing: Vec<usize> = (0..evidence.cameras)
-                .filter(|&k| frame.observations[k][j].is_some())
-                .collect();
             let Some((point, front)) = joint else { continue };
+            let observing = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some());
             if !front {
                 // A joint behind a camera: the floor in every view that sees it.
-                total += match options.kind {
-                    LikelihoodKind::Points => -(observing.len() as f64) * (1.0 + 1e4f64).ln(),
-                    LikelihoodKind::Paper => 0.0,
-                    _ => observing.len() as f64 * log_eps,
-                };
+                if options.kind != LikelihoodKind::Paper {
+                    total += observing.count() as f64 * log_eps;
+                }
                 continue;
             }
-            match options.kind {
-                LikelihoodKind::Points => {
-                    let s2 = evidence.robust_scale * evidence.robust_scale;
-                    for &k in &observing {
-                        let (n, c) = frame.observations[k][j].expect("observing views have the joint");
-                        let p = poses[k] * point;
-                        let e2 = if p.z > 0.0 {
-                            (Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared()
-                        } else {
-                            1e4 * s2
-                        };
-                        total -= c * (1.0 + e2 / s2).ln();
-                    }
-                }
-                LikelihoodKind::HeatmapPoints => {
-                    for &k in &observing {
-                        let Some(maps) = &frame.heatmaps[k] else { continue };
-                        let p = poses[k] * point;
-                        let v = if p.z > 0.0 {
-                            maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
-                        } else {
-                            0.0
-                        };
-                        total += (eps + (1.0 - eps) * v).ln() as f64;
-                    }
-                }
-                LikelihoodKind::Product | LikelihoodKind::Paper => {
-                    let side = options.cube_fraction * height.max(1e-6);
-                    let n = options.cube_points.max(1);
-                    let cube = cube_views(
-                        observing
-                            .iter()
-                            .filter_map(|&k| frame.heatmaps[k].as_ref().map(|m| (&views_f32[k], m))),
-                        j,
-                        *point,
-                        side,
-                        n,
-                    );
-                    if cube.is_empty() {
-                        continue;
-                    }
-                    if options.kind == LikelihoodKind::Product {
-                        total += cube_product(&cube, n, eps).max(1e-300).ln();
+            if options.kind == LikelihoodKind::HeatmapPoints {
+                for k in observing {
+                    let Some(maps) = &frame.heatmaps[k] else { continue };
+                    let p = poses[k] * point;
+                    let v = if p.z > 0.0 {
+                        maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
                     } else {
-                        let mut f = vec![0f64; cube.len()];
-                        for_each_cube_point(&cube, n, |values| {
-                            let x3d = values.iter().sum::<f32>() / values.len() as f32;
-                            for (fk, &v) in f.iter_mut().zip(values) {
-                                *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;
-                            }
-                        });
-                        total -= f.iter().map(|v| v.abs()).sum::<f64>();
-                    }
+                        0.0
+                    };
+                    total += (eps + (1.0 - eps) * v).ln() as f64;
+                }
+            } else {
+                let side = options.cube_fraction * height.max(1e-6);
+                let n = options.cube_points.max(1);
+                let cube = cube_views(
+                    observing.filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&views_f32[k], m))),
+                    j,
+                    *point,
+                    side,
+                    n,
+                );
+                if cube.is_empty() {
+                    continue;
+                }
+                if options.kind == LikelihoodKind::Product {
+                    total += cube_product(&cube, n, eps).max(1e-300).ln();
+                } else {
+                    let mut f = vec![0f64; cube.len()];
+                    for_each_cube_point(&cube, n, |values| {
+                        let x3d = values.iter().sum::<f32>() / values.len() as f32;
+                        for (fk, &v) in f.iter_mut().zip(values) {
+                            *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;
+                        }
+                    });
+                    total -= f.iter().map(|v| v.abs()).sum::<f64>();
                 }
             }
         }

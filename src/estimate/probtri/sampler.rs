@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use super::likelihood::{log_likelihood, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions};
 use super::proposal::{posterior_mean, Coupled, Hypothesis, Proposal, ACG_FLOOR, TRANSLATION_FLOOR};
+use super::search::SearchOptions;
 use crate::estimate::baselines::{ransac8, triangulate_frames, BaselineOptions};
 use crate::estimate::bundle::{bundle_adjust, BundleOptions};
 use crate::estimate::{Estimate, EstimateError};
@@ -108,6 +109,8 @@ pub struct PtOptions {
     pub record_all_volumes: bool,
     /// Also record the volume of each iteration's best sample (first frame).
     pub record_sample_volumes: bool,
+    /// The person search of `Init::Search`.
+    pub search: SearchOptions,
 }
 
 impl Default for PtOptions {
@@ -130,6 +133,7 @@ impl Default for PtOptions {
             likelihood_frames: 100,
             record_all_volumes: false,
             record_sample_volumes: false,
+            search: SearchOptions::default(),
         }
     }
 }
@@ -288,8 +292,7 @@ pub fn run_pt_from(
             (Some(s), Some("local component centred on a given start".to_string()))
         }
         (Init::Search, None) => {
-            let mut candidates =
-                super::search::person_search(frames, cameras, &super::search::SearchOptions::default(), 6, rng);
+            let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
             if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
                 candidates.push(e.camera_from_cam0);
             }

@@ -21,12 +21,13 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::Rng;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
-use super::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use super::likelihood::{log_likelihood, log_likelihood_above, Evidence, LikelihoodKind, LikelihoodOptions};
 use super::proposal::Hypothesis;
 use crate::scene::Frame;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SearchOptions {
     /// Candidates drawn per camera.
     pub per_camera: usize,
@@ -45,6 +46,9 @@ impl Default for SearchOptions {
         }
     }
 }
+
+/// Draws scored between two updates of the search's floor.
+const SEARCH_CHUNK: usize = 128;
 
 /// Image centroid ray and body-axis direction (both in the camera's frame) of a view.
 fn person_in_view(frames: &[&Frame], k: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
@@ -168,8 +172,10 @@ pub fn person_search(
     let full = Evidence::new(&owned, cameras, &likelihood, None);
     // Per camera: (tilt, azimuth, elevation, distance) candidates, drawn sequentially.
     let mut kept: Vec<Vec<(f64, f64, Isometry3<f64>)>> = Vec::new();
+    // (tilt, azimuth, elevation, distance)
+    type Placement = (f64, f64, f64, f64);
     for k in 1..k_count {
-        let draws: Vec<(f64, f64, f64, f64)> = (0..options.per_camera)
+        let draws: Vec<Placement> = (0..options.per_camera)
             .map(|_| {
                 (
                     rng.random_range(-0.7..0.7),
@@ -179,30 +185,41 @@ pub fn person_search(
                 )
             })
             .collect();
-        // (tilt, azimuth, elevation, distance)
-        type Placement = (f64, f64, f64, f64);
-        let score = |draws: &[Placement]| -> Vec<(f64, Placement, Isometry3<f64>)> {
-            draws
-                .par_iter()
-                .map(|&(tilt, azimuth, elevation, distance)| {
-                    let g = geometry(&views[0].0, &views[0].1, tilt);
-                    let pose = place(&g, &views[k], azimuth, elevation, distance);
-                    // The pair evidence holds views 0 and k only: the other poses do not matter.
-                    let mut y = vec![Isometry3::identity(); k_count];
-                    y[k] = pose;
-                    (
-                        log_likelihood(&pair_evidence[k - 1], &y, &likelihood),
-                        (tilt, azimuth, elevation, distance),
-                        pose,
-                    )
-                })
-                .collect()
+        // Scores every draw and keeps the best `keep`, in chunks of fixed size: the `keep`-th
+        // best score so far is a floor below which a draw cannot be kept, so its likelihood may
+        // stop early. The chunks do not depend on the thread count, nor does the result, which
+        // equals scoring every draw in full.
+        let keep_best = |kept: &mut Vec<(f64, Placement, Isometry3<f64>)>, draws: &[Placement]| {
+            for chunk in draws.chunks(SEARCH_CHUNK) {
+                let floor = if kept.len() >= options.keep {
+                    kept[options.keep - 1].0
+                } else {
+                    f64::NEG_INFINITY
+                };
+                let scored: Vec<(f64, Placement, Isometry3<f64>)> = chunk
+                    .par_iter()
+                    .map(|&(tilt, azimuth, elevation, distance)| {
+                        let g = geometry(&views[0].0, &views[0].1, tilt);
+                        let pose = place(&g, &views[k], azimuth, elevation, distance);
+                        // The pair evidence holds views 0 and k only: the other poses do not matter.
+                        let mut y = vec![Isometry3::identity(); k_count];
+                        y[k] = pose;
+                        (
+                            log_likelihood_above(&pair_evidence[k - 1], &y, &likelihood, floor),
+                            (tilt, azimuth, elevation, distance),
+                            pose,
+                        )
+                    })
+                    .collect();
+                kept.extend(scored.into_iter().filter(|s| s.0.total_cmp(&floor).is_ge()));
+                kept.sort_by(|a, b| b.0.total_cmp(&a.0));
+                kept.truncate(options.keep);
+            }
         };
-        let mut scored = score(&draws);
-        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-        scored.truncate(options.keep);
+        let mut scored = Vec::new();
+        keep_best(&mut scored, &draws);
         // Second stage: a finer search around each survivor.
-        let fine: Vec<(f64, f64, f64, f64)> = scored
+        let fine: Vec<Placement> = scored
             .iter()
             .flat_map(|(_, p, _)| {
                 (0..options.per_camera / (2 * options.keep.max(1)))
@@ -217,9 +234,7 @@ pub fn person_search(
                     .collect::<Vec<_>>()
             })
             .collect();
-        scored.extend(score(&fine));
-        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-        scored.truncate(options.keep);
+        keep_best(&mut scored, &fine);
         kept.push(scored.into_iter().map(|(l, p, pose)| (l, p.0, pose)).collect());
     }
     if kept.iter().any(|c| c.is_empty()) {
@@ -247,7 +262,8 @@ pub fn person_search(
                 for i in 0..kept[c].len() {
                     let mut trial = pick.clone();
                     trial[c] = i;
-                    let l = log_likelihood(&full, &assemble(&trial), &likelihood);
+                    // Only a better trial is taken: one below `best` may stop early.
+                    let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
                     if l > best {
                         best = l;
                         pick = trial;
