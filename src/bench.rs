@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::estimate::probtri::likelihood::LikelihoodKind;
-use crate::estimate::probtri::{run_pt, PtOptions};
+use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions};
 use crate::eval::median;
 use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
 use crate::scene::Scene;
@@ -62,6 +62,16 @@ pub fn run(repeats: usize, headline: bool) -> String {
         pt.likelihood.cube_points,
         1e3 * time_pt(&four, 0..1, &pt, repeats),
         1e3 * time_pt(&four, 0..1, &points, repeats)
+    );
+    let paper = |o: PtOptions| PtOptions {
+        init: Init::Mixture,
+        proposal: ProposalKind::Independent,
+        ..o
+    };
+    out += &format!(
+        "the same, initialised as the paper (mixture):      pt {:.1} ms   pt-points {:.1} ms\n",
+        1e3 * time_pt(&four, 0..1, &paper(pt), repeats),
+        1e3 * time_pt(&four, 0..1, &paper(points), repeats)
     );
     out += &format!(
         "100 frames, --window all:                          pt {:.2} s    pt-points {:.2} s\n\n",

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::estimate::probtri::{run_pt, PtOptions};
 use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
-use crate::geometry::metrics::{camera_error, CameraError};
+use crate::geometry::metrics::{camera_error, procrustes_errors, CameraError};
 use crate::geometry::Gauge;
 use crate::scene::Skeleton3;
 use crate::scene::{Frame, Scene};
@@ -99,6 +99,10 @@ pub struct MethodReport {
     pub e_t_mm: f64,
     pub e_2d_px: f64,
     pub mpjpe_mm: f64,
+    /// MPJPE after aligning each frame's estimated skeleton to the reference by a similarity
+    /// (Procrustes, "PA-MPJPE"): the error of the skeleton's shape alone, without the
+    /// position, orientation and scale that the estimated cameras give it in camera 0's frame.
+    pub pa_mpjpe_mm: f64,
     /// MPJPE of the volume readout (soft-argmax of the weighted-average 3D heatmap), for
     /// Probabilistic Triangulation with a heatmap likelihood.
     pub mpjpe_volume_mm: Option<f64>,
@@ -344,6 +348,7 @@ fn summarize(
     let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
     let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     let mut joint_errors = Vec::new();
+    let mut aligned_errors = Vec::new();
     let mut volume_errors = Vec::new();
     let mut worst = Vec::new();
     let mut failures = 0;
@@ -381,11 +386,20 @@ fn summarize(
                 let Some(reference) = &frame.joints_world else {
                     continue;
                 };
+                let (mut estimated, mut referenced) = (Vec::new(), Vec::new());
                 for (est, refp) in joints.iter().zip(reference) {
                     if let (Some(e), Some(r)) = (est, refp) {
-                        joint_errors.push((e - gauge.normalize_point(r)).norm() * scale_mm);
+                        let r = gauge.normalize_point(r);
+                        joint_errors.push((e - r).norm() * scale_mm);
+                        estimated.push(*e);
+                        referenced.push(r);
                     }
                 }
+                aligned_errors.extend(
+                    procrustes_errors(&estimated, &referenced)
+                        .into_iter()
+                        .map(|e| e * scale_mm),
+                );
             }
             if let Some(volume) = &w.volume_joints {
                 for (frame, joints) in frames.iter().zip(volume) {
@@ -423,6 +437,7 @@ fn summarize(
         e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
         e_2d_px: mean(&reprojection.concat()),
         mpjpe_mm: mean(&joint_errors),
+        pa_mpjpe_mm: mean(&aligned_errors),
         mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
         seconds: mean(&seconds),
         failures,
@@ -448,12 +463,23 @@ pub fn format_table(report: &EvalReport) -> String {
         report.dataset, report.frames, report.window, report.reference_3d
     );
     out += &format!(
-        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>9} {:>8}\n",
-        "method", "rot°", "worst°md", "E_R", "E_t mm", "tdir°", "E_2D px", "MPJPE mm", "vol mm", "s/est", "fail"
+        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8}\n",
+        "method",
+        "rot°",
+        "worst°md",
+        "E_R",
+        "E_t mm",
+        "tdir°",
+        "E_2D px",
+        "MPJPE mm",
+        "PA mm",
+        "vol mm",
+        "s/est",
+        "fail"
     );
     for m in &report.methods {
         out += &format!(
-            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>9} {:>4}/{:<3}\n",
+            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>9} {:>4}/{:<3}\n",
             m.name,
             cell(m.rot_err_deg, 3),
             cell(m.worst_rot_err_deg_median, 3),
@@ -462,6 +488,7 @@ pub fn format_table(report: &EvalReport) -> String {
             cell(m.trans_dir_err_deg, 2),
             cell(m.e_2d_px, 2),
             cell(m.mpjpe_mm, 1),
+            cell(m.pa_mpjpe_mm, 1),
             cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
             cell(m.seconds, 4),
             m.failures,

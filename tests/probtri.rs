@@ -84,8 +84,10 @@ fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact(
     let poses = scene.camera_from_world.clone().unwrap();
     let gauge = Gauge::from_poses(&poses).unwrap();
     let truth: Vec<Isometry3<f64>> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
-    let mut options = LikelihoodOptions::default();
-    options.kind = LikelihoodKind::Points;
+    let options = LikelihoodOptions {
+        kind: LikelihoodKind::Points,
+        ..Default::default()
+    };
     let evidence = Evidence::new(&scene.frames, &scene.cameras, &options, None);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let (mut stopped, mut kept) = (0, 0);

@@ -6,14 +6,20 @@
 //! - `E_t = mean ‖t̂ₖ − tₖ‖`, denormalised by the ground-truth scale to millimetres;
 //! - translation direction error: the angle between `t̂ₖ` and `tₖ`, in degrees.
 //!
+//! For joints, besides MPJPE in camera 0's frame, the Procrustes-aligned error (PA-MPJPE):
+//! each frame's estimated skeleton mapped onto the reference by its best similarity
+//! (Umeyama) first, so that only the skeleton's shape is measured.
+//!
 //! # Pitfalls
 //! - `q` and `−q` are one rotation; without sign alignment `E_R` can read 2 for a perfect
 //!   estimate.
 //! - Both poses must be in the same gauge: comparing a normalised estimate against world-unit
 //!   ground truth mixes scales.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
+
+use super::align::umeyama;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CameraError {
@@ -63,10 +69,45 @@ pub fn worst_rotation_deg(estimated: &[Isometry3<f64>], truth: &[Isometry3<f64>]
         .fold(0.0, f64::max)
 }
 
+/// Distances between the `estimated` joints, mapped onto the `reference` by their best
+/// similarity, and the reference joints (same order); empty for fewer than three joints or
+/// coincident ones.
+pub fn procrustes_errors(estimated: &[Point3<f64>], reference: &[Point3<f64>]) -> Vec<f64> {
+    match umeyama(estimated, reference, true) {
+        Ok(similarity) => estimated
+            .iter()
+            .zip(reference)
+            .map(|(e, r)| (similarity * e - r).norm())
+            .collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use nalgebra::{Similarity3, Translation3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn procrustes_errors_ignore_a_similarity_and_keep_shape_errors() {
+        let reference: Vec<Point3<f64>> = (0..17)
+            .map(|i| {
+                let a = i as f64;
+                Point3::new((a * 0.7).sin(), (a * 1.3).cos(), 0.1 * a)
+            })
+            .collect();
+        let moved = Similarity3::new(Vector3::new(0.5, -2.0, 3.0), Vector3::new(0.2, -0.4, 0.9), 1.7);
+        let estimated: Vec<Point3<f64>> = reference.iter().map(|p| moved * p).collect();
+        assert!(procrustes_errors(&estimated, &reference).iter().all(|e| *e < 1e-9));
+        // One joint displaced: its error remains (shared with the others by the fit, so the
+        // mean is below the displacement but far from zero).
+        let mut bent = estimated.clone();
+        bent[5] += Vector3::new(0.0, 0.0, 1.7 * 0.3);
+        let errors = procrustes_errors(&bent, &reference);
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!(errors[5] > 0.2 && mean > 0.02 && mean < 0.3, "{errors:?}");
+        assert!(procrustes_errors(&estimated[..2], &reference[..2]).is_empty());
+    }
 
     #[test]
     fn sign_flipped_quaternion_is_no_error() {

@@ -391,8 +391,38 @@ fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32]
 }
 
 /// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`, one cube line
-/// (fixed a, b) and one view at a time so that the inner loop only steps along c.
+/// (fixed a, b) and one view at a time so that the inner loop only steps along c. Common cube
+/// sizes get a fully unrolled line held in registers; the arithmetic is the same for every size.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    match n {
+        4 => cube_product_fixed::<4>(cube, eps),
+        5 => cube_product_fixed::<5>(cube, eps),
+        6 => cube_product_fixed::<6>(cube, eps),
+        8 => cube_product_fixed::<8>(cube, eps),
+        _ => cube_product_any(cube, n, eps),
+    }
+}
+
+fn cube_product_fixed<const N: usize>(cube: &[CubeView], eps: f32) -> f64 {
+    let one_minus = 1.0 - eps;
+    let mut sum = 0f64;
+    for a in 0..N {
+        for b in 0..N {
+            let mut line = [1f32; N];
+            for v in cube {
+                let mut p = v.line_start(a, b);
+                for value in line.iter_mut() {
+                    *value *= eps + one_minus * v.value(p);
+                    (0..3).for_each(|i| p[i] += v.dc[i]);
+                }
+            }
+            sum += line.iter().map(|&v| v as f64).sum::<f64>();
+        }
+    }
+    sum / (N * N * N) as f64
+}
+
+fn cube_product_any(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     let one_minus = 1.0 - eps;
     let mut line = vec![1f32; n];
     let mut sum = 0f64;
