@@ -272,12 +272,12 @@ pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Syn
 }
 
 /// Evaluates methods on a scene and returns the traces kept (`options.trace_window`), by
-/// method name.
+/// method.
 pub fn evaluate_traced(
     scene: &Scene,
     options: &EvalOptions,
     progress: &(dyn Fn() + Sync),
-) -> (EvalReport, Vec<(String, Trace)>) {
+) -> (EvalReport, Vec<(Method, Trace)>) {
     let (report, mut results) = evaluate_runs(scene, options, progress);
     let traces = options
         .methods
@@ -287,11 +287,40 @@ pub fn evaluate_traced(
             per_window
                 .iter_mut()
                 .filter_map(|w| w.trace.take())
-                .map(|t| (m.name().to_string(), t))
+                .map(|t| (*m, t))
                 .collect::<Vec<_>>()
         })
         .collect();
     (report, traces)
+}
+
+/// The report of results computed elsewhere (a trace file's answers), each on the whole of
+/// `scene` (cut to their window) as one estimate.
+pub fn report_of_results(scene: &Scene, results: &[(Method, WindowResult)]) -> EvalReport {
+    let truth = scene
+        .camera_from_world
+        .as_ref()
+        .and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
+    let whole = std::slice::from_ref(&(0..scene.frames.len())).to_vec();
+    let methods = results
+        .iter()
+        .map(|(method, result)| {
+            summarize(
+                scene,
+                *method,
+                &whole,
+                std::slice::from_ref(result),
+                truth.as_ref().map(|(g, p)| (g, p.as_slice())),
+            )
+        })
+        .collect();
+    EvalReport {
+        dataset: scene.name.clone(),
+        frames: scene.frames.len(),
+        window: scene.frames.len().to_string(),
+        reference_3d: format!("{:?}", scene.reference),
+        methods,
+    }
 }
 
 /// Evaluates methods on a scene and returns the report with every method's raw results (by

@@ -103,6 +103,10 @@ struct AppArgs {
     /// Skip the whole-clip evaluation that fills the table.
     #[arg(long)]
     no_clip: bool,
+    /// Show the traces of a trace file (`triscope eval --trace`, computed on this scene)
+    /// instead of running the methods first.
+    #[arg(long)]
+    trace: Option<PathBuf>,
 }
 
 #[cfg(feature = "gui")]
@@ -133,6 +137,7 @@ impl AppArgs {
             tab: self.view,
             iteration: self.iteration,
             evaluate_clip: !self.no_clip,
+            trace: self.trace.clone(),
             ..Default::default()
         }
     }
@@ -441,12 +446,8 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     );
     let (report, traces) = evaluate_traced(&scene, &options, &|| bar.inc(1));
     if let Some(path) = &args.trace {
-        let traces: Vec<serde_json::Value> = traces
-            .into_iter()
-            .map(|(method, trace)| serde_json::json!({"method": method, "window": args.trace_window, "trace": trace}))
-            .collect();
-        let text = serde_json::to_string(&traces).map_err(|e| e.to_string())?;
-        std::fs::write(path, text).map_err(|e| format!("{}: cannot write the trace: {e}", path.display()))?;
+        let entries: Vec<_> = traces.iter().map(|(m, t)| (*m, args.trace_window, t)).collect();
+        triscope::trace::write_trace_file(path, &entries).map_err(|e| e.to_string())?;
         eprintln!("trace written to {}", path.display());
     }
     bar.finish_and_clear();

@@ -1,12 +1,19 @@
 //! What a Probabilistic Triangulation run recorded: the only thing the debugger's views read.
-//! Serialisable (`triscope eval --trace FILE` writes it as JSON); showing a trace never
-//! re-runs anything.
+//! Serialisable; showing a trace never re-runs anything.
+//!
+//! A trace file (`triscope eval --trace FILE`, the app's File → Export trace) is a JSON list of
+//! `{"method": "pt" | "pt-points", "window": W, "trace": {…}}`; the app opens one over the
+//! scene it was computed on (`triscope app --trace FILE`, File → Open trace).
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::estimate::Method;
 use crate::geometry::metrics::CameraError;
-use crate::scene::Skeleton3;
+use crate::scene::{Scene, Skeleton3};
 
 /// Serde for `f64` fields that may be infinite or NaN (a masked hypothesis has log-likelihood
 /// `−∞`): JSON has no such numbers, so they are written as the strings `"-inf"`, `"inf"` and
@@ -152,10 +159,195 @@ pub struct Trace {
     pub posterior_mean: Vec<Isometry3<f64>>,
     /// The most likely hypothesis evaluated: the best sample or the initial proposal's centre.
     pub map: Vec<Isometry3<f64>>,
+    /// The run's answer: `map` or `posterior_mean`, as its options chose (`joints_algebraic`
+    /// are triangulated with it).
+    pub answer: Vec<Isometry3<f64>>,
     #[serde(with = "non_finite")]
     pub final_ess: f64,
     pub joints_algebraic: Vec<Skeleton3>,
     /// Soft-argmax of the weighted-average volumes (when the likelihood has heatmaps).
     pub joints_volume: Option<Vec<Skeleton3>>,
     pub volumes: Vec<VolumeRecord>,
+}
+
+/// One entry of a trace file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceEntry {
+    /// `pt` or `pt-points`.
+    pub method: String,
+    /// Index of the window (of `triscope eval --window`) the trace is of.
+    #[serde(default)]
+    pub window: usize,
+    pub trace: Trace,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TraceFileError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: not a triscope trace file (a JSON list of {{method, window, trace}}): {source}")]
+    Json { path: PathBuf, source: serde_json::Error },
+    #[error("{path}: the file holds no trace")]
+    Empty { path: PathBuf },
+    #[error("{path}: entry {index}: `method` is {name:?}; traces are of pt or pt-points")]
+    Method { path: PathBuf, index: usize, name: String },
+    #[error("{path}: entry {index} ({method}): {problem}")]
+    Invalid {
+        path: PathBuf,
+        index: usize,
+        method: String,
+        problem: String,
+    },
+}
+
+/// Writes `entries` (method, window, trace) as a trace file.
+pub fn write_trace_file(path: &Path, entries: &[(Method, usize, &Trace)]) -> Result<(), TraceFileError> {
+    let entries: Vec<serde_json::Value> = entries
+        .iter()
+        .map(|(method, window, trace)| serde_json::json!({"method": method.name(), "window": window, "trace": trace}))
+        .collect();
+    let text = serde_json::to_string(&entries).map_err(|source| TraceFileError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(path, text).map_err(|source| TraceFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Reads a trace file; every entry is checked to be a consistent trace (see [`Trace::check`]).
+pub fn read_trace_file(path: &Path) -> Result<Vec<(Method, TraceEntry)>, TraceFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TraceFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let entries: Vec<TraceEntry> = serde_json::from_str(&text).map_err(|source| TraceFileError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if entries.is_empty() {
+        return Err(TraceFileError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    entries
+        .into_iter()
+        .enumerate()
+        .map(|(index, entry)| {
+            let method = [Method::Pt, Method::PtPoints]
+                .into_iter()
+                .find(|m| m.name() == entry.method)
+                .ok_or_else(|| TraceFileError::Method {
+                    path: path.to_path_buf(),
+                    index,
+                    name: entry.method.clone(),
+                })?;
+            entry.trace.check().map_err(|problem| TraceFileError::Invalid {
+                path: path.to_path_buf(),
+                index,
+                method: entry.method.clone(),
+                problem,
+            })?;
+            Ok((method, entry))
+        })
+        .collect()
+}
+
+impl Trace {
+    /// Checks that the trace is consistent with itself (every hypothesis has `cameras` poses,
+    /// one skeleton per frame, volumes of frames and samples that exist), so that the views
+    /// can index it without checking again.
+    pub fn check(&self) -> Result<(), String> {
+        let k = self.cameras;
+        if k < 2 {
+            return Err(format!("`cameras` is {k}; at least 2 are needed"));
+        }
+        if self.frames.is_empty() {
+            return Err("`frames` is empty".into());
+        }
+        let poses = |what: &str, p: &[Isometry3<f64>]| -> Result<(), String> {
+            if p.len() != k {
+                return Err(format!("{what} has {} poses, `cameras` is {k}", p.len()));
+            }
+            Ok(())
+        };
+        poses("`posterior_mean`", &self.posterior_mean)?;
+        poses("`map`", &self.map)?;
+        poses("`answer`", &self.answer)?;
+        if let Some(c) = &self.closed_form {
+            poses("`closed_form`", c)?;
+        }
+        if self.iterations.is_empty() {
+            return Err("`iterations` is empty".into());
+        }
+        for (i, it) in self.iterations.iter().enumerate() {
+            poses(&format!("iteration {i}: `posterior_mean`"), &it.posterior_mean)?;
+            poses(&format!("iteration {i}: `best`"), &it.best)?;
+            for (s, sample) in it.samples.iter().enumerate() {
+                poses(&format!("iteration {i}, sample {s}"), &sample.poses)?;
+            }
+            for (what, errors) in [("mean_errors", &it.mean_errors), ("best_errors", &it.best_errors)] {
+                if errors.as_ref().is_some_and(|e| e.len() != k - 1) {
+                    return Err(format!("iteration {i}: `{what}` is not one per camera but camera 0"));
+                }
+            }
+        }
+        let n = self.frames.len();
+        if self.joints_algebraic.len() != n {
+            return Err(format!(
+                "`joints_algebraic` has {} skeletons for {n} frames",
+                self.joints_algebraic.len()
+            ));
+        }
+        if self.joints_volume.as_ref().is_some_and(|v| v.len() != n) {
+            return Err(format!("`joints_volume` is not one skeleton per frame ({n})"));
+        }
+        for v in &self.volumes {
+            if v.frame >= n {
+                return Err(format!("a volume of frame {} of a {n}-frame window", v.frame));
+            }
+            if let Some((i, s)) = v.sample {
+                if self.iterations.get(i).is_none_or(|it| s >= it.samples.len()) {
+                    return Err(format!("a volume of sample {s} of iteration {i}, which does not exist"));
+                }
+            }
+            for j in &v.joints {
+                if j.values.len() != j.n * j.n * j.n || j.joint >= crate::scene::JOINT_COUNT {
+                    return Err(format!("volume of joint {}: not n³ values", j.joint));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The scene frames (indices) the trace is of: its frame numbers must be consecutive
+    /// frames of `scene`, which must have as many cameras.
+    pub fn frames_in(&self, scene: &Scene) -> Result<Range<usize>, String> {
+        if self.cameras != scene.cameras.len() {
+            return Err(format!(
+                "the trace has {} cameras, the scene ({}) {}",
+                self.cameras,
+                scene.name,
+                scene.cameras.len()
+            ));
+        }
+        let first = self.frames[0];
+        let start = scene
+            .frames
+            .iter()
+            .position(|f| f.number == first)
+            .ok_or_else(|| format!("frame {first} is not in the scene ({})", scene.name))?;
+        for (i, number) in self.frames.iter().enumerate() {
+            if scene.frames.get(start + i).map(|f| f.number) != Some(*number) {
+                return Err(format!(
+                    "frames {}…{} are not consecutive frames of the scene ({})",
+                    first,
+                    self.frames[self.frames.len() - 1],
+                    scene.name
+                ));
+            }
+        }
+        Ok(start..start + self.frames.len())
+    }
 }

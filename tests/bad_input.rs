@@ -259,3 +259,85 @@ fn degenerate_intrinsics_are_named_and_an_extra_camera_is_a_warning() {
     let err = error_of(&dir);
     assert!(err.contains("cam_01.matrix") && err.contains("pixel aspect"), "{err}");
 }
+
+#[test]
+fn bad_trace_files_are_named_errors() {
+    use rand::SeedableRng;
+    use triscope::estimate::probtri::{run_pt, PtOptions};
+    use triscope::estimate::Method;
+    use triscope::scene::synthetic::{generate, SyntheticOptions};
+    use triscope::trace::{read_trace_file, write_trace_file};
+
+    let scene = generate(&SyntheticOptions {
+        frames: 2,
+        ..Default::default()
+    })
+    .unwrap();
+    let options = PtOptions {
+        samples: 16,
+        iterations: 2,
+        ..PtOptions::default().with_point_likelihood()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let trace = run_pt(&scene.frames, &scene.cameras, None, None, &options, &mut rng)
+        .unwrap()
+        .trace;
+    let dir = std::env::temp_dir().join(format!("triscope-bad-trace-{}", std::process::id()));
+    fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.json");
+    write_trace_file(&good, &[(Method::PtPoints, 0, &trace)]).unwrap();
+    let read = read_trace_file(&good).unwrap();
+    assert_eq!(read[0].0, Method::PtPoints);
+    assert_eq!(read[0].1.trace, trace);
+    assert_eq!(read[0].1.trace.frames_in(&scene), Ok(0..2));
+
+    let case = |name: &str, text: &str| -> String {
+        let path = dir.join(name);
+        fs::write(&path, text).unwrap();
+        let e = read_trace_file(&path)
+            .expect_err("a bad trace file must be an error")
+            .to_string();
+        assert!(e.contains(name), "{e} names the file");
+        e
+    };
+    let good_text = fs::read_to_string(&good).unwrap();
+    assert!(case("not-json.json", "{oops").contains("not a triscope trace file"));
+    assert!(case("empty.json", "[]").contains("holds no trace"));
+    assert!(case("method.json", &good_text.replacen("\"pt-points\"", "\"ba\"", 1))
+        .contains("traces are of pt or pt-points"));
+    // A hypothesis with a camera missing: caught before any view indexes it.
+    let mut short = trace.clone();
+    short.iterations[1].samples[3].poses.pop();
+    let path = dir.join("short.json");
+    write_trace_file(&path, &[(Method::PtPoints, 0, &short)]).unwrap();
+    let e = read_trace_file(&path).unwrap_err().to_string();
+    assert!(e.contains("iteration 1, sample 3 has 3 poses, `cameras` is 4"), "{e}");
+    let mut frames = trace.clone();
+    frames.joints_algebraic.pop();
+    write_trace_file(&path, &[(Method::PtPoints, 0, &frames)]).unwrap();
+    assert!(read_trace_file(&path)
+        .unwrap_err()
+        .to_string()
+        .contains("`joints_algebraic` has 1 skeletons for 2 frames"));
+    // Over another scene: a frame it does not have, another camera count.
+    let mut other = scene.clone();
+    other.select_frames(1..2);
+    assert!(trace
+        .frames_in(&other)
+        .unwrap_err()
+        .contains("frame 0 is not in the scene"));
+    let mut gap = trace.clone();
+    gap.frames[1] = 7;
+    assert!(gap
+        .frames_in(&scene)
+        .unwrap_err()
+        .contains("frames 0…7 are not consecutive frames"));
+    let five = generate(&SyntheticOptions {
+        cameras: Some(5),
+        frames: 2,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(trace.frames_in(&five).unwrap_err().contains("the trace has 4 cameras"));
+    fs::remove_dir_all(&dir).ok();
+}

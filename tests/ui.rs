@@ -166,8 +166,11 @@ fn exports_round_trip() {
 
     let trace_path = dir.join("trace.json");
     h.state().export_trace(&trace_path).expect("trace export");
-    let text = std::fs::read_to_string(&trace_path).unwrap();
-    let trace: triscope::trace::Trace = serde_json::from_str(&text).expect("the trace reads back");
+    let entries = triscope::trace::read_trace_file(&trace_path).expect("the trace reads back");
+    assert_eq!(entries.len(), 1);
+    let (method, entry) = &entries[0];
+    assert_eq!(*method, Method::Pt);
+    let trace = &entry.trace;
     let shown = h.state().analysis().unwrap().trace(Method::Pt).unwrap();
     assert_eq!(trace.iterations.len(), shown.iterations.len());
     assert_eq!(trace.posterior_mean, shown.posterior_mean);
@@ -196,6 +199,63 @@ fn exports_round_trip() {
         let cam_from_cam0 = c.camera_from_world.unwrap() * world_from_cam0;
         assert!(cam_from_cam0.rotation.angle_to(&e.rotation) < 1e-6);
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_trace_file_from_eval_is_shown_without_rerunning_and_a_foreign_one_is_refused() {
+    use triscope::eval::{evaluate_traced, EvalOptions, Window};
+    let dir = std::env::temp_dir().join(format!("triscope-ui-trace-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // What `triscope eval --frames 5:7 --window all --methods pt,pt-points --trace FILE` writes.
+    let mut scene = SceneSource::Demo.load().unwrap();
+    scene.select_frames(5..7);
+    let mut options = EvalOptions::new(vec![Method::Pt, Method::PtPoints], Window::All, 3);
+    options.trace_window = Some(0);
+    let (_, traces) = evaluate_traced(&scene, &options, &|| {});
+    let path = dir.join("demo.json");
+    let entries: Vec<_> = traces.iter().map(|(m, t)| (*m, 0, t)).collect();
+    triscope::trace::write_trace_file(&path, &entries).unwrap();
+
+    let Some(mut h) = harness(
+        AppConfig {
+            trace: Some(path.clone()),
+            ..config(Tab::Plots)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let analysis = h.state().analysis().expect("the trace file's analysis");
+    assert_eq!(analysis.frames, 5..7);
+    assert_eq!(analysis.runs.len(), 2, "only the traced methods, nothing re-run");
+    for (method, trace) in &traces {
+        let shown = analysis.trace(*method).unwrap();
+        assert_eq!(shown, trace, "{} is shown as recorded", method.name());
+        let estimate = analysis.run(*method).unwrap().estimate.as_ref().unwrap();
+        assert_eq!(estimate.camera_from_cam0, trace.answer);
+    }
+    assert!(analysis.report.methods.iter().all(|m| m.rot_err_deg.is_finite()));
+    h.get_by_label("recorded in demo.json");
+    h.get_by_label_contains("frames 5–6 (2 frames)");
+
+    // A trace of another scene (5 synthetic cameras) is refused, and the shown one stays.
+    let synthetic = triscope::scene::synthetic::generate(&triscope::scene::synthetic::SyntheticOptions {
+        cameras: Some(5),
+        frames: 1,
+        ..Default::default()
+    })
+    .unwrap();
+    let (_, foreign) = evaluate_traced(&synthetic, &options, &|| {});
+    let foreign_path = dir.join("foreign.json");
+    triscope::trace::write_trace_file(&foreign_path, &[(foreign[0].0, 0, &foreign[0].1)]).unwrap();
+    h.state_mut().open_trace(foreign_path);
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("the trace has 5 cameras"), "{errors}");
+    assert_eq!(h.state().analysis().unwrap().frames, 5..7);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -98,6 +98,9 @@ pub struct AppConfig {
     pub evaluate_clip: bool,
     /// Show "—" for measured times, so that images do not depend on the clock.
     pub hide_timings: bool,
+    /// A trace file (`triscope eval --trace`) to show over the scene instead of running the
+    /// methods first.
+    pub trace: Option<PathBuf>,
 }
 
 impl Default for AppConfig {
@@ -110,6 +113,7 @@ impl Default for AppConfig {
             blocking: false,
             evaluate_clip: true,
             hide_timings: false,
+            trace: None,
         }
     }
 }
@@ -135,6 +139,7 @@ struct ViewState {
 
 enum DialogAnswer {
     OpenDataset(Option<PathBuf>),
+    OpenTrace(Option<PathBuf>),
     ExportCalibration(Option<PathBuf>),
     ExportTrace(Option<PathBuf>),
 }
@@ -153,6 +158,10 @@ pub struct TriscopeApp {
     landscape: Option<Landscape>,
     scene_job: Option<Job<(SceneSource, Result<Scene, String>)>>,
     analysis_job: Option<Job<FrameAnalysis>>,
+    /// Reading a trace file into an analysis: the file, and the analysis or why not.
+    trace_job: Option<Job<(PathBuf, Result<FrameAnalysis, String>)>>,
+    /// A trace file to open once the scene has loaded.
+    pending_trace: Option<PathBuf>,
     clip_job: Option<Job<EvalReport>>,
     landscape_job: Option<Job<Landscape>>,
     dialogs: Option<Receiver<DialogAnswer>>,
@@ -200,6 +209,8 @@ impl TriscopeApp {
             landscape: None,
             scene_job: None,
             analysis_job: None,
+            trace_job: None,
+            pending_trace: config.trace.clone(),
             clip_job: None,
             landscape_job: None,
             dialogs: None,
@@ -274,6 +285,7 @@ impl TriscopeApp {
     pub fn busy(&self) -> bool {
         self.scene_job.is_some()
             || self.analysis_job.is_some()
+            || self.trace_job.is_some()
             || self.clip_job.is_some()
             || self.landscape_job.is_some()
     }
@@ -301,6 +313,25 @@ impl TriscopeApp {
         self.analysis_job = Some(Job::spawn(label, analyse_steps(&scene), self.wake(), move |tick| {
             analyse(&scene, &settings, tick)
         }));
+    }
+
+    /// Shows the traces of a trace file over the current scene (the one they were computed on);
+    /// on failure the error is shown and the current analysis stays.
+    pub fn open_trace(&mut self, path: PathBuf) {
+        let Some(scene) = self.scene.clone() else {
+            self.pending_trace = Some(path);
+            return;
+        };
+        let settings = self.settings.clone();
+        self.trace_job = Some(Job::spawn(
+            format!("reading {}", path.display()),
+            1,
+            self.wake(),
+            move |_| {
+                let result = model::analysis_from_trace_file(&scene, &path, &settings);
+                (path, result)
+            },
+        ));
     }
 
     fn start_clip(&mut self) {
@@ -371,7 +402,10 @@ impl TriscopeApp {
                 self.view.eye = None;
                 self.view.selection = None;
                 self.clip_job = None;
-                self.start_analysis();
+                match self.pending_trace.take() {
+                    Some(path) => self.open_trace(path),
+                    None => self.start_analysis(),
+                }
             }
             Err(e) => self.errors.push(format!("could not open {}: {e}", source.label())),
         }
@@ -417,6 +451,34 @@ impl TriscopeApp {
                 None => self
                     .errors
                     .push("the analysis failed unexpectedly (a bug: please report it)".into()),
+            }
+        }
+        if let Some((result, _)) = settle(&mut self.trace_job, block) {
+            match result {
+                Some((path, Ok(analysis))) => {
+                    // The file's analysis replaces whatever the methods were computing.
+                    self.analysis_job = None;
+                    self.settings.first_frame = analysis.settings.first_frame;
+                    self.settings.window = analysis.settings.window;
+                    let methods: Vec<&str> = analysis.runs.iter().map(|r| r.method.name()).collect();
+                    self.notices.push(format!(
+                        "showing the traces of {} in {} (Run re-runs every method)",
+                        methods.join(", "),
+                        path.display()
+                    ));
+                    if let Some(first) = analysis.runs.first() {
+                        self.view.trace_method = first.method;
+                    }
+                    self.analysis_done(analysis);
+                }
+                Some((path, Err(e))) => {
+                    self.errors
+                        .push(format!("could not show the traces of {}: {e}", path.display()));
+                    if self.analysis.is_none() && self.analysis_job.is_none() {
+                        self.start_analysis();
+                    }
+                }
+                None => self.errors.push("reading the trace failed unexpectedly".into()),
             }
         }
         if let Some((result, started)) = settle(&mut self.clip_job, block) {
@@ -507,6 +569,7 @@ impl TriscopeApp {
     fn dialog_answered(&mut self, answer: DialogAnswer) {
         match answer {
             DialogAnswer::OpenDataset(Some(dir)) => self.load_scene(SceneSource::Dataset(dir)),
+            DialogAnswer::OpenTrace(Some(path)) => self.open_trace(path),
             DialogAnswer::ExportCalibration(Some(path)) => match self.export_calibration(&path) {
                 Ok(note) => self.notices.push(note),
                 Err(e) => self.errors.push(e),
@@ -551,12 +614,13 @@ impl TriscopeApp {
         ))
     }
 
+    /// Writes the shown method's trace as a trace file (which File → Open trace reads back).
     pub fn export_trace(&self, path: &std::path::Path) -> Result<(), String> {
+        let method = self.view.trace_method;
         let trace = self
             .trace()
-            .ok_or_else(|| format!("{} has no trace on this window", self.view.trace_method.name()))?;
-        let json = serde_json::to_string(trace).map_err(|e| format!("{}: {e}", path.display()))?;
-        std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))
+            .ok_or_else(|| format!("{} has no trace on this window", method.name()))?;
+        crate::trace::write_trace_file(path, &[(method, 0, trace)]).map_err(|e| e.to_string())
     }
 
     fn keys(&mut self, ctx: &egui::Context) {

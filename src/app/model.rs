@@ -3,7 +3,7 @@
 //! likelihood sweep. Nothing here draws; the views only read these.
 
 use std::ops::Range;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{channel, Receiver, TryRecvError};
 use std::sync::Arc;
@@ -15,13 +15,16 @@ use crate::analysis::{rotation_sweep, SweepCurve, SweepKind};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::estimate::probtri::PtOptions;
 use crate::estimate::{Estimate, Method};
-use crate::eval::{default_methods, evaluate, evaluate_runs, run_count, EvalOptions, EvalReport, Window};
+use crate::eval::{
+    default_methods, evaluate, evaluate_runs, report_of_results, run_count, EvalOptions, EvalReport, Window,
+    WindowResult,
+};
 use crate::geometry::Gauge;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::io::dataset::load_pose2sim;
 use crate::scene::synthetic::{generate, SyntheticOptions};
 use crate::scene::{Scene, Skeleton3};
-use crate::trace::Trace;
+use crate::trace::{read_trace_file, Trace};
 
 /// The real demo shipped in `assets/`.
 pub const BUNDLED_DATASET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/pose2sim-balancing");
@@ -116,6 +119,8 @@ pub struct FrameAnalysis {
     pub truth_joints: Vec<Skeleton3>,
     /// The first frame's heatmaps per camera, as the estimator renders them from the keypoints.
     pub heatmaps: Vec<Option<Heatmaps>>,
+    /// The trace file the runs were read from; `None` when they ran here.
+    pub trace_file: Option<PathBuf>,
 }
 
 impl FrameAnalysis {
@@ -151,6 +156,24 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
             }
         })
         .collect();
+    let (truth, truth_joints, heatmaps) = window_context(scene, &window_scene, settings);
+    FrameAnalysis {
+        settings: settings.clone(),
+        frames,
+        runs,
+        report,
+        truth,
+        truth_joints,
+        heatmaps,
+        trace_file: None,
+    }
+}
+
+/// Ground truth in the estimates' gauge, the reference joints of the window's frames and the
+/// first frame's heatmaps.
+type WindowContext = (Option<Vec<Isometry3<f64>>>, Vec<Skeleton3>, Vec<Option<Heatmaps>>);
+
+fn window_context(scene: &Scene, window_scene: &Scene, settings: &RunSettings) -> WindowContext {
     let gauge = scene.camera_from_world.as_ref().and_then(|p| Gauge::from_poses(p).ok());
     let truth = gauge
         .as_ref()
@@ -170,15 +193,89 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
             .map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
             .collect()
     });
-    FrameAnalysis {
-        settings: settings.clone(),
+    (truth, truth_joints, heatmaps)
+}
+
+/// The analysis a trace file recorded, over `scene` (the one it was computed on): its runs'
+/// answers and traces, nothing re-run. `settings` keeps the current run settings but for the
+/// window, which is the traces'.
+pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettings) -> Result<FrameAnalysis, String> {
+    let entries = read_trace_file(path).map_err(|e| e.to_string())?;
+    let mut frames: Option<Range<usize>> = None;
+    let mut runs = Vec::new();
+    for (method, entry) in entries {
+        let range = entry
+            .trace
+            .frames_in(scene)
+            .map_err(|e| format!("{}: {} trace: {e}", path.display(), method.name()))?;
+        match &frames {
+            Some(f) if *f != range => {
+                return Err(format!(
+                    "{}: the traces are of different windows (frames {}…{} and {}…{})",
+                    path.display(),
+                    scene.frames[f.start].number,
+                    scene.frames[f.end - 1].number,
+                    scene.frames[range.start].number,
+                    scene.frames[range.end - 1].number
+                ))
+            }
+            _ => frames = Some(range),
+        }
+        if runs.iter().any(|r: &MethodRun| r.method == method) {
+            return Err(format!("{}: two traces of {}", path.display(), method.name()));
+        }
+        runs.push(MethodRun {
+            method,
+            estimate: Ok(Estimate {
+                camera_from_cam0: entry.trace.answer.clone(),
+                joints: entry.trace.joints_algebraic.clone(),
+            }),
+            seconds: f64::NAN,
+            trace: Some(entry.trace),
+        });
+    }
+    let frames = frames.ok_or_else(|| format!("{}: the file holds no trace", path.display()))?;
+    let mut window_scene = scene.clone();
+    window_scene.select_frames(frames.clone());
+    let results: Vec<(Method, WindowResult)> = runs
+        .iter()
+        .map(|r| {
+            let trace = r.trace.as_ref().expect("every run of a trace file has its trace");
+            (
+                r.method,
+                WindowResult {
+                    result: Ok(Estimate {
+                        camera_from_cam0: trace.answer.clone(),
+                        joints: trace.joints_algebraic.clone(),
+                    }),
+                    seconds: f64::NAN,
+                    volume_joints: trace.joints_volume.clone(),
+                    trace: None,
+                },
+            )
+        })
+        .collect();
+    let report = report_of_results(&window_scene, &results);
+    let settings = RunSettings {
+        first_frame: frames.start,
+        window: if frames.len() == scene.frames.len() && frames.len() > 1 {
+            WindowChoice::All
+        } else {
+            WindowChoice::Frames(frames.len())
+        },
+        ..settings.clone()
+    };
+    let (truth, truth_joints, heatmaps) = window_context(scene, &window_scene, &settings);
+    Ok(FrameAnalysis {
+        settings,
         frames,
         runs,
         report,
         truth,
         truth_joints,
         heatmaps,
-    }
+        trace_file: Some(path.to_path_buf()),
+    })
 }
 
 /// Number of progress ticks [`analyse`] makes.

@@ -27,6 +27,11 @@ impl TriscopeApp {
                 if ui.button("Bundled demo").clicked() {
                     self.load_scene(SceneSource::Demo);
                 }
+                if ui.button("Open trace…").clicked() {
+                    self.ask(|| {
+                        DialogAnswer::OpenTrace(rfd::FileDialog::new().add_filter("trace", &["json"]).pick_file())
+                    });
+                }
                 ui.separator();
                 if ui.button("Export calibration…").clicked() {
                     self.ask(|| {
@@ -344,11 +349,19 @@ impl TriscopeApp {
                     [first, .., last] => format!("frames {first}–{last} ({} frames)", numbers.len()),
                     [] => String::new(),
                 });
+                if let Some(file) = &a.trace_file {
+                    let name = file
+                        .file_name()
+                        .map_or_else(|| file.display().to_string(), |n| n.to_string_lossy().into());
+                    ui.label(RichText::new(format!("recorded in {name}")).color(Color32::LIGHT_BLUE))
+                        .on_hover_text(format!("the traces of {}; Run re-runs every method", file.display()));
+                }
             }
             ui.label(RichText::new("keys: Left/Right iteration, Shift+Left/Right frame").weak());
             for job in [
                 self.scene_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.analysis_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.trace_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.clip_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.landscape_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
             ]

@@ -589,6 +589,7 @@ pub fn run_pt_from(
         iterations: records,
         posterior_mean: mean,
         map,
+        answer: output.clone(),
         final_ess: ess(&final_weights),
         joints_algebraic: joints_algebraic.clone(),
         joints_volume,
