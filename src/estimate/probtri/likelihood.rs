@@ -404,27 +404,18 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
 }
 
 fn cube_product_fixed<const N: usize>(cube: &[CubeView], eps: f32) -> f64 {
-    let one_minus = 1.0 - eps;
-    let mut sum = 0f64;
-    for a in 0..N {
-        for b in 0..N {
-            let mut line = [1f32; N];
-            for v in cube {
-                let mut p = v.line_start(a, b);
-                for value in line.iter_mut() {
-                    *value *= eps + one_minus * v.value(p);
-                    (0..3).for_each(|i| p[i] += v.dc[i]);
-                }
-            }
-            sum += line.iter().map(|&v| v as f64).sum::<f64>();
-        }
-    }
-    sum / (N * N * N) as f64
+    let mut line = [1f32; N];
+    cube_product_with(cube, N, eps, &mut line)
 }
 
 fn cube_product_any(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    cube_product_with(cube, n, eps, &mut vec![1f32; n])
+}
+
+/// The cube walk, `line` holding one line's products (`n` values).
+#[inline(always)]
+fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, line: &mut [f32]) -> f64 {
     let one_minus = 1.0 - eps;
-    let mut line = vec![1f32; n];
     let mut sum = 0f64;
     for a in 0..n {
         for b in 0..n {
