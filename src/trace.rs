@@ -200,20 +200,32 @@ pub enum TraceFileError {
     },
 }
 
-/// Writes `entries` (method, window, trace) as a trace file.
+/// Writes `entries` (method, window, trace) as a trace file, streamed (no copy in memory).
 pub fn write_trace_file(path: &Path, entries: &[(Method, usize, &Trace)]) -> Result<(), TraceFileError> {
-    let entries: Vec<serde_json::Value> = entries
+    #[derive(Serialize)]
+    struct EntryRef<'a> {
+        method: &'static str,
+        window: usize,
+        trace: &'a Trace,
+    }
+    let entries: Vec<EntryRef> = entries
         .iter()
-        .map(|(method, window, trace)| serde_json::json!({"method": method.name(), "window": window, "trace": trace}))
+        .map(|&(method, window, trace)| EntryRef {
+            method: method.name(),
+            window,
+            trace,
+        })
         .collect();
-    let text = serde_json::to_string(&entries).map_err(|source| TraceFileError::Json {
+    let io = |source| TraceFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    serde_json::to_writer(&mut file, &entries).map_err(|source| TraceFileError::Json {
         path: path.to_path_buf(),
         source,
     })?;
-    std::fs::write(path, text).map_err(|source| TraceFileError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::io::Write::flush(&mut file).map_err(io)
 }
 
 /// Reads a trace file; every entry is checked to be a consistent trace (see [`Trace::check`]).
