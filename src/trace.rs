@@ -234,7 +234,12 @@ pub fn read_trace_file(path: &Path) -> Result<Vec<(Method, TraceEntry)>, TraceFi
         path: path.to_path_buf(),
         source,
     })?;
-    let entries: Vec<TraceEntry> = serde_json::from_str(&text).map_err(|source| TraceFileError::Json {
+    parse_trace_file(path, &text)
+}
+
+/// [`read_trace_file`] on the file's text (`path` names it in errors).
+pub fn parse_trace_file(path: &Path, text: &str) -> Result<Vec<(Method, TraceEntry)>, TraceFileError> {
+    let entries: Vec<TraceEntry> = serde_json::from_str(text).map_err(|source| TraceFileError::Json {
         path: path.to_path_buf(),
         source,
     })?;

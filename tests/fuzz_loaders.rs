@@ -25,6 +25,35 @@ const OPENPOSE: &str = r#"{"version":1.3,"people":[{"person_id":[-1],"pose_keypo
 const CALIB: &str = "[cam_01]\nname = \"cam_01\"\nsize = [ 1088.0, 1920.0]\nmatrix = [ [ 1681.2, 0.0, 532.9], [ 0.0, 1681.0, 948.1], [ 0.0, 0.0, 1.0]]\ndistortions = [ -0.0007, 0.002, 9.5e-06, 1.0e-05]\nrotation = [ 1.68, 1.04, -0.41]\ntranslation = [ 0.32, 0.95, 2.89]\nfisheye = false\n\n[metadata]\nadjusted = false\nerror = 0.0\n";
 const TRC: &str = "PathFileType\t4\t(X/Y/Z)\tx.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\nDataRate\t60\t2\t2\tm\nFrame#\tTime\tRHip\t\t\tLHip\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n1\t0.0\t0.1\t0.9\t-1.4\t0.2\t0.9\t-1.4\n2\t0.016\t0.1\t0.9\t-1.4\t0.2\t0.9\t-1.3\n";
 
+/// A small real trace file: pt-points on one synthetic frame, 8 samples, 2 iterations.
+fn trace_text() -> &'static str {
+    use rand::SeedableRng;
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        let scene = triscope::scene::synthetic::generate(&Default::default()).unwrap();
+        let options = triscope::estimate::probtri::PtOptions {
+            samples: 8,
+            iterations: 2,
+            ..triscope::estimate::probtri::PtOptions::default().with_point_likelihood()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let trace =
+            triscope::estimate::probtri::run_pt(&scene.frames[..1], &scene.cameras, None, None, &options, &mut rng)
+                .unwrap()
+                .trace;
+        let path = std::env::temp_dir().join(format!("triscope-fuzz-trace-{}.json", std::process::id()));
+        triscope::trace::write_trace_file(&path, &[(triscope::estimate::Method::PtPoints, 0, &trace)]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        text
+    })
+}
+
+fn trace_scene() -> &'static triscope::scene::Scene {
+    static SCENE: std::sync::OnceLock<triscope::scene::Scene> = std::sync::OnceLock::new();
+    SCENE.get_or_init(|| triscope::scene::synthetic::generate(&Default::default()).unwrap())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(CASES), ..ProptestConfig::default() })]
 
@@ -51,6 +80,16 @@ proptest! {
     #[test]
     fn mapping_never_panics(text in mutated(r#"{"scale": 4.0, "offset": [10.5, 20.5]}"#)) {
         let _ = parse_mapping(Path::new("fuzz.json"), &text);
+    }
+
+    #[test]
+    fn trace_files_never_panic(text in mutated(trace_text())) {
+        // What the app does with a file: parse and check it, then place it in its scene.
+        if let Ok(entries) = triscope::trace::parse_trace_file(Path::new("fuzz.json"), &text) {
+            for (_, entry) in entries {
+                let _ = entry.trace.frames_in(trace_scene());
+            }
+        }
     }
 
     #[test]
