@@ -14,7 +14,7 @@ struct Column {
     timing: bool,
 }
 
-const COLUMNS: [Column; 8] = [
+const COLUMNS: [Column; 9] = [
     Column {
         title: "E_R",
         value: |m| m.e_r,
@@ -28,7 +28,7 @@ const COLUMNS: [Column; 8] = [
         timing: false,
     },
     Column {
-        title: "worst cam ° (median)",
+        title: "worst cam° md",
         value: |m| m.worst_rot_err_deg_median,
         digits: 2,
         timing: false,
@@ -48,6 +48,12 @@ const COLUMNS: [Column; 8] = [
     Column {
         title: "MPJPE mm",
         value: |m| m.mpjpe_mm,
+        digits: 1,
+        timing: false,
+    },
+    Column {
+        title: "PA mm",
+        value: |m| m.pa_mpjpe_mm,
         digits: 1,
         timing: false,
     },
@@ -123,7 +129,7 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
     });
     ui.label(
         RichText::new(format!(
-            "{} · {} frames · window {} · * best among methods without ground truth (calibrated and ba-gt use it)",
+            "{} · {} frames · window {} · worst cam° md: median worst-camera rotation error · PA: MPJPE after a per-frame similarity alignment · * best among methods without ground truth (calibrated and ba-gt use it)",
             report.dataset, report.frames, report.window
         ))
         .small(),
