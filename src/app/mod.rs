@@ -471,9 +471,9 @@ impl TriscopeApp {
                     }
                     self.analysis_done(analysis);
                 }
-                Some((path, Err(e))) => {
-                    self.errors
-                        .push(format!("could not show the traces of {}: {e}", path.display()));
+                Some((_, Err(e))) => {
+                    // `e` names the file.
+                    self.errors.push(format!("could not show the traces: {e}"));
                     if self.analysis.is_none() && self.analysis_job.is_none() {
                         self.start_analysis();
                     }

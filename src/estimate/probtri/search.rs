@@ -189,12 +189,11 @@ pub fn person_search(
         // best score so far is a floor below which a draw cannot be kept, so its likelihood may
         // stop early. The chunks do not depend on the thread count, nor does the result, which
         // equals scoring every draw in full.
-        let keep_best = |kept: &mut Vec<(f64, Placement, Isometry3<f64>)>, draws: &[Placement]| {
+        let keep_best = |best: &mut Vec<(f64, Placement, Isometry3<f64>)>, draws: &[Placement]| {
             for chunk in draws.chunks(SEARCH_CHUNK) {
-                let floor = if kept.len() >= options.keep {
-                    kept[options.keep - 1].0
-                } else {
-                    f64::NEG_INFINITY
+                let floor = match options.keep {
+                    keep if keep > 0 && best.len() >= keep => best[keep - 1].0,
+                    _ => f64::NEG_INFINITY,
                 };
                 let scored: Vec<(f64, Placement, Isometry3<f64>)> = chunk
                     .par_iter()
@@ -211,9 +210,9 @@ pub fn person_search(
                         )
                     })
                     .collect();
-                kept.extend(scored.into_iter().filter(|s| s.0.total_cmp(&floor).is_ge()));
-                kept.sort_by(|a, b| b.0.total_cmp(&a.0));
-                kept.truncate(options.keep);
+                best.extend(scored.into_iter().filter(|s| s.0.total_cmp(&floor).is_ge()));
+                best.sort_by(|a, b| b.0.total_cmp(&a.0));
+                best.truncate(options.keep);
             }
         };
         let mut scored = Vec::new();
