@@ -310,9 +310,10 @@ impl CubeView<'_> {
         if !(cx >= 0.0 && cy >= 0.0 && cx < self.max_x && cy < self.max_y) {
             return 0.0;
         }
-        let (x0, y0) = (cx as usize, cy as usize);
+        // In range here: 32-bit conversions are exact, and cheaper than the unsigned 64-bit ones.
+        let (x0, y0) = (cx as u32, cy as u32);
         let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-        let i = y0 * self.width + x0;
+        let i = y0 as usize * self.width + x0 as usize;
         let (t0, t1, b0, b1) = (
             self.map[i],
             self.map[i + 1],
