@@ -263,6 +263,9 @@ struct EvalArgs {
     /// PT: points per side of the product likelihood's cube around each joint (n of n³).
     #[arg(long, default_value_t = LikelihoodOptions::default().cube_points)]
     cube_points: usize,
+    /// PT: frames (evenly spaced) whose likelihood scores the hypotheses of a longer window.
+    #[arg(long, default_value_t = PtOptions::default().likelihood_frames)]
+    likelihood_frames: usize,
     /// PT (`--init search`): placements drawn per camera by the person search.
     #[arg(long, default_value_t = SearchOptions::default().per_camera)]
     search_draws: usize,
@@ -399,10 +402,10 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             args.samples, args.iterations
         ));
     }
-    if args.cube_points < 1 || args.search_draws < 16 {
+    if args.cube_points < 1 || args.search_draws < 16 || args.likelihood_frames < 1 {
         return Err(format!(
-            "--cube-points must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
-            args.cube_points, args.search_draws
+            "--cube-points and --likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {}, {} and {})",
+            args.cube_points, args.likelihood_frames, args.search_draws
         ));
     }
     let mut pt = PtOptions {
@@ -414,6 +417,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         output: args.output,
         record_all_volumes: args.record_volumes,
         record_sample_volumes: args.record_volumes,
+        likelihood_frames: args.likelihood_frames,
         search: SearchOptions {
             per_camera: args.search_draws,
             ..Default::default()
