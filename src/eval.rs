@@ -297,30 +297,13 @@ pub fn evaluate_traced(
 /// The report of results computed elsewhere (a trace file's answers), each on the whole of
 /// `scene` (cut to their window) as one estimate.
 pub fn report_of_results(scene: &Scene, results: &[(Method, WindowResult)]) -> EvalReport {
-    let truth = scene
-        .camera_from_world
-        .as_ref()
-        .and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
-    let whole = std::slice::from_ref(&(0..scene.frames.len())).to_vec();
-    let methods = results
-        .iter()
-        .map(|(method, result)| {
-            summarize(
-                scene,
-                *method,
-                &whole,
-                std::slice::from_ref(result),
-                truth.as_ref().map(|(g, p)| (g, p.as_slice())),
-            )
-        })
-        .collect();
-    EvalReport {
-        dataset: scene.name.clone(),
-        frames: scene.frames.len(),
-        window: scene.frames.len().to_string(),
-        reference_3d: format!("{:?}", scene.reference),
-        methods,
-    }
+    report(
+        scene,
+        Window::Frames(scene.frames.len()),
+        results
+            .iter()
+            .map(|(method, result)| (*method, std::slice::from_ref(result))),
+    )
 }
 
 /// Evaluates methods on a scene and returns the report with every method's raw results (by
@@ -331,16 +314,27 @@ pub fn evaluate_runs(
     progress: &(dyn Fn() + Sync),
 ) -> (EvalReport, Vec<Vec<WindowResult>>) {
     let results = run_methods(scene, options, progress);
-    let ranges = windows(scene.frames.len(), options.window);
+    let report = report(
+        scene,
+        options.window,
+        options.methods.iter().copied().zip(results.iter().map(Vec::as_slice)),
+    );
+    (report, results)
+}
+
+/// The report of each method's results on the windows `window` cuts `scene` into.
+fn report<'a>(
+    scene: &Scene,
+    window: Window,
+    results: impl Iterator<Item = (Method, &'a [WindowResult])>,
+) -> EvalReport {
+    let ranges = windows(scene.frames.len(), window);
     let truth = scene
         .camera_from_world
         .as_ref()
         .and_then(|poses| Gauge::from_poses(poses).ok().map(|g| (g, poses)));
-    let methods = options
-        .methods
-        .iter()
-        .zip(&results)
-        .map(|(&method, per_window)| {
+    let methods = results
+        .map(|(method, per_window)| {
             summarize(
                 scene,
                 method,
@@ -350,17 +344,16 @@ pub fn evaluate_runs(
             )
         })
         .collect();
-    let report = EvalReport {
+    EvalReport {
         dataset: scene.name.clone(),
         frames: scene.frames.len(),
-        window: match options.window {
+        window: match window {
             Window::All => "all".into(),
             Window::Frames(n) => n.to_string(),
         },
         reference_3d: format!("{:?}", scene.reference),
         methods,
-    };
-    (report, results)
+    }
 }
 
 fn summarize(

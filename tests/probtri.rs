@@ -14,12 +14,16 @@ use triscope::scene::synthetic::{generate, SyntheticOptions};
 use triscope::scene::Scene;
 
 fn scene(frames: usize) -> (Scene, Vec<Isometry3<f64>>) {
-    let scene = generate(&SyntheticOptions {
+    scene_with(&SyntheticOptions {
         frames,
         seed: 4,
         ..Default::default()
     })
-    .unwrap();
+}
+
+/// A synthetic scene and its cameras in the estimates' gauge.
+fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
+    let scene = generate(options).unwrap();
     let poses = scene.camera_from_world.clone().unwrap();
     let gauge = Gauge::from_poses(&poses).unwrap();
     let truth = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
@@ -70,7 +74,7 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
 fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact() {
     // The person search keeps its best candidates by scoring the rest against a floor: exact
     // only if a stopped evaluation is always below the floor and an unstopped one unchanged.
-    let scene = generate(&SyntheticOptions {
+    let (scene, truth) = scene_with(&SyntheticOptions {
         frames: 3,
         seed: 11,
         noise: triscope::scene::synthetic::NoiseModel {
@@ -79,11 +83,7 @@ fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact(
             ..Default::default()
         },
         ..Default::default()
-    })
-    .unwrap();
-    let poses = scene.camera_from_world.clone().unwrap();
-    let gauge = Gauge::from_poses(&poses).unwrap();
-    let truth: Vec<Isometry3<f64>> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    });
     let options = LikelihoodOptions {
         kind: LikelihoodKind::Points,
         ..Default::default()

@@ -156,105 +156,102 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
             }
         })
         .collect();
-    let (truth, truth_joints, heatmaps) = window_context(scene, &window_scene, settings);
-    FrameAnalysis {
-        settings: settings.clone(),
-        frames,
-        runs,
-        report,
-        truth,
-        truth_joints,
-        heatmaps,
-        trace_file: None,
-    }
+    FrameAnalysis::new(scene, frames, settings.clone(), runs, report, None)
 }
 
-/// Ground truth in the estimates' gauge, the reference joints of the window's frames and the
-/// first frame's heatmaps.
-type WindowContext = (Option<Vec<Isometry3<f64>>>, Vec<Skeleton3>, Vec<Option<Heatmaps>>);
-
-fn window_context(scene: &Scene, window_scene: &Scene, settings: &RunSettings) -> WindowContext {
-    let gauge = scene.camera_from_world.as_ref().and_then(|p| Gauge::from_poses(p).ok());
-    let truth = gauge
-        .as_ref()
-        .zip(scene.camera_from_world.as_ref())
-        .map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
-    let truth_joints = match &gauge {
-        Some(g) => window_scene
-            .frames
-            .iter()
-            .filter_map(|f| f.joints_world.map(|s| s.map(|j| j.map(|p| g.normalize_point(&p)))))
-            .collect(),
-        None => Vec::new(),
-    };
-    let heatmaps = window_scene.frames.first().map_or_else(Vec::new, |f| {
-        f.views
-            .iter()
-            .map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
-            .collect()
-    });
-    (truth, truth_joints, heatmaps)
+impl FrameAnalysis {
+    /// The analysis of `runs` on `frames` of `scene`, with the window's ground truth (in the
+    /// estimates' gauge), reference joints and first-frame heatmaps beside them.
+    fn new(
+        scene: &Scene,
+        frames: Range<usize>,
+        settings: RunSettings,
+        runs: Vec<MethodRun>,
+        report: EvalReport,
+        trace_file: Option<PathBuf>,
+    ) -> Self {
+        let window = &scene.frames[frames.clone()];
+        let gauge = scene.camera_from_world.as_ref().and_then(|p| Gauge::from_poses(p).ok());
+        let truth = gauge
+            .as_ref()
+            .zip(scene.camera_from_world.as_ref())
+            .map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
+        let truth_joints = match &gauge {
+            Some(g) => window
+                .iter()
+                .filter_map(|f| f.joints_world.map(|s| s.map(|j| j.map(|p| g.normalize_point(&p)))))
+                .collect(),
+            None => Vec::new(),
+        };
+        let heatmaps = window.first().map_or_else(Vec::new, |f| {
+            f.views
+                .iter()
+                .map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
+                .collect()
+        });
+        Self {
+            settings,
+            frames,
+            runs,
+            report,
+            truth,
+            truth_joints,
+            heatmaps,
+            trace_file,
+        }
+    }
 }
 
 /// The analysis a trace file recorded, over `scene` (the one it was computed on): its runs'
 /// answers and traces, nothing re-run. `settings` keeps the current run settings but for the
 /// window, which is the traces'.
 pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettings) -> Result<FrameAnalysis, String> {
+    // At least one entry: an empty file is an error of its own.
     let entries = read_trace_file(path).map_err(|e| e.to_string())?;
-    let mut frames: Option<Range<usize>> = None;
-    let mut runs = Vec::new();
-    for (method, entry) in entries {
-        let range = entry
-            .trace
+    let frames_of = |method: Method, trace: &Trace| {
+        trace
             .frames_in(scene)
-            .map_err(|e| format!("{}: {} trace: {e}", path.display(), method.name()))?;
-        match &frames {
-            Some(f) if *f != range => {
-                return Err(format!(
-                    "{}: the traces are of different windows (frames {}…{} and {}…{})",
-                    path.display(),
-                    scene.frames[f.start].number,
-                    scene.frames[f.end - 1].number,
-                    scene.frames[range.start].number,
-                    scene.frames[range.end - 1].number
-                ))
-            }
-            _ => frames = Some(range),
+            .map_err(|e| format!("{}: {} trace: {e}", path.display(), method.name()))
+    };
+    let frames = frames_of(entries[0].0, &entries[0].1.trace)?;
+    let label = |r: &Range<usize>| format!("{}…{}", scene.frames[r.start].number, scene.frames[r.end - 1].number);
+    let mut runs: Vec<MethodRun> = Vec::new();
+    let mut results: Vec<(Method, WindowResult)> = Vec::new();
+    for (method, entry) in entries {
+        let range = frames_of(method, &entry.trace)?;
+        if range != frames {
+            return Err(format!(
+                "{}: the traces are of different windows (frames {} and {})",
+                path.display(),
+                label(&frames),
+                label(&range)
+            ));
         }
-        if runs.iter().any(|r: &MethodRun| r.method == method) {
+        if runs.iter().any(|r| r.method == method) {
             return Err(format!("{}: two traces of {}", path.display(), method.name()));
         }
+        let estimate = Estimate {
+            camera_from_cam0: entry.trace.answer.clone(),
+            joints: entry.trace.joints_algebraic.clone(),
+        };
+        results.push((
+            method,
+            WindowResult {
+                result: Ok(estimate.clone()),
+                seconds: f64::NAN,
+                volume_joints: entry.trace.joints_volume.clone(),
+                trace: None,
+            },
+        ));
         runs.push(MethodRun {
             method,
-            estimate: Ok(Estimate {
-                camera_from_cam0: entry.trace.answer.clone(),
-                joints: entry.trace.joints_algebraic.clone(),
-            }),
+            estimate: Ok(estimate),
             seconds: f64::NAN,
             trace: Some(entry.trace),
         });
     }
-    let frames = frames.ok_or_else(|| format!("{}: the file holds no trace", path.display()))?;
     let mut window_scene = scene.clone();
     window_scene.select_frames(frames.clone());
-    let results: Vec<(Method, WindowResult)> = runs
-        .iter()
-        .map(|r| {
-            let trace = r.trace.as_ref().expect("every run of a trace file has its trace");
-            (
-                r.method,
-                WindowResult {
-                    result: Ok(Estimate {
-                        camera_from_cam0: trace.answer.clone(),
-                        joints: trace.joints_algebraic.clone(),
-                    }),
-                    seconds: f64::NAN,
-                    volume_joints: trace.joints_volume.clone(),
-                    trace: None,
-                },
-            )
-        })
-        .collect();
     let report = report_of_results(&window_scene, &results);
     let settings = RunSettings {
         first_frame: frames.start,
@@ -265,17 +262,14 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
         },
         ..settings.clone()
     };
-    let (truth, truth_joints, heatmaps) = window_context(scene, &window_scene, &settings);
-    Ok(FrameAnalysis {
-        settings,
+    Ok(FrameAnalysis::new(
+        scene,
         frames,
+        settings,
         runs,
         report,
-        truth,
-        truth_joints,
-        heatmaps,
-        trace_file: Some(path.to_path_buf()),
-    })
+        Some(path.to_path_buf()),
+    ))
 }
 
 /// Number of progress ticks [`analyse`] makes.
