@@ -109,5 +109,32 @@ pub fn run(repeats: usize, headline: bool) -> String {
         "one frame, heatmap-points likelihood: {:.1} ms\n",
         1e3 * time_pt(&four, 0..1, &o, repeats)
     );
+    out += "t-SNE of the last iteration's samples (the app's Plots page), ms:\n";
+    for m in [256, 1024] {
+        out += &format!(
+            "  M = {m:4}: {:7.1}\n",
+            1e3 * time_tsne(&four, &PtOptions { samples: m, ..points }, repeats)
+        );
+    }
     out
+}
+
+/// Median seconds of the t-SNE of the last iteration's samples of one PT run.
+fn time_tsne(scene: &Scene, options: &PtOptions, repeats: usize) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let Ok(run) = run_pt(&scene.frames[0..1], &scene.cameras, None, None, options, &mut rng) else {
+        return f64::NAN;
+    };
+    let Some(last) = run.trace.iterations.last() else {
+        return f64::NAN;
+    };
+    let samples: Vec<_> = last.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
+    let times: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            let _ = crate::analysis::tsne_samples(&samples, &last.posterior_mean, &Default::default());
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    median(&times)
 }

@@ -100,6 +100,9 @@ struct AppArgs {
     /// The trace iteration shown first (default: the last).
     #[arg(long)]
     iteration: Option<usize>,
+    /// How the Plots page lays out an iteration's samples.
+    #[arg(long, value_enum, default_value = "pca")]
+    embedding: triscope::app::plots::EmbeddingKind,
     /// Skip the whole-clip evaluation that fills the table.
     #[arg(long)]
     no_clip: bool,
@@ -136,6 +139,7 @@ impl AppArgs {
             },
             tab: self.view,
             iteration: self.iteration,
+            embedding: self.embedding,
             evaluate_clip: !self.no_clip,
             trace: self.trace.clone(),
             ..Default::default()

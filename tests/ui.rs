@@ -124,6 +124,26 @@ fn switching_views_by_their_tabs() {
 }
 
 #[test]
+fn the_samples_can_be_laid_out_by_t_sne_and_back() {
+    let Some(mut h) = harness(config(Tab::Plots), SIZE) else {
+        return;
+    };
+    h.get_by_label_contains("samples on their two principal axes");
+    let pca = h.render().expect("render");
+    h.get_by_label("t-SNE").click();
+    settle(&mut h);
+    h.get_by_label_contains("samples by t-SNE (neighbourhoods kept, distances not)");
+    let tsne = h.render().expect("render");
+    assert!(differing_pixels(&pca, &tsne) > 2000, "the layout did not change");
+    h.get_by_label("PCA").click();
+    settle(&mut h);
+    let again = h.render().expect("render");
+    // The same picture, up to the pointer the click leaves over the button (~150 pixels).
+    let changed = differing_pixels(&pca, &again);
+    assert!(changed < 400, "PCA is not drawn as before: {changed} pixels differ");
+}
+
+#[test]
 fn landscape_sweeps_every_likelihood() {
     let Some(mut h) = harness(config(Tab::Landscape), SIZE) else {
         return;

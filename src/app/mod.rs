@@ -92,6 +92,8 @@ pub struct AppConfig {
     pub tab: Tab,
     /// The trace iteration shown first (default: the last).
     pub iteration: Option<usize>,
+    /// How the Plots page lays out an iteration's samples at first.
+    pub embedding: plots::EmbeddingKind,
     /// Compute everything before the first frame (headless snapshots and tests).
     pub blocking: bool,
     /// Also evaluate every frame of the clip for the table (about 20 s on the demo, 2 cores).
@@ -110,6 +112,7 @@ impl Default for AppConfig {
             settings: RunSettings::default(),
             tab: Tab::Overview,
             iteration: None,
+            embedding: plots::EmbeddingKind::Pca,
             blocking: false,
             evaluate_clip: true,
             hide_timings: false,
@@ -134,6 +137,7 @@ struct ViewState {
     eye: Option<Eye>,
     volume: VolumeOptions,
     landscape: LandscapeRequest,
+    embedding: plots::EmbeddingKind,
     selection: Option<Selection>,
 }
 
@@ -143,6 +147,9 @@ enum DialogAnswer {
     ExportCalibration(Option<PathBuf>),
     ExportTrace(Option<PathBuf>),
 }
+
+/// What an embedding was computed from: analysis, traced method, iteration, layout.
+type EmbeddingKey = (u64, Method, usize, plots::EmbeddingKind);
 
 pub struct TriscopeApp {
     config: AppConfig,
@@ -171,7 +178,10 @@ pub struct TriscopeApp {
     gpu: bool,
     textures: TextureCache,
     scene3d_cache: Option<(u64, Scene3dOptions, Arc<Scene3d>)>,
-    embedding_cache: Option<((u64, Method, usize), Arc<plots::Embedding>)>,
+    embedding_cache: Option<(EmbeddingKey, Arc<plots::Embedding>)>,
+    /// A t-SNE being computed (it takes ~0.1 s for 256 samples, seconds for thousands).
+    embedding_job: Option<Job<(EmbeddingKey, plots::Embedding)>>,
+    embedding_pending: Option<EmbeddingKey>,
     launched: Instant,
     first_result_after: Option<Duration>,
     ctx: egui::Context,
@@ -229,6 +239,7 @@ impl TriscopeApp {
                 eye: None,
                 volume: VolumeOptions::default(),
                 landscape: LandscapeRequest::default(),
+                embedding: config.embedding,
                 selection: None,
             },
             errors: Vec::new(),
@@ -237,6 +248,8 @@ impl TriscopeApp {
             textures: TextureCache::default(),
             scene3d_cache: None,
             embedding_cache: None,
+            embedding_job: None,
+            embedding_pending: None,
             launched: Instant::now(),
             first_result_after: None,
             ctx: cc.egui_ctx.clone(),
@@ -288,6 +301,7 @@ impl TriscopeApp {
             || self.trace_job.is_some()
             || self.clip_job.is_some()
             || self.landscape_job.is_some()
+            || self.embedding_job.is_some()
     }
 
     fn load_scene(&mut self, source: SceneSource) {
@@ -499,6 +513,13 @@ impl TriscopeApp {
             match result {
                 Some(landscape) => self.landscape = Some(landscape),
                 None => self.errors.push("the likelihood sweep failed unexpectedly".into()),
+            }
+        }
+        if let Some((result, _)) = settle(&mut self.embedding_job, block) {
+            self.embedding_pending = None;
+            match result {
+                Some((key, embedding)) => self.embedding_cache = Some((key, Arc::new(embedding))),
+                None => self.errors.push("the t-SNE of the samples failed unexpectedly".into()),
             }
         }
     }

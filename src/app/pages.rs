@@ -5,6 +5,8 @@ use std::sync::Arc;
 use egui::RichText;
 
 use super::cameras_view::{cameras_ui, CamerasOptions};
+use super::model::Job;
+use super::plots::EmbeddingKind;
 use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
 use super::volume_view::volume_ui;
 use super::{plots, style, table, TriscopeApp};
@@ -114,18 +116,45 @@ impl TriscopeApp {
         ui.allocate_ui(egui::vec2(ui.available_width(), total * 0.6), |ui| {
             plots::convergence_ui(ui, trace, iteration, &names, false);
         });
-        ui.label(format!("iteration {iteration}: weights (left) and samples on their two principal axes, coloured by log-likelihood (right)"));
-        // The PCA is an SVD over every sample: once per shown iteration, not per frame.
-        let key = (self.analysis_key, self.view.trace_method, iteration);
+        let kind = self.view.embedding;
+        ui.horizontal(|ui| {
+            let layout = match kind {
+                EmbeddingKind::Pca => "on their two principal axes",
+                EmbeddingKind::Tsne => "by t-SNE (neighbourhoods kept, distances not)",
+            };
+            ui.label(format!(
+                "iteration {iteration}: weights (left) and samples {layout}, coloured by log-likelihood (right)"
+            ));
+            ui.selectable_value(&mut self.view.embedding, EmbeddingKind::Pca, "PCA");
+            ui.selectable_value(&mut self.view.embedding, EmbeddingKind::Tsne, "t-SNE");
+        });
+        let kind = self.view.embedding;
+        // Computed once per shown iteration and layout, not per frame; t-SNE off the UI thread.
+        let key = (self.analysis_key, self.view.trace_method, iteration, kind);
         let embedding = match &self.embedding_cache {
-            Some((k, e)) if *k == key => e.clone(),
-            _ => {
-                let e = Arc::new(plots::embedding(trace, iteration));
+            Some((k, e)) if *k == key => Some(e.clone()),
+            // PCA is quick; headless runs (snapshots, tests) compute t-SNE here too.
+            _ if kind == EmbeddingKind::Pca || self.config.blocking => {
+                let e = Arc::new(plots::embedding(trace, iteration, kind));
                 self.embedding_cache = Some((key, e.clone()));
-                e
+                Some(e)
+            }
+            _ => {
+                if self.embedding_pending != Some(key) {
+                    let analysis = analysis.clone();
+                    let method = self.view.trace_method;
+                    self.embedding_pending = Some(key);
+                    self.embedding_job = Some(Job::spawn("t-SNE of the samples", 1, self.wake(), move |_| {
+                        let embedding = analysis
+                            .trace(method)
+                            .map_or_else(plots::Embedding::empty, |t| plots::embedding(t, iteration, kind));
+                        (key, embedding)
+                    }));
+                }
+                None
             }
         };
-        plots::samples_ui(ui, trace, iteration, &embedding);
+        plots::samples_ui(ui, trace, iteration, embedding.as_deref());
     }
 
     pub(super) fn landscape_panel_ui(&mut self, ui: &mut egui::Ui) {

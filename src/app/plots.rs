@@ -7,7 +7,7 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, Points, VLine};
 
 use super::model::Landscape;
 use super::style::{method_color, viridis};
-use crate::analysis::embed_samples;
+use crate::analysis::{embed_samples, tsne_samples, TsneOptions};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::trace::Trace;
 
@@ -187,22 +187,60 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     });
 }
 
-/// 2D coordinates of an iteration's samples (same order) and the variance share of each axis.
-pub type Embedding = (Vec<[f64; 2]>, [f64; 2]);
+/// How an iteration's samples are laid out in 2D.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum EmbeddingKind {
+    /// Weighted PCA: distances and the cloud's contraction are faithful.
+    #[default]
+    Pca,
+    /// t-SNE, as the paper's Figure 4: modes separate, distances are not kept.
+    Tsne,
+}
 
-/// The weighted PCA of an iteration's samples about its posterior mean
-/// ([`embed_samples`]); empty for an iteration the trace lacks.
-pub fn embedding(trace: &Trace, iteration: usize) -> Embedding {
+/// 2D coordinates of an iteration's samples (same order) and the names of the two axes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Embedding {
+    pub coords: Vec<[f64; 2]>,
+    pub axes: [String; 2],
+}
+
+impl Embedding {
+    pub fn empty() -> Self {
+        Self {
+            coords: Vec::new(),
+            axes: [String::new(), String::new()],
+        }
+    }
+}
+
+/// The layout of an iteration's samples about its posterior mean ([`embed_samples`],
+/// [`tsne_samples`]); empty for an iteration the trace lacks.
+pub fn embedding(trace: &Trace, iteration: usize, kind: EmbeddingKind) -> Embedding {
     let Some(it) = trace.iterations.get(iteration) else {
-        return (Vec::new(), [0.0, 0.0]);
+        return Embedding::empty();
     };
     let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
-    embed_samples(&samples, &it.posterior_mean)
+    match kind {
+        EmbeddingKind::Pca => {
+            let (coords, share) = embed_samples(&samples, &it.posterior_mean);
+            Embedding {
+                coords,
+                axes: [
+                    format!("PC1 ({:.0}%)", 100.0 * share[0]),
+                    format!("PC2 ({:.0}%)", 100.0 * share[1]),
+                ],
+            }
+        }
+        EmbeddingKind::Tsne => Embedding {
+            coords: tsne_samples(&samples, &it.posterior_mean, &TsneOptions::default()),
+            axes: ["t-SNE 1".into(), "t-SNE 2".into()],
+        },
+    }
 }
 
 /// The weight histogram and the embedding (from [`embedding`]) of the chosen iteration's
 /// samples.
-pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &Embedding) {
+pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: Option<&Embedding>) {
     let height = (ui.available_height() - 30.0).clamp(120.0, 320.0);
     ui.columns(2, |columns| {
         let bars: Vec<Bar> = weight_histogram(trace, iteration, 32)
@@ -217,11 +255,20 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding:
             .show(&mut columns[0], |p| {
                 p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE))
             });
-        embedding_ui(&mut columns[1], trace, iteration, embedding, height);
+        match embedding {
+            Some(embedding) => embedding_ui(&mut columns[1], trace, iteration, embedding, height),
+            None => {
+                columns[1].horizontal(|ui| {
+                    ui.spinner();
+                    ui.label("computing the t-SNE of the samples…");
+                });
+            }
+        }
     });
 }
 
-fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, (coords, share): &Embedding, height: f32) {
+fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &Embedding, height: f32) {
+    let coords = &embedding.coords;
     let Some(it) = trace.iterations.get(iteration) else {
         return;
     };
@@ -250,8 +297,8 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, (coords, sha
     Plot::new("embedding")
         .height(height)
         .data_aspect(1.0)
-        .x_axis_label(format!("PC1 ({:.0}%)", 100.0 * share[0]))
-        .y_axis_label(format!("PC2 ({:.0}%)", 100.0 * share[1]))
+        .x_axis_label(embedding.axes[0].clone())
+        .y_axis_label(embedding.axes[1].clone())
         .allow_scroll(false)
         .show(ui, |p| {
             for (bin, points) in binned.into_iter().enumerate() {
