@@ -305,3 +305,78 @@ fn an_affine_mapping_reads_the_same_heatmaps() {
     assert!(compared > 40);
     fs::remove_dir_all(&dir).ok();
 }
+
+/// An archive whose frames were cropped differently: its sidecar maps each array, the loader
+/// gives each frame its own mapping, and a gap or a bad entry is a named error.
+#[test]
+fn an_archive_can_map_each_frame_on_its_own() {
+    let scene = generate(&SyntheticOptions {
+        frames: 3,
+        ..Default::default()
+    })
+    .unwrap();
+    let k = scene.cameras.len();
+    let dir = temp_dir("npz-per-frame");
+    let exported = export(&scene, &dir);
+    pack_npz(&dir, k, true);
+    // Offsets shifted by 10 px per frame, so that one mapping for all could not pass.
+    let entry = |f: usize, shift: f64| {
+        let m = exported[f][0].image_from_heatmap;
+        format!(
+            "{{\"scale\": {}, \"offset\": [{}, {}]}}",
+            m.scale(),
+            m.offset.x + shift,
+            m.offset.y
+        )
+    };
+    let sidecar = dir.join("cam01.json");
+    fs::write(
+        &sidecar,
+        format!(
+            "{{\"frames\": {{\"0000\": {}, \"0001\": {}}}, \"default\": {}}}",
+            entry(0, 0.0),
+            entry(1, 10.0),
+            entry(2, 20.0)
+        ),
+    )
+    .unwrap();
+    let loaded = load_heatmaps(&dir, &scene).unwrap();
+    for (f, frame) in loaded.iter().enumerate() {
+        let maps = frame[0].as_ref().unwrap();
+        let want = exported[f][0].image_from_heatmap;
+        assert_eq!(maps.image_from_heatmap.scale(), want.scale());
+        assert_eq!(
+            maps.image_from_heatmap.offset.x,
+            want.offset.x + 10.0 * f as f64,
+            "frame {f}"
+        );
+        assert_eq!(maps.values.len(), exported[f][0].values.len());
+    }
+    // Without the default, frame 2's array has no mapping.
+    fs::write(
+        &sidecar,
+        format!(
+            "{{\"frames\": {{\"0000\": {}, \"0001\": {}}}}}",
+            entry(0, 0.0),
+            entry(1, 0.0)
+        ),
+    )
+    .unwrap();
+    let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
+    assert!(
+        err.contains("cam01.json") && err.contains("frames.0002") && err.contains("missing"),
+        "{err}"
+    );
+    // A bad entry names its field.
+    fs::write(
+        &sidecar,
+        format!(
+            "{{\"frames\": {{\"0000\": {}, \"0001\": {{\"scale\": -1, \"offset\": [0, 0]}}}}}}",
+            entry(0, 0.0)
+        ),
+    )
+    .unwrap();
+    let err = load_heatmaps(&dir, &scene).unwrap_err().to_string();
+    assert!(err.contains("frames.0001.scale") && err.contains("positive"), "{err}");
+    fs::remove_dir_all(&dir).ok();
+}

@@ -10,7 +10,9 @@
 //!
 //! DIR/camNN.npz           or: one archive per view (numpy.savez or savez_compressed), one
 //!                         (17, H, W) array per frame, named by the frame number ("0042")
-//! DIR/camNN.json          its mapping, as mapping.json above
+//! DIR/camNN.json          its mapping, as mapping.json above, or one per array:
+//!                         {"frames": {"0042": mapping, ...}, "default": mapping} ("default"
+//!                         optional: for arrays not listed)
 //! ```
 //!
 //! `camNN` is matched to a dataset camera by its number (`cam01` ↔ `cam_01`), `FRAME` to a frame
@@ -32,30 +34,81 @@ use super::{number_in, read_text, LoadError};
 use crate::scene::heatmap::{Heatmaps, PixelMapping};
 use crate::scene::{Scene, JOINT_COUNT};
 
-/// Parses a mapping sidecar.
-pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError> {
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| LoadError::Json {
+fn parse_json(path: &Path, text: &str) -> Result<serde_json::Value, LoadError> {
+    serde_json::from_str(text).map_err(|e| LoadError::Json {
         path: path.to_path_buf(),
         line: e.line(),
         column: e.column(),
         message: e.to_string(),
-    })?;
+    })
+}
+
+/// Parses a mapping sidecar.
+pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError> {
+    mapping_from_value(path, "", &parse_json(path, text)?)
+}
+
+/// An archive's sidecar: one mapping for every array, or one per array (a network that crops
+/// each frame differently) with an optional default for the arrays it does not list.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ArchiveMapping {
+    One(PixelMapping),
+    PerArray {
+        arrays: BTreeMap<String, PixelMapping>,
+        default: Option<PixelMapping>,
+    },
+}
+
+impl ArchiveMapping {
+    /// The mapping of the array `name`, or `None` when the sidecar gives none for it.
+    pub fn of(&self, name: &str) -> Option<PixelMapping> {
+        match self {
+            Self::One(m) => Some(*m),
+            Self::PerArray { arrays, default } => arrays.get(name).copied().or(*default),
+        }
+    }
+}
+
+/// Parses an archive's sidecar: a mapping as [`parse_mapping`] reads, or
+/// `{"frames": {"0042": mapping, …}, "default": mapping}` ("default" optional).
+pub fn parse_archive_mapping(path: &Path, text: &str) -> Result<ArchiveMapping, LoadError> {
+    let value = parse_json(path, text)?;
+    let Some(frames) = value.get("frames") else {
+        return Ok(ArchiveMapping::One(mapping_from_value(path, "", &value)?));
+    };
+    let frames = frames
+        .as_object()
+        .ok_or_else(|| LoadError::field(path, "frames", "not an object of mappings keyed by array name"))?;
+    let arrays = frames
+        .iter()
+        .map(|(name, m)| Ok((name.clone(), mapping_from_value(path, &format!("frames.{name}."), m)?)))
+        .collect::<Result<BTreeMap<_, _>, LoadError>>()?;
+    let default = value
+        .get("default")
+        .map(|m| mapping_from_value(path, "default.", m))
+        .transpose()?;
+    Ok(ArchiveMapping::PerArray { arrays, default })
+}
+
+/// A mapping from its JSON; error fields are named with `prefix` (`frames.0042.`).
+fn mapping_from_value(path: &Path, prefix: &str, value: &serde_json::Value) -> Result<PixelMapping, LoadError> {
+    let named = |field: &str| format!("{prefix}{field}");
     let number = |v: &serde_json::Value, field: &str| {
         v.as_f64()
             .filter(|x| x.is_finite())
-            .ok_or_else(|| LoadError::field(path, field, "not a finite number"))
+            .ok_or_else(|| LoadError::field(path, named(field), "not a finite number"))
     };
     if let Some(m) = value.get("matrix") {
         let rows = m
             .as_array()
             .filter(|r| r.len() == 3)
-            .ok_or_else(|| LoadError::field(path, "matrix", "not a 3×3 array"))?;
+            .ok_or_else(|| LoadError::field(path, named("matrix"), "not a 3×3 array"))?;
         let mut a = [[0.0; 3]; 3];
         for (i, row) in rows.iter().enumerate() {
             let row = row
                 .as_array()
                 .filter(|r| r.len() == 3)
-                .ok_or_else(|| LoadError::field(path, "matrix", "not a 3×3 array"))?;
+                .ok_or_else(|| LoadError::field(path, named("matrix"), "not a 3×3 array"))?;
             for (j, v) in row.iter().enumerate() {
                 a[i][j] = number(v, "matrix")?;
             }
@@ -63,37 +116,37 @@ pub fn parse_mapping(path: &Path, text: &str) -> Result<PixelMapping, LoadError>
         if a[2] != [0.0, 0.0, 1.0] {
             return Err(LoadError::field(
                 path,
-                "matrix",
+                named("matrix"),
                 "its last row must be [0, 0, 1]: only affine mappings are supported, not projective ones",
             ));
         }
         let linear = Matrix2::new(a[0][0], a[0][1], a[1][0], a[1][1]);
         return PixelMapping::affine(linear, Vector2::new(a[0][2], a[1][2]))
-            .ok_or_else(|| LoadError::field(path, "matrix", "its 2×2 part is not invertible"));
+            .ok_or_else(|| LoadError::field(path, named("matrix"), "its 2×2 part is not invertible"));
     }
     let scale_value = value
         .get("scale")
-        .ok_or_else(|| LoadError::field(path, "scale", "missing (or give \"matrix\")"))?;
+        .ok_or_else(|| LoadError::field(path, named("scale"), "missing (or give \"matrix\")"))?;
     // One scale for both axes, or [sx, sy] for a crop resized to another aspect ratio.
     let (sx, sy) = match scale_value.as_array() {
         Some(pair) if pair.len() == 2 => (number(&pair[0], "scale")?, number(&pair[1], "scale")?),
-        Some(_) => return Err(LoadError::field(path, "scale", "not a number or [sx, sy]")),
+        Some(_) => return Err(LoadError::field(path, named("scale"), "not a number or [sx, sy]")),
         None => {
             let s = number(scale_value, "scale")?;
             (s, s)
         }
     };
     if sx <= 0.0 || sy <= 0.0 {
-        return Err(LoadError::field(path, "scale", "must be positive"));
+        return Err(LoadError::field(path, named("scale"), "must be positive"));
     }
     let offset = value
         .get("offset")
         .and_then(|o| o.as_array())
         .filter(|o| o.len() == 2)
-        .ok_or_else(|| LoadError::field(path, "offset", "missing or not [ox, oy]"))?;
+        .ok_or_else(|| LoadError::field(path, named("offset"), "missing or not [ox, oy]"))?;
     let offset = Vector2::new(number(&offset[0], "offset")?, number(&offset[1], "offset")?);
     PixelMapping::affine(Matrix2::new(sx, 0.0, 0.0, sy), offset)
-        .ok_or_else(|| LoadError::field(path, "scale", "must be positive and finite"))
+        .ok_or_else(|| LoadError::field(path, named("scale"), "must be positive and finite"))
 }
 
 /// Reads one `(17, H, W)` heatmap file and normalises every joint's map to peak 1.
@@ -234,7 +287,7 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
                 format!("no mapping: give {stem}.json beside it"),
             ));
         }
-        let mapping = parse_mapping(&sidecar, &read_text(&sidecar)?)?;
+        let mappings = parse_archive_mapping(&sidecar, &read_text(&sidecar)?)?;
         for (name, bytes) in read_npz(archive)? {
             let label = std::path::PathBuf::from(format!("{}:{name}", archive.display()));
             let Some(f) = name.parse::<i64>().ok().and_then(|n| frame_index.get(&n).copied()) else {
@@ -243,6 +296,13 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
                     "the array's name is not the number of a frame of the dataset",
                 ));
             };
+            let mapping = mappings.of(&name).ok_or_else(|| {
+                LoadError::field(
+                    &sidecar,
+                    format!("frames.{name}"),
+                    "missing: the archive has this array, and the sidecar neither maps it nor gives a \"default\"",
+                )
+            })?;
             out[f][k] = Some(heatmap_from_npy(&label, &bytes, mapping)?);
             found += 1;
         }
