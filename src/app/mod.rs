@@ -617,8 +617,7 @@ impl TriscopeApp {
             .run(method)
             .and_then(|r| r.estimate.as_ref().ok())
             .ok_or_else(|| format!("{} has no estimate on this window", method.name()))?;
-        let mut window = (**scene).clone();
-        window.select_frames(analysis.frames.clone());
+        let window = scene.window(analysis.frames.clone());
         let scale = ScaleSource::BodyHeight {
             metres: DEFAULT_BODY_HEIGHT_M,
             sd: DEFAULT_BODY_HEIGHT_SD_M,

@@ -136,8 +136,7 @@ impl FrameAnalysis {
 /// Runs every method on the settings' window of `scene`.
 pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> FrameAnalysis {
     let frames = settings.frame_range(scene.frames.len());
-    let mut window_scene = scene.clone();
-    window_scene.select_frames(frames.clone());
+    let window_scene = scene.window(frames.clone());
     let methods = default_methods(scene);
     let mut options = EvalOptions::new(methods.clone(), Window::All, settings.seed);
     options.pt = settings.pt;
@@ -250,8 +249,7 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
             trace: Some(entry.trace),
         });
     }
-    let mut window_scene = scene.clone();
-    window_scene.select_frames(frames.clone());
+    let window_scene = scene.window(frames.clone());
     let report = report_of_results(&window_scene, &results);
     let settings = RunSettings {
         first_frame: frames.start,

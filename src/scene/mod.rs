@@ -116,6 +116,22 @@ impl Scene {
             .count()
     }
 
+    /// A scene of frames `range` only (indices into `frames`, clamped): the cameras, truth and
+    /// metadata copied, the other frames not.
+    pub fn window(&self, range: std::ops::Range<usize>) -> Scene {
+        let end = range.end.min(self.frames.len());
+        let start = range.start.min(end);
+        Scene {
+            name: self.name.clone(),
+            cameras: self.cameras.clone(),
+            camera_from_world: self.camera_from_world.clone(),
+            frames: self.frames[start..end].to_vec(),
+            reference: self.reference,
+            mm_per_unit: self.mm_per_unit,
+            warnings: self.warnings.clone(),
+        }
+    }
+
     /// Keeps frames `range` (indices into `frames`).
     pub fn select_frames(&mut self, range: std::ops::Range<usize>) {
         let end = range.end.min(self.frames.len());

@@ -398,6 +398,22 @@ mod tests {
     }
 
     #[test]
+    fn a_window_is_the_scene_cut_to_its_frames() {
+        let scene = generate(&SyntheticOptions {
+            frames: 6,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut cut = scene.clone();
+        cut.select_frames(2..4);
+        assert_eq!(scene.window(2..4), cut);
+        assert_eq!(scene.window(2..4).frames[0].number, scene.frames[2].number);
+        // Clamped like select_frames.
+        assert_eq!(scene.window(5..40).frames.len(), 1);
+        assert!(scene.window(9..12).frames.is_empty());
+    }
+
+    #[test]
     fn noise_free_observations_are_exact_projections() {
         for preset in [Preset::H36m, Preset::Panoptic, Preset::Random] {
             let scene = generate(&SyntheticOptions {
