@@ -168,10 +168,21 @@ pub fn tsne_samples(
     center: &[Isometry3<f64>],
     options: &TsneOptions,
 ) -> Vec<[f64; 2]> {
+    tsne_samples_until(samples, center, options, &|| false).expect("never stopped")
+}
+
+/// [`tsne_samples`], giving up (`None`) as soon as `stop` says so (checked every step): the app
+/// drops a t-SNE nobody will look at any more.
+pub fn tsne_samples_until(
+    samples: &[(&[Isometry3<f64>], f64)],
+    center: &[Isometry3<f64>],
+    options: &TsneOptions,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Option<Vec<[f64; 2]>> {
     let n = samples.len();
     let rows: Vec<Vec<f64>> = samples.iter().map(|(p, _)| tangent(p, center)).collect();
     if n < 4 || rows[0].is_empty() {
-        return vec![[0.0, 0.0]; n];
+        return Some(vec![[0.0, 0.0]; n]);
     }
     let mut d2 = vec![0.0; n * n];
     for i in 0..n {
@@ -211,6 +222,9 @@ pub fn tsne_samples(
     let mut velocity = vec![[0.0; 2]; n];
     let mut gains = vec![[1.0f64; 2]; n];
     for step in 0..options.iterations {
+        if stop() {
+            return None;
+        }
         let exaggeration = if step < options.exaggeration_iterations {
             options.exaggeration
         } else {
@@ -269,7 +283,7 @@ pub fn tsne_samples(
             yi[1] -= mean[1];
         });
     }
-    y
+    Some(y)
 }
 
 /// `camera_from_cam0` of camera `k` turned by `angle` (radians) about `axis_in_camera`, its
@@ -467,6 +481,15 @@ mod tests {
             ..Default::default()
         };
         let map = tsne_samples(&samples, &center, &options);
+        // Stopped on its tenth step it gives up; never stopped it is the same map.
+        let steps = std::sync::atomic::AtomicUsize::new(0);
+        let stop_at_ten = || steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) >= 10;
+        assert_eq!(tsne_samples_until(&samples, &center, &options, &stop_at_ten), None);
+        assert_eq!(steps.load(std::sync::atomic::Ordering::Relaxed), 11);
+        assert_eq!(
+            tsne_samples_until(&samples, &center, &options, &|| false).as_ref(),
+            Some(&map)
+        );
         for threads in [1, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

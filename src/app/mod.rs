@@ -180,8 +180,10 @@ pub struct TriscopeApp {
     scene3d_cache: Option<(u64, Scene3dOptions, Arc<Scene3d>)>,
     embedding_cache: Option<(EmbeddingKey, Arc<plots::Embedding>)>,
     /// A t-SNE being computed (it takes ~0.1 s for 256 samples, seconds for thousands).
-    embedding_job: Option<Job<(EmbeddingKey, plots::Embedding)>>,
+    embedding_job: Option<Job<(EmbeddingKey, Option<plots::Embedding>)>>,
     embedding_pending: Option<EmbeddingKey>,
+    /// Set to stop the running t-SNE when another replaces it.
+    embedding_stop: Arc<std::sync::atomic::AtomicBool>,
     launched: Instant,
     first_result_after: Option<Duration>,
     ctx: egui::Context,
@@ -250,6 +252,7 @@ impl TriscopeApp {
             embedding_cache: None,
             embedding_job: None,
             embedding_pending: None,
+            embedding_stop: Arc::default(),
             launched: Instant::now(),
             first_result_after: None,
             ctx: cc.egui_ctx.clone(),
@@ -518,7 +521,8 @@ impl TriscopeApp {
         if let Some((result, _)) = settle(&mut self.embedding_job, block) {
             self.embedding_pending = None;
             match result {
-                Some((key, embedding)) => self.embedding_cache = Some((key, Arc::new(embedding))),
+                Some((key, Some(embedding))) => self.embedding_cache = Some((key, Arc::new(embedding))),
+                Some((_, None)) => {} // stopped: a newer one replaced it
                 None => self.errors.push("the t-SNE of the samples failed unexpectedly".into()),
             }
         }

@@ -1,5 +1,6 @@
 //! The app's pages (tabs): each turns the current analysis into a view.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use egui::RichText;
@@ -143,11 +144,17 @@ impl TriscopeApp {
                 if self.embedding_pending != Some(key) {
                     let analysis = analysis.clone();
                     let method = self.view.trace_method;
+                    // The t-SNE of another iteration or run is no longer wanted.
+                    self.embedding_stop.store(true, Ordering::Relaxed);
+                    let stop = Arc::new(AtomicBool::new(false));
+                    self.embedding_stop = stop.clone();
                     self.embedding_pending = Some(key);
                     self.embedding_job = Some(Job::spawn("t-SNE of the samples", 1, self.wake(), move |_| {
-                        let embedding = analysis
-                            .trace(method)
-                            .map_or_else(plots::Embedding::empty, |t| plots::embedding(t, iteration, kind));
+                        let stopped = || stop.load(Ordering::Relaxed);
+                        let embedding = match analysis.trace(method) {
+                            Some(t) => plots::embedding_until(t, iteration, kind, &stopped),
+                            None => Some(plots::Embedding::empty()),
+                        };
                         (key, embedding)
                     }));
                 }

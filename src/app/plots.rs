@@ -7,7 +7,7 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, Points, VLine};
 
 use super::model::Landscape;
 use super::style::{method_color, viridis};
-use crate::analysis::{embed_samples, tsne_samples, TsneOptions};
+use crate::analysis::{embed_samples, tsne_samples_until, TsneOptions};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
 use crate::trace::Trace;
 
@@ -214,27 +214,37 @@ impl Embedding {
 }
 
 /// The layout of an iteration's samples about its posterior mean ([`embed_samples`],
-/// [`tsne_samples`]); empty for an iteration the trace lacks.
+/// [`tsne_samples_until`]); empty for an iteration the trace lacks.
 pub fn embedding(trace: &Trace, iteration: usize, kind: EmbeddingKind) -> Embedding {
+    embedding_until(trace, iteration, kind, &|| false).unwrap_or_else(Embedding::empty)
+}
+
+/// [`embedding`], given up (`None`) when `stop` says so during a t-SNE.
+pub fn embedding_until(
+    trace: &Trace,
+    iteration: usize,
+    kind: EmbeddingKind,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Option<Embedding> {
     let Some(it) = trace.iterations.get(iteration) else {
-        return Embedding::empty();
+        return Some(Embedding::empty());
     };
     let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
     match kind {
         EmbeddingKind::Pca => {
             let (coords, share) = embed_samples(&samples, &it.posterior_mean);
-            Embedding {
+            Some(Embedding {
                 coords,
                 axes: [
                     format!("PC1 ({:.0}%)", 100.0 * share[0]),
                     format!("PC2 ({:.0}%)", 100.0 * share[1]),
                 ],
-            }
+            })
         }
-        EmbeddingKind::Tsne => Embedding {
-            coords: tsne_samples(&samples, &it.posterior_mean, &TsneOptions::default()),
+        EmbeddingKind::Tsne => Some(Embedding {
+            coords: tsne_samples_until(&samples, &it.posterior_mean, &TsneOptions::default(), stop)?,
             axes: ["t-SNE 1".into(), "t-SNE 2".into()],
-        },
+        }),
     }
 }
 
