@@ -236,6 +236,13 @@ fn triangulate_joint(
 /// Fraction of triangulated joints that must be in front of their cameras.
 const MIN_IN_FRONT: f64 = 0.8;
 
+/// Whether a frame masks the hypothesis: fewer than [`MIN_IN_FRONT`] of its triangulated joints
+/// in front of every camera. One rule for both likelihood paths (the point one counts as it
+/// goes, to stop early; the heatmap ones triangulate the frame first).
+fn masked(in_front: usize, triangulated: usize) -> bool {
+    triangulated > 0 && (in_front as f64) < MIN_IN_FRONT * triangulated as f64
+}
+
 struct ViewF32 {
     r: [[f32; 3]; 3],
     t: [f32; 3],
@@ -495,7 +502,7 @@ fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f6
                 return f64::NEG_INFINITY;
             }
         }
-        if triangulated > 0 && (in_front as f64) < MIN_IN_FRONT * triangulated as f64 {
+        if masked(in_front, triangulated) {
             return f64::NEG_INFINITY;
         }
     }
@@ -517,7 +524,7 @@ fn heatmap_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options
         if triangulated == 0 {
             continue;
         }
-        if (in_front as f64) < MIN_IN_FRONT * triangulated as f64 {
+        if masked(in_front, triangulated) {
             return f64::NEG_INFINITY;
         }
         let height = match options.kind {
