@@ -128,7 +128,7 @@ fn time_tsne(scene: &Scene, options: &PtOptions, repeats: usize) -> f64 {
     let Some(last) = run.trace.iterations.last() else {
         return f64::NAN;
     };
-    let samples: Vec<_> = last.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
+    let samples = last.weighted_poses();
     let times: Vec<f64> = (0..repeats)
         .map(|_| {
             let start = Instant::now();

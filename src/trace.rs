@@ -126,6 +126,13 @@ pub struct IterationRecord {
     pub best_errors: Option<Vec<CameraError>>,
 }
 
+impl IterationRecord {
+    /// Each sample's poses with its normalised weight (what the 2D layouts of the samples take).
+    pub fn weighted_poses(&self) -> Vec<(&[Isometry3<f64>], f64)> {
+        self.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect()
+    }
+}
+
 /// An explicit 3D heatmap of one joint on a cube in camera 0's frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct JointVolume {

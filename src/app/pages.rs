@@ -153,7 +153,7 @@ impl TriscopeApp {
                         let stopped = || stop.load(Ordering::Relaxed);
                         let embedding = match analysis.trace(method) {
                             Some(t) => plots::embedding_until(t, iteration, kind, &stopped),
-                            None => Some(plots::Embedding::empty()),
+                            None => Some(plots::Embedding::default()),
                         };
                         (key, embedding)
                     }));

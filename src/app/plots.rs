@@ -197,26 +197,18 @@ pub enum EmbeddingKind {
     Tsne,
 }
 
-/// 2D coordinates of an iteration's samples (same order) and the names of the two axes.
-#[derive(Clone, Debug, PartialEq)]
+/// 2D coordinates of an iteration's samples (same order) and the names of the two axes;
+/// empty by default.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Embedding {
     pub coords: Vec<[f64; 2]>,
     pub axes: [String; 2],
 }
 
-impl Embedding {
-    pub fn empty() -> Self {
-        Self {
-            coords: Vec::new(),
-            axes: [String::new(), String::new()],
-        }
-    }
-}
-
 /// The layout of an iteration's samples about its posterior mean ([`embed_samples`],
 /// [`tsne_samples_until`]); empty for an iteration the trace lacks.
 pub fn embedding(trace: &Trace, iteration: usize, kind: EmbeddingKind) -> Embedding {
-    embedding_until(trace, iteration, kind, &|| false).unwrap_or_else(Embedding::empty)
+    embedding_until(trace, iteration, kind, &|| false).unwrap_or_default()
 }
 
 /// [`embedding`], given up (`None`) when `stop` says so during a t-SNE.
@@ -227,9 +219,9 @@ pub fn embedding_until(
     stop: &(dyn Fn() -> bool + Sync),
 ) -> Option<Embedding> {
     let Some(it) = trace.iterations.get(iteration) else {
-        return Some(Embedding::empty());
+        return Some(Embedding::default());
     };
-    let samples: Vec<_> = it.samples.iter().map(|s| (s.poses.as_slice(), s.weight)).collect();
+    let samples = it.weighted_poses();
     match kind {
         EmbeddingKind::Pca => {
             let (coords, share) = embed_samples(&samples, &it.posterior_mean);

@@ -116,27 +116,30 @@ impl Scene {
             .count()
     }
 
+    /// `range` clamped to the frames there are.
+    fn clamped(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        let end = range.end.min(self.frames.len());
+        range.start.min(end)..end
+    }
+
     /// A scene of frames `range` only (indices into `frames`, clamped): the cameras, truth and
     /// metadata copied, the other frames not.
     pub fn window(&self, range: std::ops::Range<usize>) -> Scene {
-        let end = range.end.min(self.frames.len());
-        let start = range.start.min(end);
         Scene {
             name: self.name.clone(),
             cameras: self.cameras.clone(),
             camera_from_world: self.camera_from_world.clone(),
-            frames: self.frames[start..end].to_vec(),
+            frames: self.frames[self.clamped(range)].to_vec(),
             reference: self.reference,
             mm_per_unit: self.mm_per_unit,
             warnings: self.warnings.clone(),
         }
     }
 
-    /// Keeps frames `range` (indices into `frames`).
+    /// Keeps frames `range` (indices into `frames`, clamped).
     pub fn select_frames(&mut self, range: std::ops::Range<usize>) {
-        let end = range.end.min(self.frames.len());
-        let start = range.start.min(end);
-        self.frames = self.frames.drain(start..end).collect();
+        let range = self.clamped(range);
+        self.frames = self.frames.drain(range).collect();
     }
 
     /// Keeps the first `count` cameras.
