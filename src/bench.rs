@@ -7,9 +7,11 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use crate::estimate::probtri::proposal::{Hypothesis, Proposal};
 use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions};
 use crate::eval::median;
+use crate::geometry::align::Gauge;
 use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
 use crate::scene::Scene;
 
@@ -74,6 +76,11 @@ pub fn run(repeats: usize, headline: bool) -> String {
         1e3 * time_pt(&four, 0..1, &paper(points), repeats)
     );
     out += &format!(
+        "the likelihood alone, one thread, µs per hypothesis and frame (256 hypotheses within 4° of the truth, 10 frames):\n  product {:.1}   points {:.1}\n",
+        1e6 * time_likelihood(&four, LikelihoodKind::Product, repeats),
+        1e6 * time_likelihood(&four, LikelihoodKind::Points, repeats)
+    );
+    out += &format!(
         "100 frames, --window all:                          pt {:.2} s    pt-points {:.2} s\n\n",
         time_pt(&four, 0..100, &pt, repeats.min(3)),
         time_pt(&four, 0..100, &points, repeats.min(3))
@@ -117,6 +124,35 @@ pub fn run(repeats: usize, headline: bool) -> String {
         );
     }
     out
+}
+
+/// Median seconds per hypothesis and frame of one likelihood evaluated on one thread: the hot
+/// loop alone, without the sampler around it.
+pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, repeats: usize) -> f64 {
+    let options = LikelihoodOptions {
+        kind,
+        ..Default::default()
+    };
+    let frames = &scene.frames[0..10];
+    let evidence = Evidence::new(frames, &scene.cameras, &options, None);
+    let truth = scene
+        .camera_from_world
+        .as_ref()
+        .expect("synthetic scenes know their cameras");
+    let gauge = Gauge::from_poses(truth).expect("the synthetic rig has distinct centres");
+    let centre: Hypothesis = truth.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let proposal = Proposal::Independent(Proposal::around(&centre, 4f64.to_radians() / 2.0, 0.02));
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let hypotheses: Vec<Hypothesis> = (0..256).map(|_| proposal.sample(&mut rng)).collect();
+    let times: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            let total: f64 = hypotheses.iter().map(|y| log_likelihood(&evidence, y, &options)).sum();
+            std::hint::black_box(total);
+            start.elapsed().as_secs_f64() / (hypotheses.len() * frames.len()) as f64
+        })
+        .collect();
+    median(&times)
 }
 
 /// Median seconds of the t-SNE of the last iteration's samples of one PT run.

@@ -398,45 +398,132 @@ fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32]
     }
 }
 
-/// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`, one cube line
-/// (fixed a, b) and one view at a time so that the inner loop only steps along c. Common cube
-/// sizes get a fully unrolled line held in registers; the arithmetic is the same for every size.
+/// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. One view at a
+/// time over the whole cube, in three passes over flat arrays that the compiler vectorises
+/// (positions, then cells and weights, then reads and the product), instead of one point at a
+/// time. The arithmetic of each point is the scalar walk's (positions stepped along c from each
+/// line's start, the same products in view order, the same sum order), so results do not depend
+/// on how the loops are vectorised.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    // Common cube sizes get working arrays of their exact size on the stack.
     match n {
-        4 => cube_product_fixed::<4>(cube, eps),
-        5 => cube_product_fixed::<5>(cube, eps),
-        6 => cube_product_fixed::<6>(cube, eps),
-        8 => cube_product_fixed::<8>(cube, eps),
-        _ => cube_product_any(cube, n, eps),
+        4 => cube_product_fixed::<64>(cube, n, eps),
+        5 => cube_product_fixed::<125>(cube, n, eps),
+        6 => cube_product_fixed::<216>(cube, n, eps),
+        8 => cube_product_fixed::<512>(cube, n, eps),
+        _ => {
+            let points = n * n * n;
+            let mut buffers: [Vec<f32>; 6] = std::array::from_fn(|_| vec![0f32; points]);
+            let mut cells = vec![0u32; points];
+            let [x, y, z, fx, fy, product] = &mut buffers;
+            product.iter_mut().for_each(|p| *p = 1.0);
+            cube_product_with(
+                cube,
+                n,
+                eps,
+                &mut CubeSlices {
+                    x,
+                    y,
+                    z,
+                    fx,
+                    fy,
+                    cell: &mut cells,
+                    product,
+                },
+            )
+        }
     }
 }
 
-fn cube_product_fixed<const N: usize>(cube: &[CubeView], eps: f32) -> f64 {
-    let mut line = [1f32; N];
-    cube_product_with(cube, N, eps, &mut line)
+fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    let [mut x, mut y, mut z, mut fx, mut fy] = [[0f32; P]; 5];
+    let mut product = [1f32; P];
+    let mut cell = [0u32; P];
+    cube_product_with(
+        cube,
+        n,
+        eps,
+        &mut CubeSlices {
+            x: &mut x,
+            y: &mut y,
+            z: &mut z,
+            fx: &mut fx,
+            fy: &mut fy,
+            cell: &mut cell,
+            product: &mut product,
+        },
+    )
 }
 
-fn cube_product_any(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    cube_product_with(cube, n, eps, &mut vec![1f32; n])
+/// Per-point working arrays of [`cube_product`], point `c·n² + a·n + b`.
+struct CubeSlices<'s> {
+    x: &'s mut [f32],
+    y: &'s mut [f32],
+    z: &'s mut [f32],
+    fx: &'s mut [f32],
+    fy: &'s mut [f32],
+    /// Index of the read's top-left cell; `u32::MAX` off the grid or behind the camera.
+    cell: &'s mut [u32],
+    product: &'s mut [f32],
 }
 
-/// The cube walk, `line` holding one line's products (`n` values).
 #[inline(always)]
-fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, line: &mut [f32]) -> f64 {
+fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) -> f64 {
     let one_minus = 1.0 - eps;
-    let mut sum = 0f64;
-    for a in 0..n {
-        for b in 0..n {
-            line.iter_mut().for_each(|v| *v = 1.0);
-            for v in cube {
-                let mut p = v.line_start(a, b);
-                for value in line.iter_mut() {
-                    *value *= eps + one_minus * v.value(p);
-                    (0..3).for_each(|i| p[i] += v.dc[i]);
-                }
+    let lines = n * n;
+    for v in cube {
+        // Positions: each line's start at c = 0, then one step of dc per c (the walk's sums).
+        for a in 0..n {
+            for b in 0..n {
+                let p = v.line_start(a, b);
+                let i = a * n + b;
+                (s.x[i], s.y[i], s.z[i]) = (p[0], p[1], p[2]);
             }
-            sum += line.iter().map(|&v| v as f64).sum::<f64>();
         }
+        for i in 0..s.z.len() - lines {
+            s.x[i + lines] = s.x[i] + v.dc[0];
+            s.y[i + lines] = s.y[i] + v.dc[1];
+            s.z[i + lines] = s.z[i] + v.dc[2];
+        }
+        // Cells and bilinear weights; behind the camera or off the grid reads as 0.
+        let width = v.width as u32;
+        for i in 0..s.z.len() {
+            let z = s.z[i];
+            let inv = 1.0 / z;
+            let (cx, cy) = (s.x[i] * inv, s.y[i] * inv);
+            let inside = (z > 1e-6) & (cx >= 0.0) & (cy >= 0.0) & (cx < v.max_x) & (cy < v.max_y);
+            // In range when inside: 32-bit conversions are exact (signed: one instruction).
+            let (x0, y0) = (cx as i32, cy as i32);
+            s.fx[i] = cx - x0 as f32;
+            s.fy[i] = cy - y0 as f32;
+            s.cell[i] = if inside {
+                y0 as u32 * width + x0 as u32
+            } else {
+                u32::MAX
+            };
+        }
+        // Inside, the four reads end at most at cell (w − 1, h − 1): the clamp never moves a
+        // read, and lets the compiler drop the bounds checks.
+        let last = v.map.len().saturating_sub(v.width + 2);
+        for i in 0..s.z.len() {
+            let value = match s.cell[i] {
+                u32::MAX => 0.0,
+                cell => {
+                    let k = (cell as usize).min(last);
+                    let (top, bottom) = (&v.map[k..k + 2], &v.map[k + v.width..k + v.width + 2]);
+                    let (t0, t1, b0, b1) = (top[0], top[1], bottom[0], bottom[1]);
+                    let top = t0 + (t1 - t0) * s.fx[i];
+                    let bottom = b0 + (b1 - b0) * s.fx[i];
+                    top + (bottom - top) * s.fy[i]
+                }
+            };
+            s.product[i] *= eps + one_minus * value;
+        }
+    }
+    // The walk's order: lines (a, b), each summed along c.
+    let mut sum = 0f64;
+    for line in 0..lines {
+        sum += (0..n).map(|c| s.product[c * lines + line] as f64).sum::<f64>();
     }
     sum / (n * n * n) as f64
 }
@@ -581,4 +668,76 @@ fn heatmap_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options
         }
     }
     total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The product by the plain point-by-point walk: each point's views multiplied in view
+    /// order, lines `(a, b)` summed along `c`.
+    fn reference_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+        let mut products = Vec::new();
+        for_each_cube_point(cube, n, |values| {
+            products.push(values.iter().fold(1f32, |p, &v| p * (eps + (1.0 - eps) * v)));
+        });
+        let sum: f64 = products
+            .chunks(n)
+            .map(|line| line.iter().map(|&v| v as f64).sum::<f64>())
+            .sum();
+        sum / (n * n * n) as f64
+    }
+
+    #[test]
+    fn the_vectorised_cube_walk_equals_the_point_by_point_walk() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (width, height) = (16, 12);
+        let maps: Vec<Vec<f32>> = (0..3)
+            .map(|_| (0..width * height).map(|_| rng.random::<f32>()).collect())
+            .collect();
+        // Three views (corner, steps along a, b and c, in homogeneous cells): one inside the
+        // grid, one running off its right edge, one whose cube crosses the camera plane and
+        // whose points behind it would project back onto the grid.
+        let steps = [
+            (
+                [40.0, 30.0, 5.0],
+                [0.9, 0.1, 0.0],
+                [0.05, 0.8, 0.01],
+                [0.3, -0.2, 0.003],
+            ),
+            ([60.0, 50.0, 5.0], [2.5, 0.0, 0.02], [0.0, 1.1, 0.0], [0.31, 0.7, -0.01]),
+            (
+                [-0.01, -0.008, 0.004],
+                [0.0005, 0.0, 0.0],
+                [0.0, 0.0005, 0.0],
+                [-0.001, -0.001, -0.002],
+            ),
+        ];
+        for n in [3, 5, 6, 7] {
+            let cube: Vec<CubeView> = steps
+                .iter()
+                .zip(&maps)
+                .map(|(&(base, da, db, dc), map)| CubeView {
+                    base,
+                    da,
+                    db,
+                    dc,
+                    map,
+                    width,
+                    max_x: (width - 1) as f32,
+                    max_y: (height - 1) as f32,
+                })
+                .collect();
+            let mut zeros = 0;
+            for_each_cube_point(&cube, n, |values| zeros += values.iter().filter(|&&v| v == 0.0).count());
+            assert!(
+                zeros > 0,
+                "some reads fall off the grid or behind the camera at n = {n}"
+            );
+            let (fast, plain) = (cube_product(&cube, n, 0.01), reference_product(&cube, n, 0.01));
+            assert_eq!(fast.to_bits(), plain.to_bits(), "n = {n}: {fast} against {plain}");
+        }
+    }
 }
