@@ -405,11 +405,15 @@ fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32]
 /// line's start, the same products in view order, the same sum order), so results do not depend
 /// on how the loops are vectorised.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    // Common cube sizes get working arrays of their exact size on the stack.
+    // Cubes of up to 8³ get working arrays of their exact size on the stack.
     match n {
+        1 => cube_product_fixed::<1>(cube, n, eps),
+        2 => cube_product_fixed::<8>(cube, n, eps),
+        3 => cube_product_fixed::<27>(cube, n, eps),
         4 => cube_product_fixed::<64>(cube, n, eps),
         5 => cube_product_fixed::<125>(cube, n, eps),
         6 => cube_product_fixed::<216>(cube, n, eps),
+        7 => cube_product_fixed::<343>(cube, n, eps),
         8 => cube_product_fixed::<512>(cube, n, eps),
         _ => {
             let points = n * n * n;
@@ -715,7 +719,7 @@ mod tests {
                 [-0.001, -0.001, -0.002],
             ),
         ];
-        for n in [3, 5, 6, 7] {
+        for n in [3, 5, 6, 7, 9] {
             let cube: Vec<CubeView> = steps
                 .iter()
                 .zip(&maps)
