@@ -76,7 +76,7 @@ pub fn run(repeats: usize, headline: bool) -> String {
         1e3 * time_pt(&four, 0..1, &paper(points), repeats)
     );
     out += &format!(
-        "the likelihood alone, one thread, µs per hypothesis and frame (256 hypotheses within 4° of the truth, 10 frames):\n  product {:.1}   points {:.1}\n",
+        "the likelihood alone, one thread, µs per hypothesis and frame (256 hypotheses drawn 2° (σ) around the truth, 10 frames):\n  product {:.1}   points {:.1}\n",
         1e6 * time_likelihood(&four, LikelihoodKind::Product, repeats),
         1e6 * time_likelihood(&four, LikelihoodKind::Points, repeats)
     );
@@ -141,7 +141,7 @@ pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, repeats: usize) -> f
         .expect("synthetic scenes know their cameras");
     let gauge = Gauge::from_poses(truth).expect("the synthetic rig has distinct centres");
     let centre: Hypothesis = truth.iter().map(|p| gauge.normalize_pose(p)).collect();
-    let proposal = Proposal::Independent(Proposal::around(&centre, 4f64.to_radians() / 2.0, 0.02));
+    let proposal = Proposal::Independent(Proposal::around(&centre, 2f64.to_radians(), 0.02));
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let hypotheses: Vec<Hypothesis> = (0..256).map(|_| proposal.sample(&mut rng)).collect();
     let times: Vec<f64> = (0..repeats)
