@@ -417,45 +417,19 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
         8 => cube_product_fixed::<512>(cube, n, eps),
         _ => {
             let points = n * n * n;
-            let mut buffers: [Vec<f32>; 6] = std::array::from_fn(|_| vec![0f32; points]);
-            let mut cells = vec![0u32; points];
-            let [x, y, z, fx, fy, product] = &mut buffers;
-            product.iter_mut().for_each(|p| *p = 1.0);
-            cube_product_with(
-                cube,
-                n,
-                eps,
-                &mut CubeSlices {
-                    x,
-                    y,
-                    z,
-                    fx,
-                    fy,
-                    cell: &mut cells,
-                    product,
-                },
-            )
+            let (mut floats, mut cells) = (vec![0f32; 6 * points], vec![0u32; points]);
+            cube_product_with(cube, n, eps, &mut CubeSlices::new(&mut floats, &mut cells))
         }
     }
 }
 
 fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    let [mut x, mut y, mut z, mut fx, mut fy] = [[0f32; P]; 5];
-    let mut product = [1f32; P];
-    let mut cell = [0u32; P];
+    let (mut floats, mut cells) = ([[0f32; P]; 6], [0u32; P]);
     cube_product_with(
         cube,
         n,
         eps,
-        &mut CubeSlices {
-            x: &mut x,
-            y: &mut y,
-            z: &mut z,
-            fx: &mut fx,
-            fy: &mut fy,
-            cell: &mut cell,
-            product: &mut product,
-        },
+        &mut CubeSlices::new(floats.as_flattened_mut(), &mut cells),
     )
 }
 
@@ -469,6 +443,28 @@ struct CubeSlices<'s> {
     /// Index of the read's top-left cell; `u32::MAX` off the grid or behind the camera.
     cell: &'s mut [u32],
     product: &'s mut [f32],
+}
+
+impl<'s> CubeSlices<'s> {
+    /// Six float arrays cut from `floats` (six times the length of `cells`), products at 1.
+    fn new(floats: &'s mut [f32], cell: &'s mut [u32]) -> Self {
+        let points = cell.len();
+        let (x, rest) = floats.split_at_mut(points);
+        let (y, rest) = rest.split_at_mut(points);
+        let (z, rest) = rest.split_at_mut(points);
+        let (fx, rest) = rest.split_at_mut(points);
+        let (fy, product) = rest.split_at_mut(points);
+        product.fill(1.0);
+        Self {
+            x,
+            y,
+            z,
+            fx,
+            fy,
+            cell,
+            product,
+        }
+    }
 }
 
 #[inline(always)]
