@@ -325,3 +325,36 @@ fn pt_recovers_noise_free_cameras_and_its_volume_readout_the_joints() {
         }
     }
 }
+
+#[test]
+fn bundle_adjusted_uniform_draws_find_the_demo_cameras_where_sampling_alone_does_not() {
+    use triscope::estimate::probtri::Init;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
+    let poses = scene.camera_from_world.clone().unwrap();
+    let gauge = Gauge::from_poses(&poses).unwrap();
+    let truth: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let worst = |init: Init| {
+        let options = PtOptions {
+            init,
+            ..PtOptions::default().with_point_likelihood()
+        };
+        let r = run_pt(
+            &scene.frames,
+            &scene.cameras,
+            None,
+            None,
+            &options,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        )
+        .unwrap();
+        worst_rotation_deg(&r.estimate.camera_from_cam0, &truth)
+    };
+    // All 100 frames: bundle adjustment from the ground truth ends 1.81° from it on its worst
+    // camera (the data's floor), so 2.5° is the floor's neighbourhood.
+    let (refined, sampled) = (worst(Init::UniformBa), worst(Init::Uniform));
+    assert!(
+        refined < 2.5 && sampled > 20.0,
+        "worst camera: uniform-ba {refined}°, uniform {sampled}°"
+    );
+}

@@ -113,11 +113,15 @@ impl TriscopeApp {
                 .text("samples"),
         );
         ui.add(egui::Slider::new(&mut pt.iterations, 1..=12).text("iterations"));
+        // The CLI's names (`--init uniform-ba`).
+        let init_name = |v: Init| {
+            clap::ValueEnum::to_possible_value(&v).map_or_else(|| format!("{v:?}"), |p| p.get_name().to_string())
+        };
         egui::ComboBox::from_label("Init")
-            .selected_text(format!("{:?}", pt.init).to_lowercase())
+            .selected_text(init_name(pt.init))
             .show_ui(ui, |ui| {
-                for v in [Init::Search, Init::Mixture, Init::Uniform] {
-                    ui.selectable_value(&mut pt.init, v, format!("{v:?}").to_lowercase());
+                for v in [Init::Search, Init::Mixture, Init::Uniform, Init::UniformBa] {
+                    ui.selectable_value(&mut pt.init, v, init_name(v));
                 }
             });
         egui::ComboBox::from_label("Likelihood (pt)")

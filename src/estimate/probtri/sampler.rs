@@ -54,6 +54,12 @@ pub enum Init {
     /// PnP, each refined by robust bundle adjustment; the local components are Gaussians on
     /// the joint tangent space with the Laplace covariance of the best one (× 1, 3, 10).
     Search,
+    /// Beyond the paper: the broad prior's most likely draws (point likelihood), each refined
+    /// by robust bundle adjustment, then as `search`: neither a closed-form estimate nor the
+    /// person search is used. Over the bundled demo's 100 frames bundle adjustment finds the
+    /// cameras from about a third of such starts; the importance sampler alone, started from the
+    /// same prior, never does.
+    UniformBa,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -288,29 +294,39 @@ pub fn run_pt_from(
             None,
             Some("uniform initialisation: no closed-form estimate used".to_string()),
         ),
-        (Init::Mixture | Init::Search, Some(s)) => {
+        (Init::Mixture | Init::Search | Init::UniformBa, Some(s)) => {
             (Some(s), Some("local component centred on a given start".to_string()))
         }
-        (Init::Search, None) => {
-            let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
-            if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
-                candidates.push(e.camera_from_cam0);
-            }
+        (Init::Search | Init::UniformBa, None) => {
+            let (candidates, source, nothing) = if options.init == Init::Search {
+                let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
+                if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+                    candidates.push(e.camera_from_cam0);
+                }
+                (
+                    candidates,
+                    "search / eight-point",
+                    "person search and eight-point found nothing",
+                )
+            } else {
+                (
+                    uniform_starts(evidence, options, rng),
+                    "uniform-prior",
+                    "no draw of the uniform prior kept every joint in front of the cameras",
+                )
+            };
             match refine_candidates(frames, &focal, &candidates, evidence, &options.likelihood) {
                 Some((best, information)) => {
                     laplace = information;
                     (
                         Some(best),
                         Some(format!(
-                            "best of {} search / eight-point candidates, refined by bundle adjustment",
+                            "best of {} {source} candidates, refined by bundle adjustment",
                             candidates.len()
                         )),
                     )
                 }
-                None => (
-                    None,
-                    Some("person search and eight-point found nothing; initialised from the broad prior".to_string()),
-                ),
+                None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
             }
         }
         (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
@@ -610,6 +626,33 @@ const LAPLACE_SCALES: [f64; 3] = [1.0, 3.0, 10.0];
 /// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
 /// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
 /// of the robust point cost, which is `−log L_points` up to the factor 1/s²).
+/// Starts of [`Init::UniformBa`] kept for bundle adjustment, and the most draws made to find them.
+const UNIFORM_STARTS: usize = 16;
+const UNIFORM_MAX_DRAWS: usize = 16_384;
+
+/// The [`UNIFORM_STARTS`] most likely draws of the broad prior under the point likelihood,
+/// best first. Most draws put joints behind a camera (masked, and cheap to reject), so they are
+/// drawn in batches until enough survive: sequentially from `rng`, scored in parallel, so the
+/// result does not depend on the thread count.
+fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) -> Vec<Hypothesis> {
+    let points = LikelihoodOptions {
+        kind: LikelihoodKind::Points,
+        ..options.likelihood
+    };
+    let prior = Proposal::Independent(Proposal::broad(evidence.cameras));
+    let batch = options.samples.max(8);
+    let mut survivors: Vec<(f64, Hypothesis)> = Vec::new();
+    let mut drawn = 0;
+    while survivors.len() < UNIFORM_STARTS && drawn < UNIFORM_MAX_DRAWS {
+        let draws: Vec<Hypothesis> = (0..batch).map(|_| prior.sample(rng)).collect();
+        drawn += batch;
+        let scores: Vec<f64> = draws.par_iter().map(|y| log_likelihood(evidence, y, &points)).collect();
+        survivors.extend(scores.into_iter().zip(draws).filter(|(l, _)| l.is_finite()));
+    }
+    survivors.sort_by(|a, b| b.0.total_cmp(&a.0));
+    survivors.into_iter().take(UNIFORM_STARTS).map(|(_, y)| y).collect()
+}
+
 fn refine_candidates(
     frames: &[Frame],
     focal: &[f64],
