@@ -305,3 +305,25 @@ fn the_controls_generate_a_synthetic_scene_and_run_a_window() {
     h.get_by_role_and_label(egui::accesskit::Role::Button, "Run");
     assert!(h.query_by_label("Run *").is_none());
 }
+
+#[test]
+fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_started() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    h.get_by_label("|< Initialisation").click();
+    h.run_steps(2);
+    h.get_by_label_contains("start: best of 7 search / eight-point candidates");
+    // The menu shows the CLI's names.
+    h.get_by_label("Init").click();
+    h.run_steps(2);
+    h.get_by_label("uniform-ba").click();
+    h.run_steps(2);
+    h.get_by_label("Run *").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    h.get_by_label("|< Initialisation").click();
+    h.run_steps(2);
+    h.get_by_label_contains("start: best of 16 uniform-prior candidates, refined by bundle adjustment");
+}

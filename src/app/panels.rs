@@ -327,14 +327,23 @@ impl TriscopeApp {
                 } else {
                     format!("iteration {current}")
                 };
-                ui.label(format!(
+                let mut status = format!(
                     "{phase} of {}: {} samples, T = {:.2}, ESS {:.1}, best log L {:.1}",
                     n.saturating_sub(1),
                     it.samples.len(),
                     it.temperature,
                     it.ess,
                     it.best_log_likelihood
-                ));
+                );
+                // Where the initial proposal came from (the search, eight-point, the prior).
+                if let Some(note) = self
+                    .trace()
+                    .and_then(|t| t.closed_form_note.as_ref())
+                    .filter(|_| current == 0)
+                {
+                    status += &format!(" · start: {note}");
+                }
+                ui.add(egui::Label::new(status).truncate());
             } else {
                 ui.label(format!("no trace for {}", self.view.trace_method.name()));
             }
