@@ -312,7 +312,7 @@ pub fn run_pt_from(
                 (
                     uniform_starts(evidence, options, rng),
                     "uniform-prior",
-                    "no draw of the uniform prior kept every joint in front of the cameras",
+                    "no draw of the uniform prior put the person in front of the cameras",
                 )
             };
             match refine_candidates(frames, &focal, &candidates, evidence, &options.likelihood) {
@@ -623,15 +623,12 @@ pub fn run_pt_from(
 /// Inflations of the Laplace covariance for the local components of `--init search`.
 const LAPLACE_SCALES: [f64; 3] = [1.0, 3.0, 10.0];
 
-/// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
-/// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
-/// of the robust point cost, which is `−log L_points` up to the factor 1/s²).
 /// Starts of [`Init::UniformBa`] kept for bundle adjustment, and the most draws made to find them.
 const UNIFORM_STARTS: usize = 16;
 const UNIFORM_MAX_DRAWS: usize = 16_384;
 
 /// The [`UNIFORM_STARTS`] most likely draws of the broad prior under the point likelihood,
-/// best first. Most draws put joints behind a camera (masked, and cheap to reject), so they are
+/// best first. Most draws put the person behind a camera (masked, and cheap to reject), so they are
 /// drawn in batches until enough survive: sequentially from `rng`, scored in parallel, so the
 /// result does not depend on the thread count.
 fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) -> Vec<Hypothesis> {
@@ -653,6 +650,9 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
     survivors.into_iter().take(UNIFORM_STARTS).map(|(_, y)| y).collect()
 }
 
+/// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
+/// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
+/// of the robust point cost, which is `−log L_points` up to the factor 1/s²).
 fn refine_candidates(
     frames: &[Frame],
     focal: &[f64],
