@@ -30,6 +30,16 @@ fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
     (scene, truth)
 }
 
+/// The bundled real demo and its marker-system cameras in the estimates' gauge.
+fn demo() -> (Scene, Vec<Isometry3<f64>>) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
+    let poses = scene.camera_from_world.clone().unwrap();
+    let gauge = Gauge::from_poses(&poses).unwrap();
+    let truth = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    (scene, truth)
+}
+
 /// Camera `k` rotated by `degrees` about `axis` through its own centre.
 fn rotated(truth: &[Isometry3<f64>], k: usize, axis: Vector3<f64>, degrees: f64) -> Vec<Isometry3<f64>> {
     let mut y = truth.to_vec();
@@ -257,11 +267,7 @@ fn pt_is_bit_identical_whatever_the_thread_count() {
 fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
     use triscope::estimate::baselines::ransac8;
     use triscope::estimate::probtri::search::{person_search, SearchOptions};
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
-    let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
-    let poses = scene.camera_from_world.clone().unwrap();
-    let gauge = Gauge::from_poses(&poses).unwrap();
-    let truth: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let (scene, truth) = demo();
     let focal: Vec<f64> = scene.cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
     let worst = |y: &[Isometry3<f64>]| worst_rotation_deg(y, &truth);
     let (mut search, mut eight) = (Vec::new(), Vec::new());
@@ -329,11 +335,7 @@ fn pt_recovers_noise_free_cameras_and_its_volume_readout_the_joints() {
 #[test]
 fn bundle_adjusted_uniform_draws_find_the_demo_cameras_where_sampling_alone_does_not() {
     use triscope::estimate::probtri::Init;
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
-    let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
-    let poses = scene.camera_from_world.clone().unwrap();
-    let gauge = Gauge::from_poses(&poses).unwrap();
-    let truth: Vec<_> = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let (scene, truth) = demo();
     let worst = |init: Init| {
         let options = PtOptions {
             init,
