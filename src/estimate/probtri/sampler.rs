@@ -58,7 +58,7 @@ pub enum Init {
     /// by robust bundle adjustment, then as `search`: neither a closed-form estimate nor the
     /// person search is used. Over the bundled demo's 100 frames bundle adjustment finds the
     /// cameras from about a third of such starts; the importance sampler alone, started from the
-    /// same prior, never does.
+    /// same prior, did not in any run measured (70–138° off).
     UniformBa,
 }
 
