@@ -16,7 +16,7 @@
 //! give the same picture bit for bit, whatever the thread count; that is why this is written
 //! here rather than taken from the `bhtsne` crate, which starts from an unseeded random map and
 //! sums in parallel. Exact t-SNE costs O(N²) per step: `triscope bench --repeats 5` measured 91–127 ms for
-//! 256 samples and 1.13–1.25 s for 1024 (two runs, 2 threads; a day later 91–135 ms and
+//! 256 samples and 1.13–1.25 s for 1024 (two runs, 2 threads; in a later session 91–135 ms and
 //! 1.18–1.37 s), so the app computes it off the
 //! UI thread.
 //!
