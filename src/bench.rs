@@ -11,7 +11,7 @@ use crate::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodK
 use crate::estimate::probtri::proposal::{Hypothesis, Proposal};
 use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions};
 use crate::eval::median;
-use crate::geometry::align::Gauge;
+use crate::geometry::align::normalize_poses;
 use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
 use crate::scene::Scene;
 
@@ -139,8 +139,7 @@ pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, repeats: usize) -> f
         .camera_from_world
         .as_ref()
         .expect("synthetic scenes know their cameras");
-    let gauge = Gauge::from_poses(truth).expect("the synthetic rig has distinct centres");
-    let centre: Hypothesis = truth.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let (centre, _) = normalize_poses(truth).expect("the synthetic rig has distinct centres");
     let proposal = Proposal::Independent(Proposal::around(&centre, 2f64.to_radians(), 0.02));
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let hypotheses: Vec<Hypothesis> = (0..256).map(|_| proposal.sample(&mut rng)).collect();

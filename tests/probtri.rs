@@ -8,6 +8,7 @@ use triscope::estimate::probtri::likelihood::{
 };
 use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
 use triscope::estimate::EstimateError;
+use triscope::geometry::align::normalize_poses;
 use triscope::geometry::metrics::worst_rotation_deg;
 use triscope::geometry::Gauge;
 use triscope::scene::synthetic::{generate, SyntheticOptions};
@@ -24,9 +25,7 @@ fn scene(frames: usize) -> (Scene, Vec<Isometry3<f64>>) {
 /// A synthetic scene and its cameras in the estimates' gauge.
 fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
     let scene = generate(options).unwrap();
-    let poses = scene.camera_from_world.clone().unwrap();
-    let gauge = Gauge::from_poses(&poses).unwrap();
-    let truth = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
     (scene, truth)
 }
 
@@ -34,9 +33,7 @@ fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
 fn demo() -> (Scene, Vec<Isometry3<f64>>) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
     let scene = triscope::scene::io::dataset::load_pose2sim(&dir).unwrap();
-    let poses = scene.camera_from_world.clone().unwrap();
-    let gauge = Gauge::from_poses(&poses).unwrap();
-    let truth = poses.iter().map(|p| gauge.normalize_pose(p)).collect();
+    let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
     (scene, truth)
 }
 

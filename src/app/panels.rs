@@ -321,7 +321,8 @@ impl TriscopeApp {
                     self.view.iteration = Some(0);
                 }
             }
-            if let Some(it) = self.trace().and_then(|t| t.iterations.get(current)) {
+            let trace = self.trace();
+            if let Some(it) = trace.and_then(|t| t.iterations.get(current)) {
                 let phase = if current == 0 {
                     "initialisation".to_string()
                 } else {
@@ -336,11 +337,7 @@ impl TriscopeApp {
                     it.best_log_likelihood
                 );
                 // Where the initial proposal came from (the search, eight-point, the prior).
-                if let Some(note) = self
-                    .trace()
-                    .and_then(|t| t.closed_form_note.as_ref())
-                    .filter(|_| current == 0)
-                {
+                if let Some(note) = trace.and_then(|t| t.closed_form_note.as_ref()).filter(|_| current == 0) {
                     status += &format!(" · start: {note}");
                 }
                 ui.add(egui::Label::new(status).truncate());
