@@ -399,12 +399,32 @@ fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32]
 }
 
 /// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. One view at a
-/// time over the whole cube, in three passes over flat arrays that the compiler vectorises
-/// (positions, then cells and weights, then reads and the product), instead of one point at a
-/// time. The arithmetic of each point is the scalar walk's (positions stepped along c from each
+/// time over the whole cube, in passes over flat arrays that the compiler vectorises
+/// (positions; cells and weights; the reads, made for every point, off the grid too, so that no
+/// pass branches; the bilinear values and the product), instead of one point at a time. On
+/// x86-64 CPUs with AVX2 the same code is compiled a second time for eight lanes. The arithmetic of each point is the scalar walk's (positions stepped along c from each
 /// line's start, the same products in view order, the same sum order), so results do not depend
 /// on how the loops are vectorised.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        return unsafe { cube_product_avx2(cube, n, eps) };
+    }
+    cube_product_sized(cube, n, eps)
+}
+
+/// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four, and gathered reads.
+/// No fused multiply-adds (Rust never contracts `a * b + c`), so every value is bit-identical
+/// to the portable build's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn cube_product_avx2(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    cube_product_sized(cube, n, eps)
+}
+
+#[inline(always)]
+fn cube_product_sized(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     // Cubes of up to 8³ get working arrays of their exact size on the stack.
     match n {
         1 => cube_product_fixed::<1>(cube, n, eps),
@@ -417,14 +437,15 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
         8 => cube_product_fixed::<512>(cube, n, eps),
         _ => {
             let points = n * n * n;
-            let (mut floats, mut cells) = (vec![0f32; 6 * points], vec![0u32; points]);
+            let (mut floats, mut cells) = (vec![0f32; 7 * points], vec![0u32; points]);
             cube_product_with(cube, n, eps, &mut CubeSlices::new(&mut floats, &mut cells))
         }
     }
 }
 
+#[inline(always)]
 fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    let (mut floats, mut cells) = ([[0f32; P]; 6], [0u32; P]);
+    let (mut floats, mut cells) = ([[0f32; P]; 7], [0u32; P]);
     cube_product_with(
         cube,
         n,
@@ -435,9 +456,11 @@ fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> 
 
 /// Per-point working arrays of [`cube_product`], point `c·n² + a·n + b`.
 struct CubeSlices<'s> {
+    /// Homogeneous cell coordinates of the points; then, with `w`, the four cells each reads.
     x: &'s mut [f32],
     y: &'s mut [f32],
     z: &'s mut [f32],
+    w: &'s mut [f32],
     fx: &'s mut [f32],
     fy: &'s mut [f32],
     /// Index of the read's top-left cell; `u32::MAX` off the grid or behind the camera.
@@ -446,12 +469,13 @@ struct CubeSlices<'s> {
 }
 
 impl<'s> CubeSlices<'s> {
-    /// Six float arrays cut from `floats` (six times the length of `cells`), products at 1.
+    /// Seven float arrays cut from `floats` (seven times the length of `cells`), products at 1.
     fn new(floats: &'s mut [f32], cell: &'s mut [u32]) -> Self {
         let points = cell.len();
         let (x, rest) = floats.split_at_mut(points);
         let (y, rest) = rest.split_at_mut(points);
         let (z, rest) = rest.split_at_mut(points);
+        let (w, rest) = rest.split_at_mut(points);
         let (fx, rest) = rest.split_at_mut(points);
         let (fy, product) = rest.split_at_mut(points);
         product.fill(1.0);
@@ -459,6 +483,7 @@ impl<'s> CubeSlices<'s> {
             x,
             y,
             z,
+            w,
             fx,
             fy,
             cell,
@@ -492,8 +517,12 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
             let inv = 1.0 / z;
             let (cx, cy) = (s.x[i] * inv, s.y[i] * inv);
             let inside = (z > 1e-6) & (cx >= 0.0) & (cy >= 0.0) & (cx < v.max_x) & (cy < v.max_y);
-            // In range when inside: 32-bit conversions are exact (signed: one instruction).
-            let (x0, y0) = (cx as i32, cy as i32);
+            // Outside, convert 0 instead (that point's read is discarded): no branch, and every
+            // conversion in range.
+            let (cx, cy) = if inside { (cx, cy) } else { (0.0, 0.0) };
+            // SAFETY: 0 ≤ cx < max_x and 0 ≤ cy < max_y, both far below i32::MAX; unlike `as`,
+            // the unchecked conversion needs no saturation and vectorises.
+            let (x0, y0) = unsafe { (cx.to_int_unchecked::<i32>(), cy.to_int_unchecked::<i32>()) };
             s.fx[i] = cx - x0 as f32;
             s.fy[i] = cy - y0 as f32;
             s.cell[i] = if inside {
@@ -504,18 +533,27 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
         }
         // Inside, the four reads end at most at cell (w − 1, h − 1): the clamp never moves a
         // read, and lets the compiler drop the bounds checks.
-        let last = v.map.len().saturating_sub(v.width + 2);
+        let width = v.width;
+        let Some(last) = v.map.len().checked_sub(width + 2) else {
+            // Fewer than two rows: no point is inside the grid.
+            s.product.iter_mut().for_each(|p| *p *= eps);
+            continue;
+        };
+        let map = &v.map[..last + width + 2];
+        // The reads, into the arrays the positions no longer need; off the grid (or behind
+        // the camera) they are made at `last`, in range, and discarded below: no branch.
         for i in 0..s.z.len() {
-            let value = match s.cell[i] {
-                u32::MAX => 0.0,
-                cell => {
-                    let k = (cell as usize).min(last);
-                    let (top, bottom) = (&v.map[k..k + 2], &v.map[k + v.width..k + v.width + 2]);
-                    let (t0, t1, b0, b1) = (top[0], top[1], bottom[0], bottom[1]);
-                    let top = t0 + (t1 - t0) * s.fx[i];
-                    let bottom = b0 + (b1 - b0) * s.fx[i];
-                    top + (bottom - top) * s.fy[i]
-                }
+            let k = (s.cell[i] as usize).min(last);
+            (s.x[i], s.y[i], s.z[i], s.w[i]) = (map[k], map[k + 1], map[k + width], map[k + width + 1]);
+        }
+        for i in 0..s.z.len() {
+            let (t0, t1, b0, b1) = (s.x[i], s.y[i], s.z[i], s.w[i]);
+            let top = t0 + (t1 - t0) * s.fx[i];
+            let bottom = b0 + (b1 - b0) * s.fx[i];
+            let value = if s.cell[i] == u32::MAX {
+                0.0
+            } else {
+                top + (bottom - top) * s.fy[i]
             };
             s.product[i] *= eps + one_minus * value;
         }
@@ -736,8 +774,35 @@ mod tests {
                 zeros > 0,
                 "some reads fall off the grid or behind the camera at n = {n}"
             );
-            let (fast, plain) = (cube_product(&cube, n, 0.01), reference_product(&cube, n, 0.01));
-            assert_eq!(fast.to_bits(), plain.to_bits(), "n = {n}: {fast} against {plain}");
+            let plain = reference_product(&cube, n, 0.01);
+            let portable = cube_product_sized(&cube, n, 0.01);
+            assert_eq!(
+                portable.to_bits(),
+                plain.to_bits(),
+                "n = {n}: {portable} against {plain}"
+            );
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked on the line above).
+                let avx2 = unsafe { cube_product_avx2(&cube, n, 0.01) };
+                assert_eq!(avx2.to_bits(), plain.to_bits(), "AVX2, n = {n}: {avx2} against {plain}");
+            }
         }
+        // A map of one row has no cell to interpolate in: every read is 0, none out of bounds.
+        let row = vec![1.0f32; width];
+        let flat = CubeView {
+            base: [1.0, 0.0, 1.0],
+            da: [0.5, 0.0, 0.0],
+            db: [0.0, 0.0, 0.0],
+            dc: [0.0, 0.0, 0.0],
+            map: &row,
+            width,
+            max_x: (width - 1) as f32,
+            max_y: 0.0,
+        };
+        let flat = [flat];
+        let (fast, plain) = (cube_product(&flat, 3, 0.01), reference_product(&flat, 3, 0.01));
+        assert_eq!(fast.to_bits(), plain.to_bits());
+        assert!((fast - 0.01).abs() < 1e-9, "{fast}");
     }
 }
