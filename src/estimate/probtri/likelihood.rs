@@ -470,6 +470,9 @@ struct CubeSlices<'s> {
 
 impl<'s> CubeSlices<'s> {
     /// Seven float arrays cut from `floats` (seven times the length of `cells`), products at 1.
+    // Inlined so that the hot loop knows every array's length (a call here costs its
+    // vectorisation).
+    #[inline(always)]
     fn new(floats: &'s mut [f32], cell: &'s mut [u32]) -> Self {
         let points = cell.len();
         let (x, rest) = floats.split_at_mut(points);
