@@ -10,7 +10,8 @@
 //!
 //! [`triangulate_robust`] re-weights the views by a Cauchy function of their reprojection
 //! error (iteratively re-weighted least squares), which keeps one outlying view from
-//! dragging the point.
+//! dragging the point. [`triangulate_lanes`] does the same for several points side by side
+//! (the estimator's joints), with the same result for each, bit for bit.
 //!
 //! # Pitfalls
 //! - DLT minimises an algebraic error, not the reprojection error; it is exact on noise-free
@@ -186,6 +187,220 @@ fn robust_with(
     Some(TriangulatedPoint { point, min_depth })
 }
 
+/// Points triangulated side by side by [`triangulate_lanes`].
+pub const LANES: usize = 4;
+
+/// One view's observation of each of [`LANES`] points: normalised coordinates and weight,
+/// `None` where the view does not see the point.
+pub type LaneObservations = [Option<(Vector2<f64>, f64)>; LANES];
+
+/// [`triangulate_rays_robust`] of up to [`LANES`] points at once: `observations[k][l]` is view
+/// `k`'s observation of point `l`, `projections[k]` its `[R | t]`. Each point's result is
+/// bit-identical to [`triangulate_rays_robust`] on its own rays (in view order): the same
+/// operations in the same order, lane by lane, with unseen views carried as rows of weight 0,
+/// which add exact zeros. Why: one point's re-weighting passes are a chain of dependent
+/// divisions, and side by side the CPU runs several chains at once. More views than
+/// [`INLINE_RAYS`] take the one-point path.
+pub fn triangulate_lanes(
+    projections: &[Matrix3x4<f64>],
+    observations: &[LaneObservations],
+    cauchy_scale: f64,
+    passes: usize,
+) -> [Option<TriangulatedPoint>; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        return unsafe { triangulate_lanes_avx2(projections, observations, cauchy_scale, passes) };
+    }
+    triangulate_lanes_portable(projections, observations, cauchy_scale, passes)
+}
+
+/// [`triangulate_lanes_portable`] compiled for AVX2 (the four lanes in one register). No fused
+/// multiply-adds (Rust never contracts `a * b + c`): bit-identical to the portable build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn triangulate_lanes_avx2(
+    projections: &[Matrix3x4<f64>],
+    observations: &[LaneObservations],
+    cauchy_scale: f64,
+    passes: usize,
+) -> [Option<TriangulatedPoint>; LANES] {
+    triangulate_lanes_portable(projections, observations, cauchy_scale, passes)
+}
+
+#[inline(always)]
+fn triangulate_lanes_portable(
+    projections: &[Matrix3x4<f64>],
+    observations: &[LaneObservations],
+    cauchy_scale: f64,
+    passes: usize,
+) -> [Option<TriangulatedPoint>; LANES] {
+    let views = projections.len().min(observations.len());
+    if views > INLINE_RAYS {
+        return std::array::from_fn(|l| {
+            let rays: Vec<Ray> = (0..views)
+                .filter_map(|k| {
+                    observations[k][l].map(|(normalized, weight)| Ray {
+                        projection: projections[k],
+                        normalized,
+                        weight,
+                    })
+                })
+                .collect();
+            triangulate_rays_robust(&rays, cauchy_scale, passes)
+        });
+    }
+    // rows[k][r][c][l]: row r, column c of view k's DLT rows for point l, before weighting.
+    let mut rows = [[[[0.0; LANES]; 4]; 2]; INLINE_RAYS];
+    let mut seen = [[false; LANES]; INLINE_RAYS];
+    let mut base = [[0.0; LANES]; INLINE_RAYS];
+    let mut observed = [[[0.0; LANES]; 2]; INLINE_RAYS];
+    for k in 0..views {
+        for l in 0..LANES {
+            let Some((normalized, weight)) = observations[k][l] else {
+                continue;
+            };
+            let ray = Ray {
+                projection: projections[k],
+                normalized,
+                weight,
+            };
+            let r = dlt_rows(&ray);
+            for (row, pair) in rows[k].iter_mut().zip(r) {
+                for (column, value) in row.iter_mut().zip(pair) {
+                    column[l] = value;
+                }
+            }
+            seen[k][l] = true;
+            base[k][l] = weight;
+            (observed[k][0][l], observed[k][1][l]) = (normalized.x, normalized.y);
+        }
+    }
+    let (rows, base, observed, seen) = (&rows[..views], &base[..views], &observed[..views], &seen[..views]);
+    let mut weights = [[0.0; LANES]; INLINE_RAYS];
+    weights[..views].copy_from_slice(base);
+    let (first, solved) = solve_lanes(rows, &weights[..views]);
+    let mut point = first;
+    // A point whose first solve failed has no answer; one whose later solve fails keeps its
+    // previous point and stops (as the one-point path breaks out of its passes).
+    let mut active = solved;
+    let c2 = cauchy_scale * cauchy_scale;
+    for _ in 0..passes {
+        if !active.iter().any(|&a| a) {
+            break;
+        }
+        for k in 0..views {
+            let p = project_lanes(&projections[k], &point);
+            for l in 0..LANES {
+                weights[k][l] = if !seen[k][l] {
+                    0.0
+                } else if p[2][l] <= 0.0 {
+                    base[k][l] * 1e-3
+                } else {
+                    let dx = p[0][l] / p[2][l] - observed[k][0][l];
+                    let dy = p[1][l] / p[2][l] - observed[k][1][l];
+                    base[k][l] / (1.0 + (dx * dx + dy * dy) / c2)
+                };
+            }
+        }
+        let (next, ok) = solve_lanes(rows, &weights[..views]);
+        for l in 0..LANES {
+            if active[l] {
+                if ok[l] {
+                    (0..3).for_each(|i| point[i][l] = next[i][l]);
+                } else {
+                    active[l] = false;
+                }
+            }
+        }
+    }
+    let mut min_depth = [f64::INFINITY; LANES];
+    for k in 0..views {
+        let p = project_lanes(&projections[k], &point);
+        for l in 0..LANES {
+            if seen[k][l] && base[k][l] > 0.0 {
+                min_depth[l] = min_depth[l].min(p[2][l]);
+            }
+        }
+    }
+    std::array::from_fn(|l| {
+        solved[l].then(|| TriangulatedPoint {
+            point: Point3::new(point[0][l], point[1][l], point[2][l]),
+            min_depth: min_depth[l],
+        })
+    })
+}
+
+/// `P · (X, 1)` for each lane, in the order nalgebra's matrix-vector product sums (column by
+/// column), so that depths and reprojections match the one-point path's bit for bit.
+#[inline(always)]
+fn project_lanes(p: &Matrix3x4<f64>, point: &[[f64; LANES]; 3]) -> [[f64; LANES]; 3] {
+    std::array::from_fn(|i| {
+        std::array::from_fn(|l| {
+            let v = p[(i, 0)] * point[0][l];
+            let v = v + p[(i, 1)] * point[1][l];
+            let v = v + p[(i, 2)] * point[2][l];
+            v + p[(i, 3)]
+        })
+    })
+}
+
+/// [`solve_rows`] lane by lane: the point of each lane and whether it was solved.
+#[inline(always)]
+fn solve_lanes(rows: &[[[[f64; LANES]; 4]; 2]], weights: &[[f64; LANES]]) -> ([[f64; LANES]; 3], [bool; LANES]) {
+    let z = [0.0; LANES];
+    let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (z, z, z, z, z, z);
+    let (mut b0, mut b1, mut b2) = (z, z, z);
+    let mut used = [0usize; LANES];
+    for (pair, w) in rows.iter().zip(weights) {
+        for l in 0..LANES {
+            // A weight ≤ 0 adds nothing (the one-point path skips the view).
+            let skip = w[l] <= 0.0;
+            let w = if skip { 0.0 } else { w[l] };
+            used[l] += !skip as usize;
+            for row in pair {
+                let (r0, r1, r2, r3) = (row[0][l] * w, row[1][l] * w, row[2][l] * w, row[3][l] * w);
+                a00[l] += r0 * r0;
+                a01[l] += r0 * r1;
+                a02[l] += r0 * r2;
+                a11[l] += r1 * r1;
+                a12[l] += r1 * r2;
+                a22[l] += r2 * r2;
+                b0[l] -= r0 * r3;
+                b1[l] -= r1 * r3;
+                b2[l] -= r2 * r3;
+            }
+        }
+    }
+    let mut point = [z; 3];
+    let mut ok = [false; LANES];
+    for l in 0..LANES {
+        let (a00, a01, a02, a11, a12, a22) = (a00[l], a01[l], a02[l], a11[l], a12[l], a22[l]);
+        let (b0, b1, b2) = (b0[l], b1[l], b2[l]);
+        let scale = a00 + a11 + a22;
+        let c00 = a11 * a22 - a12 * a12;
+        let c01 = a02 * a12 - a01 * a22;
+        let c02 = a01 * a12 - a02 * a11;
+        let det = a00 * c00 - a01 * (a01 * a22 - a02 * a12) + a02 * c02;
+        if used[l] < 2 || scale.is_nan() || scale <= 0.0 || det <= 1e-15 * scale * scale * scale {
+            continue;
+        }
+        let c11 = a00 * a22 - a02 * a02;
+        let c12 = a01 * a02 - a00 * a12;
+        let c22 = a00 * a11 - a01 * a01;
+        let p = [
+            (c00 * b0 + c01 * b1 + c02 * b2) / det,
+            (c01 * b0 + c11 * b1 + c12 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det,
+        ];
+        if p.iter().all(|v| v.is_finite()) {
+            (0..3).for_each(|i| point[i][l] = p[i]);
+            ok[l] = true;
+        }
+    }
+    (point, ok)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,6 +462,77 @@ mod tests {
         let a = triangulate_robust(&views, 0.01, 3).unwrap();
         let b = triangulate_rays_robust(&rays, 0.01, 3).unwrap();
         assert!((a.point - b.point).norm() < 1e-12 && (a.min_depth - b.min_depth).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lanes_equal_the_one_point_path_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut checked = [0usize; 3]; // solved, unsolvable, behind a camera
+        for trial in 0..200 {
+            let views = 2 + trial % 5;
+            let poses: Vec<_> = (0..views)
+                .map(|i| {
+                    let a = i as f64 * 1.3 + rng.random::<f64>();
+                    let eye = Point3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.0 + rng.random::<f64>());
+                    look_at(eye, Point3::origin(), Vector3::z())
+                })
+                .collect();
+            let projections: Vec<_> = poses.iter().map(projection_matrix).collect();
+            let observations: Vec<LaneObservations> = poses
+                .iter()
+                .map(|pose| {
+                    std::array::from_fn(|l| {
+                        // Lane 3 is seen by one view at most: it has no answer.
+                        if rng.random::<f64>() < 0.2 || (l == 3 && trial % 2 == 0) {
+                            return None;
+                        }
+                        let truth = Point3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 1.0);
+                        let p = pose * truth;
+                        // Some observations are outliers, some have zero weight.
+                        let noise = if rng.random::<f64>() < 0.15 { 0.2 } else { 0.003 };
+                        let n = Vector2::new(p.x / p.z, p.y / p.z)
+                            + Vector2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * noise;
+                        let weight = if rng.random::<f64>() < 0.05 {
+                            0.0
+                        } else {
+                            rng.random::<f64>()
+                        };
+                        Some((n, weight))
+                    })
+                })
+                .collect();
+            for passes in 0..4 {
+                // The dispatching entry (AVX2 where the CPU has it) and the portable build.
+                let lanes = triangulate_lanes(&projections, &observations, 0.01, passes);
+                let portable = triangulate_lanes_portable(&projections, &observations, 0.01, passes);
+                assert_eq!(format!("{lanes:?}"), format!("{portable:?}"));
+                for (l, lane) in lanes.iter().enumerate() {
+                    let rays: Vec<Ray> = (0..views)
+                        .filter_map(|k| {
+                            observations[k][l].map(|(normalized, weight)| Ray {
+                                projection: projections[k],
+                                normalized,
+                                weight,
+                            })
+                        })
+                        .collect();
+                    let one = triangulate_rays_robust(&rays, 0.01, passes);
+                    match (lane, one) {
+                        (Some(a), Some(b)) => {
+                            let bits = |t: &TriangulatedPoint| {
+                                [t.point.x, t.point.y, t.point.z, t.min_depth].map(f64::to_bits)
+                            };
+                            assert_eq!(bits(a), bits(&b), "trial {trial}, passes {passes}, lane {l}");
+                            checked[if b.min_depth > 0.0 { 0 } else { 2 }] += 1;
+                        }
+                        (None, None) => checked[1] += 1,
+                        _ => panic!("trial {trial}, passes {passes}, lane {l}: {lane:?} against {one:?}"),
+                    }
+                }
+            }
+        }
+        assert!(checked.iter().all(|&c| c > 0), "every case met: {checked:?}");
     }
 
     #[test]

@@ -25,7 +25,7 @@
 use nalgebra::{Isometry3, Matrix3x4, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::triangulate::{projection_matrix, triangulate_rays_robust, Ray};
+use crate::geometry::triangulate::{projection_matrix, triangulate_lanes, LaneObservations, LANES};
 use crate::geometry::Camera;
 use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
 use crate::scene::{Frame, JOINT_COUNT};
@@ -203,34 +203,35 @@ fn triangulate_frame_with(
     projections: &[Matrix3x4<f64>],
     robust_scale: f64,
 ) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
-    let mut rays: Vec<Ray> = Vec::with_capacity(projections.len());
-    std::array::from_fn(|j| triangulate_joint(frame, projections, j, robust_scale, &mut rays))
+    let mut joints = [None; JOINT_COUNT];
+    let mut observations = Vec::with_capacity(projections.len());
+    for first in (0..JOINT_COUNT).step_by(LANES) {
+        let lanes = triangulate_joint_lanes(frame, projections, first, robust_scale, &mut observations);
+        for (joint, lane) in joints[first..].iter_mut().zip(lanes) {
+            *joint = lane;
+        }
+    }
+    joints
 }
 
-/// Robust triangulation of joint `j` (`rays` is scratch space, reused across joints).
-fn triangulate_joint(
+/// Robust triangulation of joints `first .. first + LANES` (those that exist), side by side;
+/// `observations` is scratch space. Each joint's result is its one-point triangulation's, bit
+/// for bit.
+fn triangulate_joint_lanes(
     frame: &FrameEvidence,
     projections: &[Matrix3x4<f64>],
-    j: usize,
+    first: usize,
     robust_scale: f64,
-    rays: &mut Vec<Ray>,
-) -> Option<(Point3<f64>, bool)> {
-    rays.clear();
-    rays.extend(
+    observations: &mut Vec<LaneObservations>,
+) -> [Option<(Point3<f64>, bool)>; LANES] {
+    observations.clear();
+    observations.extend(
         frame
             .observations
             .iter()
-            .zip(projections)
-            .filter_map(|(obs, projection)| {
-                obs[j].map(|(n, c)| Ray {
-                    projection: *projection,
-                    normalized: n,
-                    weight: c,
-                })
-            }),
+            .map(|view| std::array::from_fn(|l| view.get(first + l).copied().flatten())),
     );
-    let t = triangulate_rays_robust(rays, robust_scale, 3)?;
-    Some((t.point, t.min_depth > 0.0))
+    triangulate_lanes(projections, observations, robust_scale, 3).map(|t| t.map(|t| (t.point, t.min_depth > 0.0)))
 }
 
 /// Fraction of triangulated joints that must be in front of their cameras.
@@ -601,13 +602,17 @@ fn behind_camera_point_term() -> f64 {
 fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
     let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
     let s2 = evidence.robust_scale * evidence.robust_scale;
-    let mut rays: Vec<Ray> = Vec::with_capacity(projections.len());
+    let mut observations = Vec::with_capacity(projections.len());
+    let mut lanes = [None; LANES];
     let mut total = 0.0;
     for frame in &evidence.frames {
         let (mut triangulated, mut in_front) = (0usize, 0usize);
         for j in 0..JOINT_COUNT {
-            let Some((point, front)) = triangulate_joint(frame, &projections, j, evidence.robust_scale, &mut rays)
-            else {
+            // Joints are triangulated LANES at a time, and scored (and stopped) one by one.
+            if j % LANES == 0 {
+                lanes = triangulate_joint_lanes(frame, &projections, j, evidence.robust_scale, &mut observations);
+            }
+            let Some((point, front)) = lanes[j % LANES] else {
                 continue;
             };
             triangulated += 1;
