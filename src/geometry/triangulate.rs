@@ -236,8 +236,12 @@ fn triangulate_lanes_portable(
     passes: usize,
 ) -> [Option<TriangulatedPoint>; LANES] {
     let views = projections.len().min(observations.len());
-    if views > INLINE_RAYS {
-        return std::array::from_fn(|l| {
+    // Working arrays sized to the rig (they are zeroed on every call).
+    match views {
+        0..=4 => lanes_with::<4>(projections, observations, cauchy_scale, passes),
+        5..=8 => lanes_with::<8>(projections, observations, cauchy_scale, passes),
+        9..=INLINE_RAYS => lanes_with::<INLINE_RAYS>(projections, observations, cauchy_scale, passes),
+        _ => std::array::from_fn(|l| {
             let rays: Vec<Ray> = (0..views)
                 .filter_map(|k| {
                     observations[k][l].map(|(normalized, weight)| Ray {
@@ -248,13 +252,24 @@ fn triangulate_lanes_portable(
                 })
                 .collect();
             triangulate_rays_robust(&rays, cauchy_scale, passes)
-        });
+        }),
     }
+}
+
+/// [`triangulate_lanes`] for at most `V` views.
+#[inline(always)]
+fn lanes_with<const V: usize>(
+    projections: &[Matrix3x4<f64>],
+    observations: &[LaneObservations],
+    cauchy_scale: f64,
+    passes: usize,
+) -> [Option<TriangulatedPoint>; LANES] {
+    let views = projections.len().min(observations.len()).min(V);
     // rows[k][r][c][l]: row r, column c of view k's DLT rows for point l, before weighting.
-    let mut rows = [[[[0.0; LANES]; 4]; 2]; INLINE_RAYS];
-    let mut seen = [[false; LANES]; INLINE_RAYS];
-    let mut base = [[0.0; LANES]; INLINE_RAYS];
-    let mut observed = [[[0.0; LANES]; 2]; INLINE_RAYS];
+    let mut rows = [[[[0.0; LANES]; 4]; 2]; V];
+    let mut seen = [[false; LANES]; V];
+    let mut base = [[0.0; LANES]; V];
+    let mut observed = [[[0.0; LANES]; 2]; V];
     for k in 0..views {
         for l in 0..LANES {
             let Some((normalized, weight)) = observations[k][l] else {
@@ -277,7 +292,7 @@ fn triangulate_lanes_portable(
         }
     }
     let (rows, base, observed, seen) = (&rows[..views], &base[..views], &observed[..views], &seen[..views]);
-    let mut weights = [[0.0; LANES]; INLINE_RAYS];
+    let mut weights = [[0.0; LANES]; V];
     weights[..views].copy_from_slice(base);
     let (first, solved) = solve_lanes(rows, &weights[..views]);
     let mut point = first;
@@ -470,7 +485,8 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut checked = [0usize; 3]; // solved, unsolvable, behind a camera
         for trial in 0..200 {
-            let views = 2 + trial % 5;
+            // Rigs of 2–11 views, and a few beyond the inline arrays.
+            let views = if trial % 50 == 49 { 18 } else { 2 + trial % 10 };
             let poses: Vec<_> = (0..views)
                 .map(|i| {
                     let a = i as f64 * 1.3 + rng.random::<f64>();
@@ -479,6 +495,14 @@ mod tests {
                 })
                 .collect();
             let projections: Vec<_> = poses.iter().map(projection_matrix).collect();
+            // Lane 2 is sometimes outside the ring of cameras: behind some of them.
+            let truths: [Point3<f64>; LANES] = std::array::from_fn(|l| {
+                if l == 2 && trial % 3 == 0 {
+                    Point3::new(8.0, rng.random::<f64>(), 1.0)
+                } else {
+                    Point3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 1.0)
+                }
+            });
             let observations: Vec<LaneObservations> = poses
                 .iter()
                 .map(|pose| {
@@ -487,8 +511,7 @@ mod tests {
                         if rng.random::<f64>() < 0.2 || (l == 3 && trial % 2 == 0) {
                             return None;
                         }
-                        let truth = Point3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 1.0);
-                        let p = pose * truth;
+                        let p = pose * truths[l];
                         // Some observations are outliers, some have zero weight.
                         let noise = if rng.random::<f64>() < 0.15 { 0.2 } else { 0.003 };
                         let n = Vector2::new(p.x / p.z, p.y / p.z)
