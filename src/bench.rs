@@ -54,7 +54,8 @@ pub fn run(repeats: usize, headline: bool) -> String {
     let mut out = String::new();
     let threads = rayon::current_num_threads();
     out += &format!(
-        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads\n\n"
+        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads, {} build of the hot loops\n\n",
+        crate::estimate::probtri::likelihood::hot_loop_build()
     );
     let four = scene(4, 100);
     let pt = PtOptions::default();

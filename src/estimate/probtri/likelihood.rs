@@ -399,6 +399,16 @@ fn for_each_cube_point(cube: &[CubeView], n: usize, mut visit: impl FnMut(&[f32]
     }
 }
 
+/// Which build of the cube walk and the lane DLT this CPU runs: "AVX2" or "portable" (the
+/// results are the same bit for bit; the speed is not).
+pub fn hot_loop_build() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return "AVX2";
+    }
+    "portable"
+}
+
 /// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. One view at a
 /// time over the whole cube, in passes over flat arrays that the compiler vectorises
 /// (positions; cells and weights; the reads, made for every point, off the grid too, so that no
