@@ -242,18 +242,24 @@ fn triangulate_lanes_portable(
         5..=8 => lanes_with::<8>(projections, observations, cauchy_scale, passes),
         9..=INLINE_RAYS => lanes_with::<INLINE_RAYS>(projections, observations, cauchy_scale, passes),
         _ => std::array::from_fn(|l| {
-            let rays: Vec<Ray> = (0..views)
-                .filter_map(|k| {
-                    observations[k][l].map(|(normalized, weight)| Ray {
-                        projection: projections[k],
-                        normalized,
-                        weight,
-                    })
-                })
-                .collect();
-            triangulate_rays_robust(&rays, cauchy_scale, passes)
+            triangulate_rays_robust(&lane_rays(projections, observations, l), cauchy_scale, passes)
         }),
     }
+}
+
+/// The rays of lane `l`'s point, in view order: its input to the one-point path.
+fn lane_rays(projections: &[Matrix3x4<f64>], observations: &[LaneObservations], l: usize) -> Vec<Ray> {
+    projections
+        .iter()
+        .zip(observations)
+        .filter_map(|(projection, seen)| {
+            seen[l].map(|(normalized, weight)| Ray {
+                projection: *projection,
+                normalized,
+                weight,
+            })
+        })
+        .collect()
 }
 
 /// [`triangulate_lanes`] for at most `V` views.
@@ -531,16 +537,7 @@ mod tests {
                 let portable = triangulate_lanes_portable(&projections, &observations, 0.01, passes);
                 assert_eq!(format!("{lanes:?}"), format!("{portable:?}"));
                 for (l, lane) in lanes.iter().enumerate() {
-                    let rays: Vec<Ray> = (0..views)
-                        .filter_map(|k| {
-                            observations[k][l].map(|(normalized, weight)| Ray {
-                                projection: projections[k],
-                                normalized,
-                                weight,
-                            })
-                        })
-                        .collect();
-                    let one = triangulate_rays_robust(&rays, 0.01, passes);
+                    let one = triangulate_rays_robust(&lane_rays(&projections, &observations, l), 0.01, passes);
                     match (lane, one) {
                         (Some(a), Some(b)) => {
                             let bits = |t: &TriangulatedPoint| {
