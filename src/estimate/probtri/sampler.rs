@@ -380,14 +380,24 @@ pub fn run_pt_from(
             .par_iter()
             .map(|y| log_likelihood(evidence, y, &options.likelihood))
             .collect();
-        // Densities: new samples under every proposal, old samples under the new one.
-        for s in 0..samples.len() {
-            let v = proposal.log_density(&samples[s]);
-            log_q[s].push(v);
+        // Densities: new samples under every proposal, old samples under the new one (in
+        // parallel, collected in order: each value is computed alone, so threads do not change it).
+        let old: Vec<f64> = samples.par_iter().map(|y| proposal.log_density(y)).collect();
+        for (q, v) in log_q.iter_mut().zip(old) {
+            q.push(v);
         }
-        for y in &batch {
-            log_q.push(proposals.iter().map(|p| p.log_density(y)).collect());
-            log_prior.push(prior.log_density(y));
+        let new: Vec<(Vec<f64>, f64)> = batch
+            .par_iter()
+            .map(|y| {
+                (
+                    proposals.iter().map(|p| p.log_density(y)).collect(),
+                    prior.log_density(y),
+                )
+            })
+            .collect();
+        for (q, p) in new {
+            log_q.push(q);
+            log_prior.push(p);
         }
         samples.extend(batch);
         log_l.extend(batch_l);
