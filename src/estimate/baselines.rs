@@ -66,7 +66,7 @@ pub fn ransac8(
     frames: &[Frame],
     focal_px: &[f64],
     options: &BaselineOptions,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<Estimate, EstimateError> {
     let cameras = focal_px.len();
     let mut correspondences = Vec::new();
@@ -200,7 +200,7 @@ pub fn run_baseline(
     focal_px: &[f64],
     truth: Option<&[Isometry3<f64>]>,
     options: &BaselineOptions,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<Estimate, EstimateError> {
     let cameras = focal_px.len();
     match method {

@@ -361,7 +361,7 @@ fn verify(e: &Matrix3<f64>, usable: &[Correspondence], threshold: f64) -> Option
 pub fn relative_pose_ransac(
     correspondences: &[Correspondence],
     options: &RansacOptions,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<RelativePose, GeometryError> {
     let usable: Vec<Correspondence> = correspondences.iter().copied().filter(|c| c.weight > 0.0).collect();
     let n = usable.len();
@@ -380,33 +380,34 @@ pub fn relative_pose_ransac(
     type Best = (f64, Matrix3<f64>, Isometry3<f64>, Vec<bool>);
     let mut best: Option<Best> = None;
     let mut needed = options.max_iterations;
-    let mut iteration = 0;
-    while iteration < needed.max(options.min_iterations).min(options.max_iterations) {
-        iteration += 1;
+    let limit = |needed: usize| needed.max(options.min_iterations).min(options.max_iterations);
+    let sample_size = options.sample_size.clamp(8, n);
+    // The hypotheses and their quick scores are computed ahead in parallel (`ransac::run`);
+    // judging them, below, is the sequential part.
+    let fit = |picked: Option<&Vec<usize>>| {
         // The first hypothesis is the robust least-squares fit to everything (eight-point
         // re-weighted by a Cauchy function of the Sampson distance): minimal samples of a
         // person's joints are badly conditioned, and this one costs a handful of solves.
-        let e = if iteration == 1 {
-            eight_point_irls(&usable, options.threshold, 10)
-        } else {
-            let picked: Vec<Correspondence> = sample(rng, n, options.sample_size.clamp(8, n))
-                .into_iter()
-                .map(|i| usable[i])
-                .collect();
-            eight_point(&picked)
+        let e = match picked {
+            None => eight_point_irls(&usable, options.threshold, 10),
+            Some(indices) => eight_point(&indices.iter().map(|&i| usable[i]).collect::<Vec<_>>()),
         };
-        let Ok(e) = e else {
-            continue;
+        e.ok().map(|e| (e, quick_score(&e)))
+    };
+    let draw = |rng: &mut _| sample(rng, n, sample_size).into_vec();
+    super::ransac::run(rng, limit(needed), draw, fit, |iteration, hypothesis| {
+        let Some((e, quick)) = hypothesis else {
+            return limit(needed);
         };
         let best_score = best.as_ref().map_or(0.0, |b| b.0);
-        if quick_score(&e) <= best_score {
-            continue;
+        if quick <= best_score {
+            return limit(needed);
         }
         let Some((mut score, mut pose, mut mask)) = verify(&e, &usable, options.threshold) else {
-            continue;
+            return limit(needed);
         };
         if score <= best_score {
-            continue;
+            return limit(needed);
         }
         let mut e = e;
         // Local optimisation (LO-RANSAC's iterative scheme): least-squares refits on the
@@ -438,14 +439,15 @@ pub fn relative_pose_ransac(
             }
         }
         let ratio = mask.iter().filter(|&&m| m).count() as f64 / n as f64;
-        let all_inlier = ratio.powi(options.sample_size.clamp(8, n) as i32);
+        let all_inlier = ratio.powi(sample_size as i32);
         if all_inlier > 1.0 - 1e-12 {
             needed = iteration;
         } else if all_inlier > 0.0 {
             needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
         }
         best = Some((score, e, pose, mask));
-    }
+        limit(needed)
+    });
     let (_, essential, pose, mask) = best.ok_or(GeometryError::Degenerate(
         "no RANSAC sample gave an essential matrix with points in front of both cameras",
     ))?;

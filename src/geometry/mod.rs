@@ -8,6 +8,7 @@ pub mod camera;
 pub mod essential;
 pub mod metrics;
 pub mod pnp;
+pub mod ransac;
 pub mod triangulate;
 
 pub use align::{umeyama, Gauge};

@@ -251,7 +251,7 @@ fn reprojection_error(pose: &Isometry3<f64>, c: &PointCorrespondence) -> f64 {
 pub fn pnp_ransac(
     points: &[PointCorrespondence],
     options: &PnpRansacOptions,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<(Isometry3<f64>, Vec<bool>), GeometryError> {
     let usable: Vec<_> = points.iter().copied().filter(|c| c.weight > 0.0).collect();
     let n = usable.len();
@@ -260,35 +260,45 @@ pub fn pnp_ransac(
     }
     let mut best: Option<(f64, Isometry3<f64>)> = None;
     let mut needed = options.max_iterations;
-    let mut iteration = 0;
-    while iteration < needed.min(options.max_iterations) {
-        iteration += 1;
+    // Poses and their inlier scores are computed ahead in parallel (`ransac::run`); judging
+    // them is the sequential part.
+    let fit = |picked: Option<&Vec<usize>>| {
         // First hypothesis: linear PnP on everything, then a Cauchy-re-weighted refinement.
-        let pose = if iteration == 1 {
-            pnp_linear(&usable).map(|p| refine_pose_robust(&p, &usable, options.threshold, 4))
-        } else {
-            let picked: Vec<_> = sample(rng, n, 6).into_iter().map(|i| usable[i]).collect();
-            pnp_linear(&picked)
+        let pose = match picked {
+            None => pnp_linear(&usable).map(|p| refine_pose_robust(&p, &usable, options.threshold, 4)),
+            Some(indices) => pnp_linear(&indices.iter().map(|&i| usable[i]).collect::<Vec<_>>()),
         };
-        let Ok(pose) = pose else {
-            continue;
-        };
-        let inliers: Vec<_> = usable
-            .iter()
-            .filter(|c| reprojection_error(&pose, c) < options.threshold)
-            .collect();
-        let score: f64 = inliers.iter().map(|c| c.weight).sum();
-        if best.as_ref().is_none_or(|(b, _)| score > *b) {
-            let ratio = inliers.len() as f64 / n as f64;
-            let all_inlier = ratio.powi(6);
-            if all_inlier > 1.0 - 1e-12 {
-                needed = iteration;
-            } else if all_inlier > 0.0 {
-                needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
+        pose.ok().map(|pose| {
+            let inliers: Vec<_> = usable
+                .iter()
+                .filter(|c| reprojection_error(&pose, c) < options.threshold)
+                .collect();
+            let score: f64 = inliers.iter().map(|c| c.weight).sum();
+            (pose, score, inliers.len())
+        })
+    };
+    let draw = |rng: &mut _| sample(rng, n, 6).into_vec();
+    super::ransac::run(
+        rng,
+        needed.min(options.max_iterations),
+        draw,
+        fit,
+        |iteration, hypothesis| {
+            if let Some((pose, score, inliers)) = hypothesis {
+                if best.as_ref().is_none_or(|(b, _)| score > *b) {
+                    let ratio = inliers as f64 / n as f64;
+                    let all_inlier = ratio.powi(6);
+                    if all_inlier > 1.0 - 1e-12 {
+                        needed = iteration;
+                    } else if all_inlier > 0.0 {
+                        needed = ((1.0 - options.confidence).ln() / (1.0 - all_inlier).ln()).ceil() as usize;
+                    }
+                    best = Some((score, pose));
+                }
             }
-            best = Some((score, pose));
-        }
-    }
+            needed.min(options.max_iterations)
+        },
+    );
     let (_, mut pose) = best.ok_or(GeometryError::Degenerate("no PnP sample gave a pose"))?;
     for _ in 0..2 {
         let inliers: Vec<_> = usable

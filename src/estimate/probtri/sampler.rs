@@ -228,7 +228,7 @@ pub fn run_pt(
     truth: Option<&[Isometry3<f64>]>,
     heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
     options: &PtOptions,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<PtResult, EstimateError> {
     run_pt_from(frames, cameras, truth, heatmaps, options, None, rng)
 }
@@ -242,7 +242,7 @@ pub fn run_pt_from(
     heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
     options: &PtOptions,
     start: Option<Hypothesis>,
-    rng: &mut impl Rng,
+    rng: &mut (impl Rng + Clone),
 ) -> Result<PtResult, EstimateError> {
     let k = cameras.len();
     if k < 2 {
