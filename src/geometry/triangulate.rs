@@ -511,10 +511,13 @@ mod tests {
             });
             let observations: Vec<LaneObservations> = poses
                 .iter()
-                .map(|pose| {
+                .enumerate()
+                .map(|(k, pose)| {
                     std::array::from_fn(|l| {
-                        // Lane 3 is seen by one view at most: it has no answer.
-                        if rng.random::<f64>() < 0.2 || (l == 3 && trial % 2 == 0) {
+                        // In half the trials lane 3 is seen by no view (it has no answer); in
+                        // a quarter view 1 sees no lane at all.
+                        let blind = (l == 3 && trial % 2 == 0) || (k == 1 && trial % 4 == 1);
+                        if rng.random::<f64>() < 0.2 || blind {
                             return None;
                         }
                         let p = pose * truths[l];
