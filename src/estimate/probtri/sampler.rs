@@ -21,9 +21,9 @@
 //! hypothesis, joints by robust algebraic triangulation with the output cameras, and, when the
 //! likelihood uses heatmaps, the soft-argmax of the weighted-average 3D heatmaps.
 //!
-//! Determinism: hypotheses are drawn sequentially from one seeded generator; likelihoods are
-//! evaluated in parallel but collected in order, so results are identical for any number of
-//! threads.
+//! Determinism: hypotheses are drawn sequentially from one seeded generator; likelihoods and
+//! proposal densities are evaluated in parallel but collected in order, so results are
+//! identical for any number of threads.
 
 use nalgebra::{Isometry3, Point3};
 use rand::Rng;
