@@ -413,9 +413,10 @@ pub fn hot_loop_build() -> &'static str {
 /// time over the whole cube, in passes over flat arrays that the compiler vectorises
 /// (positions; cells and weights; the reads, made for every point, off the grid too, so that no
 /// pass branches; the bilinear values and the product), instead of one point at a time. On
-/// x86-64 CPUs with AVX2 the same code is compiled a second time for eight lanes. The arithmetic of each point is the scalar walk's (positions stepped along c from each
-/// line's start, the same products in view order, the same sum order), so results do not depend
-/// on how the loops are vectorised.
+/// x86-64 CPUs with AVX2 the same code is compiled a second time for eight lanes. The
+/// arithmetic of each point is the scalar walk's (positions stepped along c from each line's
+/// start, the same products in view order, the same sum order), so results do not depend on
+/// how the loops are vectorised.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
@@ -425,7 +426,8 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     cube_product_sized(cube, n, eps)
 }
 
-/// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four, and gathered reads.
+/// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four (the reads stay scalar
+/// loads; AVX-512 gathers measured slower).
 /// No fused multiply-adds (Rust never contracts `a * b + c`), so every value is bit-identical
 /// to the portable build's.
 #[cfg(target_arch = "x86_64")]
