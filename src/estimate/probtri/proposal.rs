@@ -21,6 +21,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_distr::StandardNormal;
+use rayon::prelude::*;
 
 use super::distribution::{mean_rotation, AngularCentralGaussian, StudentT};
 use crate::geometry::tangent_basis;
@@ -313,14 +314,15 @@ impl Proposal {
             .collect()
     }
 
-    /// Weighted refit of independent per-camera distributions, started from `previous`.
+    /// Weighted refit of independent per-camera distributions, started from `previous`; the
+    /// cameras in parallel (each fit is its own, so the thread count does not change it).
     pub fn fit_independent(
         samples: &[Hypothesis],
         weights: &[f64],
         previous: &[CameraProposal],
     ) -> Vec<CameraProposal> {
         previous
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(i, prev)| {
                 let rotations: Vec<UnitQuaternion<f64>> = samples.iter().map(|y| y[i + 1].rotation).collect();
