@@ -289,6 +289,27 @@ pub fn run_pt_from(
     // Initial proposal.
     let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
     let mut laplace: Option<DMatrix<f64>> = None;
+    // The best candidate after bundle adjustment (its Laplace covariance into `laplace`) and
+    // the note that says where it came from.
+    let mut refined_start = |candidates: &[Hypothesis], source: &str, nothing: &str| match refine_candidates(
+        frames,
+        &focal,
+        candidates,
+        evidence,
+        &options.likelihood,
+    ) {
+        Some((best, information)) => {
+            laplace = information;
+            (
+                Some(best),
+                Some(format!(
+                    "best of {} {source} candidates, refined by bundle adjustment",
+                    candidates.len()
+                )),
+            )
+        }
+        None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
+    };
     let (closed_form, closed_form_note) = match (options.init, start) {
         (Init::Uniform, _) => (
             None,
@@ -297,38 +318,22 @@ pub fn run_pt_from(
         (Init::Mixture | Init::Search | Init::UniformBa, Some(s)) => {
             (Some(s), Some("local component centred on a given start".to_string()))
         }
-        (Init::Search | Init::UniformBa, None) => {
-            let (candidates, source, nothing) = if options.init == Init::Search {
-                let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
-                if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
-                    candidates.push(e.camera_from_cam0);
-                }
-                (
-                    candidates,
-                    "search / eight-point",
-                    "person search and eight-point found nothing",
-                )
-            } else {
-                (
-                    uniform_starts(evidence, options, rng),
-                    "uniform-prior",
-                    "no draw of the uniform prior put the person in front of the cameras",
-                )
-            };
-            match refine_candidates(frames, &focal, &candidates, evidence, &options.likelihood) {
-                Some((best, information)) => {
-                    laplace = information;
-                    (
-                        Some(best),
-                        Some(format!(
-                            "best of {} {source} candidates, refined by bundle adjustment",
-                            candidates.len()
-                        )),
-                    )
-                }
-                None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
+        (Init::Search, None) => {
+            let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
+            if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+                candidates.push(e.camera_from_cam0);
             }
+            refined_start(
+                &candidates,
+                "search / eight-point",
+                "person search and eight-point found nothing",
+            )
         }
+        (Init::UniformBa, None) => refined_start(
+            &uniform_starts(evidence, options, rng),
+            "uniform-prior",
+            "no draw of the uniform prior put the person in front of the cameras",
+        ),
         (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
             Ok(e) => (Some(e.camera_from_cam0), None),
             Err(e) => (
