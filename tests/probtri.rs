@@ -4,7 +4,7 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use triscope::estimate::probtri::likelihood::{
-    log_likelihood, log_likelihood_above, Evidence, LikelihoodKind, LikelihoodOptions,
+    log_likelihood, log_likelihood_above, log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions,
 };
 use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
 use triscope::estimate::EstimateError;
@@ -116,6 +116,63 @@ fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact(
     }
     // Both branches were exercised.
     assert!(stopped > 50 && kept > 50, "{stopped} stopped, {kept} kept");
+}
+
+#[test]
+fn batched_likelihoods_equal_one_at_a_time_evaluations() {
+    // The sampler scores its hypotheses in batches, frame by frame: every value must be the
+    // one a hypothesis gets alone, masked ones included, whatever its place in a batch.
+    let (scene, truth) = scene_with(&SyntheticOptions {
+        frames: 4,
+        seed: 12,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.1,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let hypotheses: Vec<Vec<Isometry3<f64>>> = (0..37)
+        .map(|i| {
+            let k = rng.random_range(1..truth.len());
+            let axis = Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5);
+            let mut y = rotated(&truth, k, axis, rng.random_range(0.0..30.0));
+            if i % 5 == 0 {
+                // Mirrored: joints behind the cameras, masked.
+                y.iter_mut().for_each(|p| p.translation.vector = -p.translation.vector);
+            }
+            y
+        })
+        .collect();
+    for kind in [
+        LikelihoodKind::Product,
+        LikelihoodKind::HeatmapPoints,
+        LikelihoodKind::Points,
+        LikelihoodKind::Paper,
+    ] {
+        let options = LikelihoodOptions {
+            kind,
+            ..Default::default()
+        };
+        let evidence = Evidence::new(&scene.frames, &scene.cameras, &options, None);
+        let batched = log_likelihoods(&evidence, &hypotheses, &options);
+        assert_eq!(batched.len(), hypotheses.len());
+        for (i, (y, b)) in hypotheses.iter().zip(&batched).enumerate() {
+            let alone = log_likelihood(&evidence, y, &options);
+            assert_eq!(
+                b.to_bits(),
+                alone.to_bits(),
+                "{kind:?}, hypothesis {i}: {b} against {alone}"
+            );
+        }
+        let masked = batched.iter().filter(|l| **l == f64::NEG_INFINITY).count();
+        assert!(
+            masked >= 5 && masked < hypotheses.len() - 10,
+            "{kind:?}: {masked} of {} masked",
+            hypotheses.len()
+        );
+    }
 }
 
 #[test]

@@ -25,6 +25,9 @@
 use nalgebra::{Isometry3, Matrix3x4, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 
+use rayon::prelude::*;
+
+use super::proposal::Hypothesis;
 use crate::geometry::triangulate::{projection_matrix, triangulate_lanes, LaneObservations, LANES};
 use crate::geometry::Camera;
 use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
@@ -75,6 +78,60 @@ impl Default for LikelihoodOptions {
 pub struct ViewHeatmaps {
     pub maps: Heatmaps,
     pub cell_from_normalized: [f32; 6],
+    /// Per joint, the part of its map that a bilinear read can find non-zero.
+    pub windows: Vec<MapWindow>,
+}
+
+/// The part of a joint's map where bilinear reads can be non-zero: the box of its non-zero
+/// cells grown by one cell on every side (a read at cell `x` also touches `x + 1`), clipped to
+/// the map. Every read outside it is exactly 0, as in the full map, so the cube walk reads only
+/// the window: a rendered joint's is about 15–25 cells wide (1–2 KB instead of the map's 16 KB),
+/// so a window of frames stays in cache. A map with no zeros (a network's, say) is its own
+/// window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapWindow {
+    /// Column and row of the window's first cell in the map.
+    pub origin: [usize; 2],
+    pub width: usize,
+    pub height: usize,
+    /// Row-major, `width × height`; empty when the map is 0 everywhere.
+    pub values: Vec<f32>,
+}
+
+impl MapWindow {
+    /// The window of a row-major `width × height` map.
+    pub fn of(map: &[f32], width: usize, height: usize) -> Self {
+        let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+        // `!= 0.0`: a NaN or a negative value is kept in the window, read as the map reads it.
+        for (i, _) in map.iter().enumerate().filter(|(_, &v)| v != 0.0) {
+            let cell = [i % width, i / width];
+            for a in 0..2 {
+                lo[a] = lo[a].min(cell[a]);
+                hi[a] = hi[a].max(cell[a]);
+            }
+        }
+        if lo[0] == usize::MAX {
+            return Self {
+                origin: [0, 0],
+                width: 0,
+                height: 0,
+                values: Vec::new(),
+            };
+        }
+        let first = [lo[0].saturating_sub(1), lo[1].saturating_sub(1)];
+        let last = [(hi[0] + 1).min(width - 1), (hi[1] + 1).min(height - 1)];
+        let (w, h) = (last[0] - first[0] + 1, last[1] - first[1] + 1);
+        let values = (first[1]..=last[1])
+            .flat_map(|row| &map[row * width + first[0]..=row * width + last[0]])
+            .copied()
+            .collect();
+        Self {
+            origin: first,
+            width: w,
+            height: h,
+            values,
+        }
+    }
 }
 
 impl ViewHeatmaps {
@@ -95,9 +152,13 @@ impl ViewHeatmaps {
         let (ax, ay) = (mapping.solve(px), mapping.solve(py));
         let c0 = mapping.solve(p0 - px * n0.x - py * n0.y - mapping.offset);
         let a = [ax.x, ay.x, c0.x, ax.y, ay.y, c0.y];
+        let windows = (0..maps.joints)
+            .map(|j| MapWindow::of(maps.joint(j), maps.width, maps.height))
+            .collect();
         Self {
             maps,
             cell_from_normalized: a.map(|v| v as f32),
+            windows,
         }
     }
 
@@ -299,10 +360,13 @@ struct CubeView<'a> {
     da: [f32; 3],
     db: [f32; 3],
     dc: [f32; 3],
+    /// The whole map (read by the point-by-point walk).
     map: &'a [f32],
     width: usize,
     max_x: f32,
     max_y: f32,
+    /// The joint's [`MapWindow`] (read by [`cube_product`]).
+    window: &'a MapWindow,
 }
 
 impl CubeView<'_> {
@@ -377,6 +441,7 @@ fn cube_views<'a, 'b>(
                 width: w,
                 max_x: (w - 1) as f32,
                 max_y: (h - 1) as f32,
+                window: &maps.windows[j],
             }
         })
         .collect()
@@ -526,36 +591,46 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
             s.y[i + lines] = s.y[i] + v.dc[1];
             s.z[i + lines] = s.z[i] + v.dc[2];
         }
-        // Cells and bilinear weights; behind the camera or off the grid reads as 0.
-        let width = v.width as u32;
+        // Cells and bilinear weights; behind the camera, off the grid or outside the joint's
+        // window reads as 0 (as the whole map does there). The window's bounds, in the map's
+        // cells: its first cell, and the last cell a read may start at (a read spans two).
+        let window = v.window;
+        let [ox, oy] = window.origin.map(|o| o as i32);
+        let (lo_x, lo_y) = (ox as f32, oy as f32);
+        let (hi_x, hi_y) = (
+            (ox + window.width as i32 - 1) as f32,
+            (oy + window.height as i32 - 1) as f32,
+        );
+        let width = window.width as i32;
         for i in 0..s.z.len() {
             let z = s.z[i];
             let inv = 1.0 / z;
             let (cx, cy) = (s.x[i] * inv, s.y[i] * inv);
-            let inside = (z > 1e-6) & (cx >= 0.0) & (cy >= 0.0) & (cx < v.max_x) & (cy < v.max_y);
+            // The window lies in the map, so inside it is inside the map too.
+            let inside = (z > 1e-6) & (cx >= lo_x) & (cy >= lo_y) & (cx < hi_x) & (cy < hi_y);
             // Outside, convert 0 instead (that point's read is discarded): no branch, and every
             // conversion in range.
             let (cx, cy) = if inside { (cx, cy) } else { (0.0, 0.0) };
-            // SAFETY: 0 ≤ cx < max_x and 0 ≤ cy < max_y, both far below i32::MAX; unlike `as`,
+            // SAFETY: 0 ≤ cx < hi_x and 0 ≤ cy < hi_y, both far below i32::MAX; unlike `as`,
             // the unchecked conversion needs no saturation and vectorises.
             let (x0, y0) = unsafe { (cx.to_int_unchecked::<i32>(), cy.to_int_unchecked::<i32>()) };
             s.fx[i] = cx - x0 as f32;
             s.fy[i] = cy - y0 as f32;
             s.cell[i] = if inside {
-                y0 as u32 * width + x0 as u32
+                ((y0 - oy) * width + (x0 - ox)) as u32
             } else {
                 u32::MAX
             };
         }
-        // Inside, the four reads end at most at cell (w − 1, h − 1): the clamp never moves a
-        // read, and lets the compiler drop the bounds checks.
-        let width = v.width;
-        let Some(last) = v.map.len().checked_sub(width + 2) else {
-            // Fewer than two rows: no point is inside the grid.
+        // Inside, the four reads end at most at the window's last cell: the clamp never moves
+        // a read, and lets the compiler drop the bounds checks.
+        let width = window.width;
+        let Some(last) = window.values.len().checked_sub(width + 2) else {
+            // Fewer than two rows (or an empty window): no read can be non-zero.
             s.product.iter_mut().for_each(|p| *p *= eps);
             continue;
         };
-        let map = &v.map[..last + width + 2];
+        let map = &window.values[..last + width + 2];
         // The reads, into the arrays the positions no longer need; off the grid (or behind
         // the camera) they are made at `last`, in range, and discarded below: no branch.
         for i in 0..s.z.len() {
@@ -657,75 +732,138 @@ fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f6
 /// The heatmap likelihoods: every joint of a frame triangulated first (the cube's side follows
 /// the body height), then the terms.
 fn heatmap_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], options: &LikelihoodOptions) -> f64 {
-    let eps = options.epsilon as f32;
-    let log_eps = options.epsilon.ln();
-    let views_f32: Vec<ViewF32> = poses.iter().map(ViewF32::new).collect();
-    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
-    let mut total = 0.0;
+    heatmap_log_likelihoods(evidence, &[poses], options)[0]
+}
+
+/// [`heatmap_log_likelihood`] of several hypotheses, frame by frame: each frame's heatmaps are
+/// read by all of them while they are in cache (over a clip of 100 frames the maps do not fit
+/// in it, and a hypothesis at a time waited on memory). Each hypothesis adds its terms to its
+/// total in the same order as alone, so every value is bit-identical to its own evaluation.
+fn heatmap_log_likelihoods(
+    evidence: &Evidence,
+    hypotheses: &[&[Isometry3<f64>]],
+    options: &LikelihoodOptions,
+) -> Vec<f64> {
+    let views: Vec<(Vec<ViewF32>, Vec<Matrix3x4<f64>>)> = hypotheses
+        .iter()
+        .map(|poses| {
+            (
+                poses.iter().map(ViewF32::new).collect(),
+                poses.iter().map(projection_matrix).collect(),
+            )
+        })
+        .collect();
+    let mut totals = vec![0.0; hypotheses.len()];
+    let mut alive = vec![true; hypotheses.len()];
     for frame in &evidence.frames {
-        let joints = triangulate_frame_with(frame, &projections, evidence.robust_scale);
-        let triangulated = joints.iter().flatten().count();
-        let in_front = joints.iter().flatten().filter(|(_, f)| *f).count();
-        if triangulated == 0 {
-            continue;
-        }
-        if masked(in_front, triangulated) {
-            return f64::NEG_INFINITY;
-        }
-        let height = match options.kind {
-            LikelihoodKind::Product | LikelihoodKind::Paper => body_height(&joints),
-            _ => 0.0,
-        };
-        for (j, joint) in joints.iter().enumerate() {
-            let Some((point, front)) = joint else { continue };
-            let observing = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some());
-            if !front {
-                // A joint behind a camera: the floor in every view that sees it.
-                if options.kind != LikelihoodKind::Paper {
-                    total += observing.count() as f64 * log_eps;
-                }
-                continue;
-            }
-            if options.kind == LikelihoodKind::HeatmapPoints {
-                for k in observing {
-                    let Some(maps) = &frame.heatmaps[k] else { continue };
-                    let p = poses[k] * point;
-                    let v = if p.z > 0.0 {
-                        maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
-                    } else {
-                        0.0
-                    };
-                    total += (eps + (1.0 - eps) * v).ln() as f64;
-                }
-            } else {
-                let side = options.cube_fraction * height.max(1e-6);
-                let n = options.cube_points.max(1);
-                let cube = cube_views(
-                    observing.filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&views_f32[k], m))),
-                    j,
-                    *point,
-                    side,
-                    n,
-                );
-                if cube.is_empty() {
-                    continue;
-                }
-                if options.kind == LikelihoodKind::Product {
-                    total += cube_product(&cube, n, eps).max(1e-300).ln();
-                } else {
-                    let mut f = vec![0f64; cube.len()];
-                    for_each_cube_point(&cube, n, |values| {
-                        let x3d = values.iter().sum::<f32>() / values.len() as f32;
-                        for (fk, &v) in f.iter_mut().zip(values) {
-                            *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;
-                        }
-                    });
-                    total -= f.iter().map(|v| v.abs()).sum::<f64>();
-                }
+        for (h, poses) in hypotheses.iter().enumerate() {
+            if alive[h] {
+                let (views_f32, projections) = &views[h];
+                alive[h] = heatmap_frame_terms(evidence, frame, poses, views_f32, projections, options, &mut totals[h]);
             }
         }
     }
-    total
+    totals
+        .into_iter()
+        .zip(alive)
+        .map(|(total, alive)| if alive { total } else { f64::NEG_INFINITY })
+        .collect()
+}
+
+/// Adds one frame's heatmap terms to `total`; `false` if the frame masks the hypothesis.
+fn heatmap_frame_terms(
+    evidence: &Evidence,
+    frame: &FrameEvidence,
+    poses: &[Isometry3<f64>],
+    views_f32: &[ViewF32],
+    projections: &[Matrix3x4<f64>],
+    options: &LikelihoodOptions,
+    total: &mut f64,
+) -> bool {
+    let eps = options.epsilon as f32;
+    let log_eps = options.epsilon.ln();
+    let joints = triangulate_frame_with(frame, projections, evidence.robust_scale);
+    let triangulated = joints.iter().flatten().count();
+    let in_front = joints.iter().flatten().filter(|(_, f)| *f).count();
+    if triangulated == 0 {
+        return true;
+    }
+    if masked(in_front, triangulated) {
+        return false;
+    }
+    let height = match options.kind {
+        LikelihoodKind::Product | LikelihoodKind::Paper => body_height(&joints),
+        _ => 0.0,
+    };
+    for (j, joint) in joints.iter().enumerate() {
+        let Some((point, front)) = joint else { continue };
+        let observing = (0..evidence.cameras).filter(|&k| frame.observations[k][j].is_some());
+        if !front {
+            // A joint behind a camera: the floor in every view that sees it.
+            if options.kind != LikelihoodKind::Paper {
+                *total += observing.count() as f64 * log_eps;
+            }
+            continue;
+        }
+        if options.kind == LikelihoodKind::HeatmapPoints {
+            for k in observing {
+                let Some(maps) = &frame.heatmaps[k] else { continue };
+                let p = poses[k] * point;
+                let v = if p.z > 0.0 {
+                    maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
+                } else {
+                    0.0
+                };
+                *total += (eps + (1.0 - eps) * v).ln() as f64;
+            }
+        } else {
+            let side = options.cube_fraction * height.max(1e-6);
+            let n = options.cube_points.max(1);
+            let cube = cube_views(
+                observing.filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&views_f32[k], m))),
+                j,
+                *point,
+                side,
+                n,
+            );
+            if cube.is_empty() {
+                continue;
+            }
+            if options.kind == LikelihoodKind::Product {
+                *total += cube_product(&cube, n, eps).max(1e-300).ln();
+            } else {
+                let mut f = vec![0f64; cube.len()];
+                for_each_cube_point(&cube, n, |values| {
+                    let x3d = values.iter().sum::<f32>() / values.len() as f32;
+                    for (fk, &v) in f.iter_mut().zip(values) {
+                        *fk += ((x3d * v).powi(2) * (v - x3d)) as f64;
+                    }
+                });
+                *total -= f.iter().map(|v| v.abs()).sum::<f64>();
+            }
+        }
+    }
+    true
+}
+
+/// Hypotheses scored together by [`log_likelihoods`]: enough to reuse a frame's maps, few
+/// enough to spread over the threads. Fixed, so the result does not depend on the thread count.
+const LIKELIHOOD_BATCH: usize = 16;
+
+/// [`log_likelihood`] of every hypothesis, in parallel, in order; each value bit-identical to
+/// its own evaluation.
+pub fn log_likelihoods(evidence: &Evidence, hypotheses: &[Hypothesis], options: &LikelihoodOptions) -> Vec<f64> {
+    let scored: Vec<Vec<f64>> = hypotheses
+        .par_chunks(LIKELIHOOD_BATCH)
+        .map(|chunk| match options.kind {
+            LikelihoodKind::Points => chunk.iter().map(|y| log_likelihood(evidence, y, options)).collect(),
+            _ => {
+                let poses: Vec<&[Isometry3<f64>]> = chunk.iter().map(|y| y.as_slice()).collect();
+                heatmap_log_likelihoods(evidence, &poses, options)
+            }
+        })
+        .collect();
+    scored.concat()
 }
 
 #[cfg(test)]
@@ -773,11 +911,38 @@ mod tests {
                 [-0.001, -0.001, -0.002],
             ),
         ];
-        for n in [3, 5, 6, 7, 9] {
+        // The same views over sparse maps: a blob whose window the cube's reads cross (and,
+        // for the third view, no non-zero cell at all).
+        let sparse: Vec<Vec<f32>> = (0..3)
+            .map(|v| {
+                (0..width * height)
+                    .map(|i| {
+                        let (x, y) = ((i % width) as f32, (i / width) as f32);
+                        // Non-zero at cells (9, 6) and (9, 7) only: the first view's cube
+                        // starts at cell (8, 6) and reaches past the window at n = 9.
+                        let d2 = (x - 9.0).powi(2) + (y - 6.5).powi(2);
+                        if v < 2 && d2 < 0.64 {
+                            1.0 - d2 + 0.1 * rng.random::<f32>()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let full_windows: Vec<MapWindow> = maps.iter().map(|m| MapWindow::of(m, width, height)).collect();
+        let sparse_windows: Vec<MapWindow> = sparse.iter().map(|m| MapWindow::of(m, width, height)).collect();
+        assert!(full_windows.iter().all(|w| w.values.len() == width * height));
+        assert_eq!(sparse_windows[0].origin, [8, 5]);
+        assert_eq!((sparse_windows[0].width, sparse_windows[0].height), (3, 4));
+        assert!(sparse_windows[2].values.is_empty());
+        let cases = [(&maps, &full_windows, "dense"), (&sparse, &sparse_windows, "sparse")];
+        for (n, (maps, windows, kind)) in [3, 5, 6, 7, 9].into_iter().flat_map(|n| cases.map(|c| (n, c))) {
             let cube: Vec<CubeView> = steps
                 .iter()
-                .zip(&maps)
-                .map(|(&(base, da, db, dc), map)| CubeView {
+                .zip(maps.iter())
+                .zip(windows.iter())
+                .map(|((&(base, da, db, dc), map), window)| CubeView {
                     base,
                     da,
                     db,
@@ -786,6 +951,7 @@ mod tests {
                     width,
                     max_x: (width - 1) as f32,
                     max_y: (height - 1) as f32,
+                    window,
                 })
                 .collect();
             let mut zeros = 0;
@@ -794,22 +960,46 @@ mod tests {
                 zeros > 0,
                 "some reads fall off the grid or behind the camera at n = {n}"
             );
+            if kind == "sparse" {
+                // Some reads inside the window find the blob, some the zeros of its border.
+                let (mut blob, mut border) = (0, 0);
+                for_each_cube_point(
+                    &cube[..1],
+                    n,
+                    |values| {
+                        if values[0] > 0.0 {
+                            blob += 1
+                        } else {
+                            border += 1
+                        }
+                    },
+                );
+                assert!(
+                    blob > 0 && border > 0,
+                    "n = {n}: {blob} reads on the blob, {border} off it"
+                );
+            }
             let plain = reference_product(&cube, n, 0.01);
             let portable = cube_product_sized(&cube, n, 0.01);
             assert_eq!(
                 portable.to_bits(),
                 plain.to_bits(),
-                "n = {n}: {portable} against {plain}"
+                "{kind} maps, n = {n}: {portable} against {plain}"
             );
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked on the line above).
                 let avx2 = unsafe { cube_product_avx2(&cube, n, 0.01) };
-                assert_eq!(avx2.to_bits(), plain.to_bits(), "AVX2, n = {n}: {avx2} against {plain}");
+                assert_eq!(
+                    avx2.to_bits(),
+                    plain.to_bits(),
+                    "AVX2, {kind} maps, n = {n}: {avx2} against {plain}"
+                );
             }
         }
         // A map of one row has no cell to interpolate in: every read is 0, none out of bounds.
         let row = vec![1.0f32; width];
+        let row_window = MapWindow::of(&row, width, 1);
         let flat = CubeView {
             base: [1.0, 0.0, 1.0],
             da: [0.5, 0.0, 0.0],
@@ -819,6 +1009,7 @@ mod tests {
             width,
             max_x: (width - 1) as f32,
             max_y: 0.0,
+            window: &row_window,
         };
         let flat = [flat];
         let (fast, plain) = (cube_product(&flat, 3, 0.01), reference_product(&flat, 3, 0.01));

@@ -30,7 +30,9 @@ use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::likelihood::{log_likelihood, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions};
+use super::likelihood::{
+    log_likelihood, log_likelihoods, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions,
+};
 use super::proposal::{posterior_mean, Coupled, Hypothesis, Proposal, ACG_FLOOR, TRANSLATION_FLOOR};
 use super::search::SearchOptions;
 use crate::estimate::baselines::{ransac8, triangulate_frames, BaselineOptions};
@@ -381,10 +383,7 @@ pub fn run_pt_from(
     for i in 0..options.iterations.max(1) {
         let proposal = &proposals[i];
         let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
-        let batch_l: Vec<f64> = batch
-            .par_iter()
-            .map(|y| log_likelihood(evidence, y, &options.likelihood))
-            .collect();
+        let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
         // Densities: new samples under every proposal, old samples under the new one (in
         // parallel, collected in order: each value is computed alone, so threads do not change it).
         let old: Vec<f64> = samples.par_iter().map(|y| proposal.log_density(y)).collect();
