@@ -10,7 +10,9 @@
 //!
 //! The normal equations have the block form `[[U, W], [Wᵀ, V]]` with `V` block-diagonal
 //! (one 3×3 block per joint), so the joints are eliminated by the Schur complement
-//! `S = U − W V⁻¹ Wᵀ` and only the small camera system is solved densely. Robust losses are
+//! `S = U − W V⁻¹ Wᵀ` and only the small camera system is solved densely. `W` is kept as one
+//! fixed-size block per camera–joint pair (a joint's row of `W` is zero for the cameras that do
+//! not see it), so nothing is allocated per residual or per joint. Robust losses are
 //! applied by iteratively re-weighted least squares (the weight of a residual of size `e` is
 //! `ρ'(e²)`), and a step is accepted only when the robust cost falls.
 //!
@@ -21,7 +23,8 @@
 //! - A joint seen by one camera only has no depth; it is left out, not guessed.
 
 use nalgebra::{
-    DMatrix, DVector, Isometry3, Matrix2x3, Matrix3, Point3, Translation3, UnitQuaternion, Vector2, Vector3,
+    DMatrix, DVector, Isometry3, Matrix2x3, Matrix3, Matrix6x3, Point3, SMatrix, Translation3, UnitQuaternion, Vector2,
+    Vector3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -119,6 +122,8 @@ pub fn bundle_adjust(
     let mut point_ids: Vec<(usize, usize)> = Vec::new();
     let mut points: Vec<Point3<f64>> = Vec::new();
     let mut residuals: Vec<Residual> = Vec::new();
+    // Each point's residuals, consecutive and in camera order.
+    let mut point_residuals: Vec<std::ops::Range<usize>> = Vec::new();
     for (f, frame) in frames.iter().enumerate() {
         for j in 0..JOINT_COUNT {
             let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else {
@@ -133,6 +138,7 @@ pub fn bundle_adjust(
             let id = points.len();
             point_ids.push((f, j));
             points.push(start);
+            point_residuals.push(residuals.len()..residuals.len() + seen.len());
             for k in seen {
                 let o = frame.views[k][j].expect("filtered to observed joints");
                 residuals.push(Residual {
@@ -160,66 +166,54 @@ pub fn bundle_adjust(
             })
             .sum()
     };
-    // The normal equations at (poses, points): camera block U, its gradient, the joints' 3×3
-    // blocks V and gradients, and the camera–joint blocks W.
-    type Normal = (
-        DMatrix<f64>,
-        DVector<f64>,
-        Vec<Matrix3<f64>>,
-        Vec<Vector3<f64>>,
-        Vec<DMatrix<f64>>,
-        (Vector3<f64>, Vector3<f64>),
-    );
     let build = |poses: &[Isometry3<f64>], points: &[Point3<f64>]| -> Normal {
         let basis = tangent_basis(&poses[1].translation.vector);
-        let mut u = DMatrix::<f64>::zeros(reduced, reduced);
-        let mut g_c = DVector::<f64>::zeros(reduced);
-        let mut v = vec![Matrix3::<f64>::zeros(); points.len()];
-        let mut g_p = vec![Vector3::<f64>::zeros(); points.len()];
-        let mut w: Vec<DMatrix<f64>> = (0..points.len()).map(|_| DMatrix::zeros(reduced, 3)).collect();
-        for r in &residuals {
+        let mut normal = Normal {
+            u: DMatrix::zeros(reduced, reduced),
+            g_c: DVector::zeros(reduced),
+            v: vec![Matrix3::zeros(); points.len()],
+            g_p: vec![Vector3::zeros(); points.len()],
+            w: vec![Matrix6x3::zeros(); residuals.len()],
+            basis,
+        };
+        for (i, r) in residuals.iter().enumerate() {
             let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else {
                 continue;
             };
             let e = proj - r.observed;
             let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
-            v[r.point] += weight * j_point.transpose() * j_point;
-            g_p[r.point] += weight * j_point.transpose() * e;
+            normal.v[r.point] += weight * j_point.transpose() * j_point;
+            normal.g_p[r.point] += weight * j_point.transpose() * e;
             if r.camera == 0 {
                 continue;
             }
-            let (offset, size) = camera_block(r.camera);
-            let j_cam: DMatrix<f64> = if r.camera == 1 {
+            let (offset, _) = camera_block(r.camera);
+            if r.camera == 1 {
                 let (b1, b2) = basis;
                 let jt: Matrix2x3<f64> = j_pose.fixed_view::<2, 3>(0, 3).into_owned();
-                let mut m = DMatrix::zeros(2, 5);
-                m.view_mut((0, 0), (2, 3)).copy_from(&j_pose.fixed_view::<2, 3>(0, 0));
-                m.view_mut((0, 3), (2, 1)).copy_from(&(jt * b1));
-                m.view_mut((0, 4), (2, 1)).copy_from(&(jt * b2));
-                m
+                let mut j_cam = SMatrix::<f64, 2, 5>::zeros();
+                j_cam
+                    .fixed_view_mut::<2, 3>(0, 0)
+                    .copy_from(&j_pose.fixed_view::<2, 3>(0, 0));
+                j_cam.set_column(3, &(jt * b1));
+                j_cam.set_column(4, &(jt * b2));
+                add_camera_terms(&mut normal, i, offset, &j_cam, weight, &e, &j_point);
             } else {
-                DMatrix::from_iterator(2, 6, j_pose.iter().copied())
-            };
-            let jt_w = j_cam.transpose() * weight;
-            add_block(&mut u, offset, offset, &(&jt_w * &j_cam));
-            let ge = &jt_w * DVector::from_column_slice(e.as_slice());
-            for i in 0..size {
-                g_c[offset + i] += ge[i];
+                add_camera_terms(&mut normal, i, offset, &j_pose, weight, &e, &j_point);
             }
-            let jp = DMatrix::from_iterator(2, 3, j_point.iter().copied());
-            add_block(&mut w[r.point], offset, 0, &(&jt_w * jp));
         }
-        (u, g_c, v, g_p, w, basis)
+        normal
     };
     let mut cost = cost_of(&poses, &points);
     let initial_cost = cost;
     let mut lambda = 1e-3;
     let mut iterations = 0;
+    let mut scratch = Vec::with_capacity(cameras);
     if reduced > 0 && !points.is_empty() {
         for _ in 0..options.max_iterations {
             iterations += 1;
-            let (u, g_c, v, g_p, w, basis) = build(&poses, &points);
-            let bases = [basis];
+            let normal = build(&poses, &points);
+            let (u, g_c, v, g_p) = (&normal.u, &normal.g_c, &normal.v, &normal.g_p);
             let mut accepted = false;
             for _ in 0..12 {
                 let mut s = u.clone();
@@ -238,9 +232,8 @@ pub fn bundle_adjust(
                         ok = false;
                         break;
                     };
-                    let wv = &w[p] * DMatrix::from_iterator(3, 3, inv.iter().copied());
-                    s -= &wv * w[p].transpose();
-                    rhs += &wv * DVector::from_column_slice(g_p[p].as_slice());
+                    let blocks = camera_blocks(&residuals, &normal.w, point_residuals[p].clone());
+                    eliminate_point(&mut s, Some((&mut rhs, &g_p[p])), blocks, &inv, &mut scratch);
                     v_inv.push(inv);
                 }
                 if !ok {
@@ -258,7 +251,7 @@ pub fn bundle_adjust(
                     let omega = Vector3::new(dc[offset], dc[offset + 1], dc[offset + 2]);
                     let rotation = UnitQuaternion::from_scaled_axis(omega) * pose.rotation;
                     let t = if k == 1 {
-                        let (b1, b2) = bases[0];
+                        let (b1, b2) = normal.basis;
                         (pose.translation.vector + b1 * dc[offset + 3] + b2 * dc[offset + 4]).normalize()
                     } else {
                         pose.translation.vector + Vector3::new(dc[offset + 3], dc[offset + 4], dc[offset + 5])
@@ -267,8 +260,17 @@ pub fn bundle_adjust(
                 }
                 let new_points: Vec<Point3<f64>> = (0..points.len())
                     .map(|p| {
-                        let wt_dc = w[p].transpose() * &dc;
-                        let dp = -(v_inv[p] * (g_p[p] + Vector3::new(wt_dc[0], wt_dc[1], wt_dc[2])));
+                        // Wᵀ δc, each component one running sum over the point's camera rows
+                        // in order.
+                        let mut wt_dc = Vector3::zeros();
+                        for (offset, size, w) in camera_blocks(&residuals, &normal.w, point_residuals[p].clone()) {
+                            for i in 0..size {
+                                for l in 0..3 {
+                                    wt_dc[l] += w[(i, l)] * dc[offset + i];
+                                }
+                            }
+                        }
+                        let dp = -(v_inv[p] * (g_p[p] + wt_dc));
                         points[p] + dp
                     })
                     .collect();
@@ -296,11 +298,12 @@ pub fn bundle_adjust(
     // The reduced camera system at the solution, undamped: the inverse of the cameras'
     // Gauss–Newton information (joints marginalised).
     let camera_information = (reduced > 0 && !points.is_empty()).then(|| {
-        let (u, _, v, _, w, _) = build(&poses, &points);
-        let mut s = u;
-        for p in 0..points.len() {
-            if let Some(inv) = v[p].try_inverse() {
-                s -= &w[p] * DMatrix::from_iterator(3, 3, inv.iter().copied()) * w[p].transpose();
+        let normal = build(&poses, &points);
+        let mut s = normal.u;
+        for (v, range) in normal.v.iter().zip(&point_residuals) {
+            if let Some(inv) = v.try_inverse() {
+                let blocks = camera_blocks(&residuals, &normal.w, range.clone());
+                eliminate_point(&mut s, None, blocks, &inv, &mut scratch);
             }
         }
         s
@@ -315,10 +318,90 @@ pub fn bundle_adjust(
     }
 }
 
-fn add_block(target: &mut DMatrix<f64>, row: usize, col: usize, block: &DMatrix<f64>) {
-    for c in 0..block.ncols() {
-        for r in 0..block.nrows() {
-            target[(row + r, col + c)] += block[(r, c)];
+/// The normal equations at (poses, points): the camera block `U` and its gradient, the joints'
+/// 3×3 blocks `V` and gradients, and the camera–joint blocks `W`, one per residual (its
+/// camera's rows; rows past the camera's size, and camera 0's blocks, stay zero).
+struct Normal {
+    u: DMatrix<f64>,
+    g_c: DVector<f64>,
+    v: Vec<Matrix3<f64>>,
+    g_p: Vec<Vector3<f64>>,
+    w: Vec<Matrix6x3<f64>>,
+    basis: (Vector3<f64>, Vector3<f64>),
+}
+
+/// Adds residual `i`'s camera terms (`j_cam` its Jacobian in the camera's `N` parameters).
+/// Fixed-size blocks instead of dense rows: nalgebra multiplies both the same way, so every
+/// value equals the dense system's.
+fn add_camera_terms<const N: usize>(
+    normal: &mut Normal,
+    i: usize,
+    offset: usize,
+    j_cam: &SMatrix<f64, 2, N>,
+    weight: f64,
+    e: &Vector2<f64>,
+    j_point: &Matrix2x3<f64>,
+) {
+    let jt_w = j_cam.transpose() * weight;
+    let block = jt_w * j_cam;
+    for c in 0..N {
+        for r in 0..N {
+            normal.u[(offset + r, offset + c)] += block[(r, c)];
+        }
+    }
+    let ge = jt_w * e;
+    for r in 0..N {
+        normal.g_c[offset + r] += ge[r];
+    }
+    let w = jt_w * j_point;
+    for c in 0..3 {
+        for r in 0..N {
+            normal.w[i][(r, c)] += w[(r, c)];
+        }
+    }
+}
+
+/// The `(offset, size, W)` blocks of a point's residuals with cameras other than camera 0, in
+/// camera order.
+fn camera_blocks<'a>(
+    residuals: &'a [Residual],
+    w: &'a [Matrix6x3<f64>],
+    range: std::ops::Range<usize>,
+) -> impl Iterator<Item = (usize, usize, &'a Matrix6x3<f64>)> + 'a {
+    range.filter(|&i| residuals[i].camera != 0).map(move |i| {
+        let (offset, size) = camera_block(residuals[i].camera);
+        (offset, size, &w[i])
+    })
+}
+
+/// Eliminates one point from the reduced camera system: `S −= W V⁻¹ Wᵀ` and, given the point's
+/// gradient, `rhs += W V⁻¹ g`, block by block. Rows of cameras that do not see the point are
+/// zero in `W`, and only add zeros: they are skipped.
+fn eliminate_point<'a>(
+    s: &mut DMatrix<f64>,
+    rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
+    blocks: impl Iterator<Item = (usize, usize, &'a Matrix6x3<f64>)>,
+    v_inv: &Matrix3<f64>,
+    scratch: &mut Vec<(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)>,
+) {
+    scratch.clear();
+    scratch.extend(blocks.map(|(offset, size, w)| (offset, size, *w, w * v_inv)));
+    if let Some((rhs, g)) = rhs {
+        for (offset, size, _, wv) in scratch.iter() {
+            let add = wv * g;
+            for r in 0..*size {
+                rhs[offset + r] += add[r];
+            }
+        }
+    }
+    for (row, rows, _, wv) in scratch.iter() {
+        for (col, cols, w, _) in scratch.iter() {
+            let block = wv * w.transpose();
+            for c in 0..*cols {
+                for r in 0..*rows {
+                    s[(row + r, col + c)] -= block[(r, c)];
+                }
+            }
         }
     }
 }
