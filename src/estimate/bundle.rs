@@ -233,14 +233,15 @@ pub fn bundle_adjust(
                         break;
                     };
                     let blocks = camera_blocks(&residuals, &normal.w, point_residuals[p].clone());
-                    eliminate_point(&mut s, Some((&mut rhs, &g_p[p])), blocks, &inv, &mut scratch);
+                    eliminate_point(&mut s, true, Some((&mut rhs, &g_p[p])), blocks, &inv, &mut scratch);
                     v_inv.push(inv);
                 }
                 if !ok {
                     lambda *= 10.0;
                     continue;
                 }
-                let Some(chol) = s.clone().cholesky() else {
+                // (Only the lower triangle of `s` is filled in, and only it is read.)
+                let Some(chol) = s.cholesky() else {
                     lambda *= 10.0;
                     continue;
                 };
@@ -303,7 +304,7 @@ pub fn bundle_adjust(
         for (v, range) in normal.v.iter().zip(&point_residuals) {
             if let Some(inv) = v.try_inverse() {
                 let blocks = camera_blocks(&residuals, &normal.w, range.clone());
-                eliminate_point(&mut s, None, blocks, &inv, &mut scratch);
+                eliminate_point(&mut s, false, None, blocks, &inv, &mut scratch);
             }
         }
         s
@@ -376,9 +377,11 @@ fn camera_blocks<'a>(
 
 /// Eliminates one point from the reduced camera system: `S −= W V⁻¹ Wᵀ` and, given the point's
 /// gradient, `rhs += W V⁻¹ g`, block by block. Rows of cameras that do not see the point are
-/// zero in `W`, and only add zeros: they are skipped.
+/// zero in `W`, and only add zeros: they are skipped. With `lower_only`, the blocks above the
+/// diagonal are left alone: the Cholesky factorisation reads only the lower triangle.
 fn eliminate_point<'a>(
     s: &mut DMatrix<f64>,
+    lower_only: bool,
     rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
     blocks: impl Iterator<Item = (usize, usize, &'a Matrix6x3<f64>)>,
     v_inv: &Matrix3<f64>,
@@ -396,6 +399,9 @@ fn eliminate_point<'a>(
     }
     for (row, rows, _, wv) in scratch.iter() {
         for (col, cols, w, _) in scratch.iter() {
+            if lower_only && col > row {
+                continue;
+            }
             let block = wv * w.transpose();
             for c in 0..*cols {
                 for r in 0..*rows {
