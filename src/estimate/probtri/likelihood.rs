@@ -74,18 +74,21 @@ impl Default for LikelihoodOptions {
 }
 
 /// A view's heatmaps with the affine map `cell = A · (x, y, 1)` from normalised coordinates.
+/// Only each joint's [`MapWindow`] is kept: every read outside it is 0.
 #[derive(Clone, Debug)]
 pub struct ViewHeatmaps {
-    pub maps: Heatmaps,
     pub cell_from_normalized: [f32; 6],
+    /// The maps' size in cells.
+    pub width: usize,
+    pub height: usize,
     /// Per joint, the part of its map that a bilinear read can find non-zero.
     pub windows: Vec<MapWindow>,
 }
 
 /// The part of a joint's map where bilinear reads can be non-zero: the box of its non-zero
 /// cells grown by one cell on every side (a read at cell `x` also touches `x + 1`), clipped to
-/// the map. Every read outside it is exactly 0, as in the full map, so the cube walk reads only
-/// the window: a rendered joint's is about 15–25 cells wide (1–2 KB instead of the map's 16 KB),
+/// the map. Every read outside it is exactly 0, as in the full map, so only the window is kept
+/// and read: a rendered joint's is about 15–35 cells wide (1–5 KB instead of the map's 16 KB),
 /// so a window of frames stays in cache. A map with no zeros (a network's, say) is its own
 /// window.
 #[derive(Clone, Debug, PartialEq)]
@@ -132,6 +135,22 @@ impl MapWindow {
             values,
         }
     }
+
+    /// The bilinear value in the map's square at cell `(x0, y0)` (a cell of the map with
+    /// `x0 + 1`, `y0 + 1` also in it), fractions `(fx, fy)`: from the window's values, or 0
+    /// where the square is outside the window (its four cells are 0 there).
+    #[inline(always)]
+    pub fn bilinear(&self, x0: usize, y0: usize, fx: f32, fy: f32) -> f32 {
+        let [ox, oy] = self.origin;
+        if x0 < ox || y0 < oy || x0 + 1 >= ox + self.width || y0 + 1 >= oy + self.height {
+            return 0.0;
+        }
+        let (i, w) = ((y0 - oy) * self.width + (x0 - ox), self.width);
+        let v = &self.values;
+        let top = v[i] + (v[i + 1] - v[i]) * fx;
+        let bottom = v[i + w] + (v[i + w + 1] - v[i + w]) * fx;
+        top + (bottom - top) * fy
+    }
 }
 
 impl ViewHeatmaps {
@@ -156,8 +175,9 @@ impl ViewHeatmaps {
             .map(|j| MapWindow::of(maps.joint(j), maps.width, maps.height))
             .collect();
         Self {
-            maps,
             cell_from_normalized: a.map(|v| v as f32),
+            width: maps.width,
+            height: maps.height,
             windows,
         }
     }
@@ -168,17 +188,13 @@ impl ViewHeatmaps {
         let a = &self.cell_from_normalized;
         let cx = a[0] * x + a[1] * y + a[2];
         let cy = a[3] * x + a[4] * y + a[5];
-        let (w, h) = (self.maps.width, self.maps.height);
+        let (w, h) = (self.width, self.height);
         if !(cx >= 0.0 && cy >= 0.0 && cx < (w - 1) as f32 && cy < (h - 1) as f32) {
             return 0.0;
         }
         let (x0, y0) = (cx as usize, cy as usize);
         let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-        let base = (j * h + y0) * w + x0;
-        let v = &self.maps.values;
-        let top = v[base] + (v[base + 1] - v[base]) * fx;
-        let bottom = v[base + w] + (v[base + w + 1] - v[base + w]) * fx;
-        top + (bottom - top) * fy
+        self.windows[j].bilinear(x0, y0, fx, fy)
     }
 }
 
@@ -360,12 +376,10 @@ struct CubeView<'a> {
     da: [f32; 3],
     db: [f32; 3],
     dc: [f32; 3],
-    /// The whole map (read by the point-by-point walk).
-    map: &'a [f32],
-    width: usize,
+    /// The map's last cells: a read starts left of and above them.
     max_x: f32,
     max_y: f32,
-    /// The joint's [`MapWindow`] (read by [`cube_product`]).
+    /// The joint's [`MapWindow`].
     window: &'a MapWindow,
 }
 
@@ -385,16 +399,7 @@ impl CubeView<'_> {
         // In range here: 32-bit conversions are exact, and cheaper than the unsigned 64-bit ones.
         let (x0, y0) = (cx as u32, cy as u32);
         let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-        let i = y0 as usize * self.width + x0 as usize;
-        let (t0, t1, b0, b1) = (
-            self.map[i],
-            self.map[i + 1],
-            self.map[i + self.width],
-            self.map[i + self.width + 1],
-        );
-        let top = t0 + (t1 - t0) * fx;
-        let bottom = b0 + (b1 - b0) * fx;
-        top + (bottom - top) * fy
+        self.window.bilinear(x0 as usize, y0 as usize, fx, fy)
     }
 
     /// The point at cube indices `(a, b)` with `c = 0`.
@@ -431,14 +436,12 @@ fn cube_views<'a, 'b>(
     views
         .map(|(v, maps)| {
             let m = &maps.cell_from_normalized;
-            let (w, h) = (maps.maps.width, maps.maps.height);
+            let (w, h) = (maps.width, maps.height);
             CubeView {
                 base: to_cells(m, v.apply(corner)),
                 da: to_cells(m, v.rotate([s, 0.0, 0.0])),
                 db: to_cells(m, v.rotate([0.0, s, 0.0])),
                 dc: to_cells(m, v.rotate([0.0, 0.0, s])),
-                map: maps.maps.joint(j),
-                width: w,
                 max_x: (w - 1) as f32,
                 max_y: (h - 1) as f32,
                 window: &maps.windows[j],
@@ -872,13 +875,46 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The product by the plain point-by-point walk: each point's views multiplied in view
-    /// order, lines `(a, b)` summed along `c`.
-    fn reference_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+    /// Bilinear value of a whole row-major map at homogeneous cell coordinates `p` (what the
+    /// windows must reproduce); 0 behind the camera or off the grid.
+    fn full_map_value(map: &[f32], width: usize, view: &CubeView, p: [f32; 3]) -> f32 {
+        if p[2] <= 1e-6 {
+            return 0.0;
+        }
+        let inv = 1.0 / p[2];
+        let (cx, cy) = (p[0] * inv, p[1] * inv);
+        if !(cx >= 0.0 && cy >= 0.0 && cx < view.max_x && cy < view.max_y) {
+            return 0.0;
+        }
+        let (x0, y0) = (cx as u32, cy as u32);
+        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+        let i = y0 as usize * width + x0 as usize;
+        let (t0, t1, b0, b1) = (map[i], map[i + 1], map[i + width], map[i + width + 1]);
+        let top = t0 + (t1 - t0) * fx;
+        let bottom = b0 + (b1 - b0) * fx;
+        top + (bottom - top) * fy
+    }
+
+    /// The product by the plain point-by-point walk over the whole maps: each point's views
+    /// multiplied in view order, lines `(a, b)` summed along `c`. Also checks that the walk
+    /// through the windows reads the same value at every point.
+    fn reference_product(cube: &[CubeView], maps: &[&[f32]], width: usize, n: usize, eps: f32) -> f64 {
         let mut products = Vec::new();
-        for_each_cube_point(cube, n, |values| {
-            products.push(values.iter().fold(1f32, |p, &v| p * (eps + (1.0 - eps) * v)));
-        });
+        for a in 0..n {
+            for b in 0..n {
+                let mut points: Vec<[f32; 3]> = cube.iter().map(|v| v.line_start(a, b)).collect();
+                for _ in 0..n {
+                    let mut product = 1f32;
+                    for ((p, v), map) in points.iter_mut().zip(cube).zip(maps) {
+                        let value = full_map_value(map, width, v, *p);
+                        assert_eq!(value.to_bits(), v.value(*p).to_bits(), "the window reads {value}");
+                        product *= eps + (1.0 - eps) * value;
+                        (0..3).for_each(|i| p[i] += v.dc[i]);
+                    }
+                    products.push(product);
+                }
+            }
+        }
         let sum: f64 = products
             .chunks(n)
             .map(|line| line.iter().map(|&v| v as f64).sum::<f64>())
@@ -942,13 +978,11 @@ mod tests {
                 .iter()
                 .zip(maps.iter())
                 .zip(windows.iter())
-                .map(|((&(base, da, db, dc), map), window)| CubeView {
+                .map(|((&(base, da, db, dc), _), window)| CubeView {
                     base,
                     da,
                     db,
                     dc,
-                    map,
-                    width,
                     max_x: (width - 1) as f32,
                     max_y: (height - 1) as f32,
                     window,
@@ -979,7 +1013,8 @@ mod tests {
                     "n = {n}: {blob} reads on the blob, {border} off it"
                 );
             }
-            let plain = reference_product(&cube, n, 0.01);
+            let full: Vec<&[f32]> = maps.iter().map(|m| m.as_slice()).collect();
+            let plain = reference_product(&cube, &full, width, n, 0.01);
             let portable = cube_product_sized(&cube, n, 0.01);
             assert_eq!(
                 portable.to_bits(),
@@ -1005,14 +1040,15 @@ mod tests {
             da: [0.5, 0.0, 0.0],
             db: [0.0, 0.0, 0.0],
             dc: [0.0, 0.0, 0.0],
-            map: &row,
-            width,
             max_x: (width - 1) as f32,
             max_y: 0.0,
             window: &row_window,
         };
         let flat = [flat];
-        let (fast, plain) = (cube_product(&flat, 3, 0.01), reference_product(&flat, 3, 0.01));
+        let (fast, plain) = (
+            cube_product(&flat, 3, 0.01),
+            reference_product(&flat, &[&row], width, 3, 0.01),
+        );
         assert_eq!(fast.to_bits(), plain.to_bits());
         assert!((fast - 0.01).abs() < 1e-9, "{fast}");
     }
