@@ -7,7 +7,7 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use crate::estimate::probtri::likelihood::{log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions};
 use crate::estimate::probtri::proposal::{Hypothesis, Proposal};
 use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions};
 use crate::eval::median;
@@ -77,9 +77,10 @@ pub fn run(repeats: usize, headline: bool) -> String {
         1e3 * time_pt(&four, 0..1, &paper(points), repeats)
     );
     out += &format!(
-        "the likelihood alone, one thread, µs per hypothesis and frame (256 hypotheses drawn 2° (σ) around the truth, 10 frames):\n  product {:.1}   points {:.1}\n",
-        1e6 * time_likelihood(&four, LikelihoodKind::Product, repeats),
-        1e6 * time_likelihood(&four, LikelihoodKind::Points, repeats)
+        "the likelihood alone, one thread, µs per hypothesis and frame (256 hypotheses drawn 2° (σ) around the truth, 10 frames):\n  product {:.1}   points {:.1}   (against 100 frames: product {:.1})\n",
+        1e6 * time_likelihood(&four, LikelihoodKind::Product, 10, repeats),
+        1e6 * time_likelihood(&four, LikelihoodKind::Points, 10, repeats),
+        1e6 * time_likelihood(&four, LikelihoodKind::Product, 100, repeats.min(3))
     );
     out += &format!(
         "100 frames, --window all:                          pt {:.2} s    pt-points {:.2} s\n\n",
@@ -127,14 +128,15 @@ pub fn run(repeats: usize, headline: bool) -> String {
     out
 }
 
-/// Median seconds per hypothesis and frame of one likelihood evaluated on one thread: the hot
-/// loop alone, without the sampler around it.
-pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, repeats: usize) -> f64 {
+/// Median seconds per hypothesis and frame of one likelihood on one thread, scored as the
+/// sampler scores (`log_likelihoods`, in batches frame by frame) against the scene's first
+/// `frames` frames: the hot loop alone, without the sampler around it.
+pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, frames: usize, repeats: usize) -> f64 {
     let options = LikelihoodOptions {
         kind,
         ..Default::default()
     };
-    let frames = &scene.frames[0..10];
+    let frames = &scene.frames[0..frames.min(scene.frames.len())];
     let evidence = Evidence::new(frames, &scene.cameras, &options, None);
     let truth = scene
         .camera_from_world
@@ -144,10 +146,16 @@ pub fn time_likelihood(scene: &Scene, kind: LikelihoodKind, repeats: usize) -> f
     let proposal = Proposal::Independent(Proposal::around(&centre, 2f64.to_radians(), 0.02));
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let hypotheses: Vec<Hypothesis> = (0..256).map(|_| proposal.sample(&mut rng)).collect();
+    let Ok(one_thread) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else {
+        return f64::NAN;
+    };
     let times: Vec<f64> = (0..repeats)
         .map(|_| {
             let start = Instant::now();
-            let total: f64 = hypotheses.iter().map(|y| log_likelihood(&evidence, y, &options)).sum();
+            let total: f64 = one_thread
+                .install(|| log_likelihoods(&evidence, &hypotheses, &options))
+                .iter()
+                .sum();
             std::hint::black_box(total);
             start.elapsed().as_secs_f64() / (hypotheses.len() * frames.len()) as f64
         })
