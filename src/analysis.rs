@@ -35,7 +35,7 @@
 use nalgebra::{DMatrix, Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
-use crate::estimate::probtri::likelihood::{log_likelihood, Evidence, LikelihoodKind, LikelihoodOptions};
+use crate::estimate::probtri::likelihood::{log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions};
 use crate::geometry::camera_center;
 use crate::geometry::Camera;
 use crate::scene::heatmap::Heatmaps;
@@ -355,14 +355,15 @@ pub fn rotation_sweep(
         .map(|&kind| {
             let options = LikelihoodOptions { kind, ..*base };
             let evidence = Evidence::new(frames, cameras, &options, heatmaps.clone());
-            let mut values: Vec<f64> = angles
-                .par_iter()
+            let turned: Vec<Vec<Isometry3<f64>>> = angles
+                .iter()
                 .map(|&angle| {
                     let mut turned = poses.to_vec();
                     turned[camera] = sweep.apply(&poses[camera], angle);
-                    log_likelihood(&evidence, &turned, &options)
+                    turned
                 })
                 .collect();
+            let mut values = log_likelihoods(&evidence, &turned, &options);
             let best = values
                 .iter()
                 .copied()

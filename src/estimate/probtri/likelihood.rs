@@ -136,11 +136,25 @@ impl MapWindow {
         }
     }
 
+    /// The bilinear value of the map at cell coordinates `(cx, cy)`; 0 off the grid (the map's
+    /// last cells are `(max_x, max_y)`: a read starts left of and above them) and outside the
+    /// window.
+    #[inline(always)]
+    pub fn value(&self, cx: f32, cy: f32, max_x: f32, max_y: f32) -> f32 {
+        if !(cx >= 0.0 && cy >= 0.0 && cx < max_x && cy < max_y) {
+            return 0.0;
+        }
+        // In range here: 32-bit conversions are exact, and cheaper than the unsigned 64-bit ones.
+        let (x0, y0) = (cx as u32, cy as u32);
+        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+        self.bilinear(x0 as usize, y0 as usize, fx, fy)
+    }
+
     /// The bilinear value in the map's square at cell `(x0, y0)` (a cell of the map with
     /// `x0 + 1`, `y0 + 1` also in it), fractions `(fx, fy)`: from the window's values, or 0
     /// where the square is outside the window (its four cells are 0 there).
     #[inline(always)]
-    pub fn bilinear(&self, x0: usize, y0: usize, fx: f32, fy: f32) -> f32 {
+    fn bilinear(&self, x0: usize, y0: usize, fx: f32, fy: f32) -> f32 {
         let [ox, oy] = self.origin;
         if x0 < ox || y0 < oy || x0 + 1 >= ox + self.width || y0 + 1 >= oy + self.height {
             return 0.0;
@@ -188,13 +202,8 @@ impl ViewHeatmaps {
         let a = &self.cell_from_normalized;
         let cx = a[0] * x + a[1] * y + a[2];
         let cy = a[3] * x + a[4] * y + a[5];
-        let (w, h) = (self.width, self.height);
-        if !(cx >= 0.0 && cy >= 0.0 && cx < (w - 1) as f32 && cy < (h - 1) as f32) {
-            return 0.0;
-        }
-        let (x0, y0) = (cx as usize, cy as usize);
-        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-        self.windows[j].bilinear(x0, y0, fx, fy)
+        let (max_x, max_y) = ((self.width - 1) as f32, (self.height - 1) as f32);
+        self.windows[j].value(cx, cy, max_x, max_y)
     }
 }
 
@@ -392,14 +401,7 @@ impl CubeView<'_> {
             return 0.0;
         }
         let inv = 1.0 / p[2];
-        let (cx, cy) = (p[0] * inv, p[1] * inv);
-        if !(cx >= 0.0 && cy >= 0.0 && cx < self.max_x && cy < self.max_y) {
-            return 0.0;
-        }
-        // In range here: 32-bit conversions are exact, and cheaper than the unsigned 64-bit ones.
-        let (x0, y0) = (cx as u32, cy as u32);
-        let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-        self.window.bilinear(x0 as usize, y0 as usize, fx, fy)
+        self.window.value(p[0] * inv, p[1] * inv, self.max_x, self.max_y)
     }
 
     /// The point at cube indices `(a, b)` with `c = 0`.

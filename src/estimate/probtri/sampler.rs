@@ -657,7 +657,7 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
     while survivors.len() < UNIFORM_STARTS && drawn < UNIFORM_MAX_DRAWS {
         let draws: Vec<Hypothesis> = (0..batch).map(|_| prior.sample(rng)).collect();
         drawn += batch;
-        let scores: Vec<f64> = draws.par_iter().map(|y| log_likelihood(evidence, y, &points)).collect();
+        let scores = log_likelihoods(evidence, &draws, &points);
         survivors.extend(scores.into_iter().zip(draws).filter(|(l, _)| l.is_finite()));
     }
     survivors.sort_by(|a, b| b.0.total_cmp(&a.0));
