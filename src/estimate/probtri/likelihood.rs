@@ -237,8 +237,10 @@ impl Evidence {
     ) -> Self {
         let needs_maps = !matches!(options.kind, LikelihoodKind::Points);
         let mean_focal = cameras.iter().map(|c| c.intrinsics.mean_focal()).sum::<f64>() / cameras.len() as f64;
+        // Frames in parallel, collected in order: rendering and windowing the maps of 100
+        // frames on one thread was about 0.1 s of the demo's whole-clip run.
         let frames = frames
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(f, frame)| FrameEvidence {
                 observations: frame
@@ -481,55 +483,56 @@ pub fn hot_loop_build() -> &'static str {
 
 /// `meanₓ∈cube Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`: the hot loop of `product`. One view at a
 /// time over the whole cube, in passes over flat arrays that the compiler vectorises
-/// (positions; cells and weights; the reads, made for every point, off the grid too, so that no
-/// pass branches; the bilinear values and the product), instead of one point at a time. On
-/// x86-64 CPUs with AVX2 the same code is compiled a second time for eight lanes. The
-/// arithmetic of each point is the scalar walk's (positions stepped along c from each line's
-/// start, the same products in view order, the same sum order), so results do not depend on
-/// how the loops are vectorised.
+/// (positions; cells and fractions; the bilinear reads and the product, made for every point,
+/// off the grid too, so that no pass branches), instead of one point at a time. On x86-64 CPUs
+/// with AVX2 the same code is compiled a second time for eight lanes, with the reads done by
+/// hand eight at a time ([`bilinear_reads_avx2`]). The arithmetic of each point is the scalar
+/// walk's (positions stepped along c from each line's start, the same products in view order,
+/// the same sum order), so results do not depend on how the loops are vectorised.
 fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked on the line above).
         return unsafe { cube_product_avx2(cube, n, eps) };
     }
-    cube_product_sized(cube, n, eps)
+    cube_product_sized::<false>(cube, n, eps)
 }
 
-/// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four (the reads stay scalar
-/// loads; AVX-512 gathers measured slower).
+/// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four, and the reads by
+/// [`bilinear_reads_avx2`] (AVX-512 gathers measured slower).
 /// No fused multiply-adds (Rust never contracts `a * b + c`), so every value is bit-identical
 /// to the portable build's.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn cube_product_avx2(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    cube_product_sized(cube, n, eps)
+    cube_product_sized::<true>(cube, n, eps)
 }
 
+/// `AVX2`: compiled inside [`cube_product_avx2`], so the hand-written reads may run.
 #[inline(always)]
-fn cube_product_sized(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+fn cube_product_sized<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     // Cubes of up to 8³ get working arrays of their exact size on the stack.
     match n {
-        1 => cube_product_fixed::<1>(cube, n, eps),
-        2 => cube_product_fixed::<8>(cube, n, eps),
-        3 => cube_product_fixed::<27>(cube, n, eps),
-        4 => cube_product_fixed::<64>(cube, n, eps),
-        5 => cube_product_fixed::<125>(cube, n, eps),
-        6 => cube_product_fixed::<216>(cube, n, eps),
-        7 => cube_product_fixed::<343>(cube, n, eps),
-        8 => cube_product_fixed::<512>(cube, n, eps),
+        1 => cube_product_fixed::<1, AVX2>(cube, n, eps),
+        2 => cube_product_fixed::<8, AVX2>(cube, n, eps),
+        3 => cube_product_fixed::<27, AVX2>(cube, n, eps),
+        4 => cube_product_fixed::<64, AVX2>(cube, n, eps),
+        5 => cube_product_fixed::<125, AVX2>(cube, n, eps),
+        6 => cube_product_fixed::<216, AVX2>(cube, n, eps),
+        7 => cube_product_fixed::<343, AVX2>(cube, n, eps),
+        8 => cube_product_fixed::<512, AVX2>(cube, n, eps),
         _ => {
             let points = n * n * n;
             let (mut floats, mut cells) = (vec![0f32; 7 * points], vec![0u32; points]);
-            cube_product_with(cube, n, eps, &mut CubeSlices::new(&mut floats, &mut cells))
+            cube_product_with::<AVX2>(cube, n, eps, &mut CubeSlices::new(&mut floats, &mut cells))
         }
     }
 }
 
 #[inline(always)]
-fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+fn cube_product_fixed<const P: usize, const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
     let (mut floats, mut cells) = ([[0f32; P]; 7], [0u32; P]);
-    cube_product_with(
+    cube_product_with::<AVX2>(
         cube,
         n,
         eps,
@@ -539,14 +542,16 @@ fn cube_product_fixed<const P: usize>(cube: &[CubeView], n: usize, eps: f32) -> 
 
 /// Per-point working arrays of [`cube_product`], point `c·n² + a·n + b`.
 struct CubeSlices<'s> {
-    /// Homogeneous cell coordinates of the points; then, with `w`, the four cells each reads.
+    /// Homogeneous cell coordinates of the points; then, with `w`, the four cells each reads
+    /// (the portable reads).
     x: &'s mut [f32],
     y: &'s mut [f32],
     z: &'s mut [f32],
     w: &'s mut [f32],
     fx: &'s mut [f32],
     fy: &'s mut [f32],
-    /// Index of the read's top-left cell; `u32::MAX` off the grid or behind the camera.
+    /// Index in the window of the read's top-left cell; `u32::MAX` off the grid, behind the
+    /// camera or outside the window.
     cell: &'s mut [u32],
     product: &'s mut [f32],
 }
@@ -579,7 +584,7 @@ impl<'s> CubeSlices<'s> {
 }
 
 #[inline(always)]
-fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) -> f64 {
+fn cube_product_with<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) -> f64 {
     let one_minus = 1.0 - eps;
     let lines = n * n;
     for v in cube {
@@ -627,8 +632,8 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
                 u32::MAX
             };
         }
-        // Inside, the four reads end at most at the window's last cell: the clamp never moves
-        // a read, and lets the compiler drop the bounds checks.
+        // Inside, the four reads end at most at the window's last cell: the clamp below never
+        // moves a read, and keeps the discarded ones in range.
         let width = window.width;
         let Some(last) = window.values.len().checked_sub(width + 2) else {
             // Fewer than two rows (or an empty window): no read can be non-zero.
@@ -636,13 +641,21 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
             continue;
         };
         let map = &window.values[..last + width + 2];
-        // The reads, into the arrays the positions no longer need; off the grid (or behind
-        // the camera) they are made at `last`, in range, and discarded below: no branch.
-        for i in 0..s.z.len() {
+        let mut first = 0;
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: `AVX2` is set only inside `cube_product_avx2`, which runs only where
+            // the CPU has AVX2; `last + width + 1` is an index of `map`.
+            first = unsafe { bilinear_reads_avx2(map, width, last, s, eps) };
+        }
+        // The portable reads (and the last few points of the AVX2 ones), into the arrays the
+        // positions no longer need; off the grid (or behind the camera) they are made at
+        // `last`, in range, and discarded below: no branch.
+        for i in first..s.z.len() {
             let k = (s.cell[i] as usize).min(last);
             (s.x[i], s.y[i], s.z[i], s.w[i]) = (map[k], map[k + 1], map[k + width], map[k + width + 1]);
         }
-        for i in 0..s.z.len() {
+        for i in first..s.z.len() {
             let (t0, t1, b0, b1) = (s.x[i], s.y[i], s.z[i], s.w[i]);
             let top = t0 + (t1 - t0) * s.fx[i];
             let bottom = b0 + (b1 - b0) * s.fx[i];
@@ -660,6 +673,79 @@ fn cube_product_with(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) 
         sum += (0..n).map(|c| s.product[c * lines + line] as f64).sum::<f64>();
     }
     sum / (n * n * n) as f64
+}
+
+/// The bilinear reads and the product update of [`cube_product_with`] for its points in
+/// groups of eight: each read's top and bottom pairs loaded as one register (two 8-byte loads
+/// instead of the portable path's four scalar loads and their stores; the compiler does not
+/// vectorise data-dependent reads, and AVX-512 gathers measured slower), transposed into the
+/// four corners' lanes. The same operations in the same order as the scalar loop, so every
+/// product is bit-identical to it. Returns the first point it left (fewer than eight remain).
+///
+/// # Safety
+/// The CPU must have AVX2; `last + width + 1` must be an index of `map`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn bilinear_reads_avx2(map: &[f32], width: usize, last: usize, s: &mut CubeSlices, eps: f32) -> usize {
+    use std::arch::x86_64::*;
+    let groups = s.cell.len() / 8;
+    let (eps_v, one_minus_v) = (_mm256_set1_ps(eps), _mm256_set1_ps(1.0 - eps));
+    let off_grid = _mm256_set1_epi32(-1);
+    // A window is a few dozen cells wide: its indices fit in 32 bits.
+    let last_v = _mm256_set1_epi32(last as i32);
+    let (above, below) = (map.as_ptr(), map[width..].as_ptr());
+    for g in 0..groups {
+        let i = g * 8;
+        // SAFETY: `i + 8 ≤ len` for every array of `s` (they share the length of `cell`).
+        let cell = unsafe { _mm256_loadu_si256(s.cell.as_ptr().add(i).cast()) };
+        // Clamped to `last` as the scalar loop's reads, eight at a time.
+        let mut reads = [0u32; 8];
+        // SAFETY: `reads` holds eight u32.
+        unsafe { _mm256_storeu_si256(reads.as_mut_ptr().cast(), _mm256_min_epu32(cell, last_v)) };
+        // [v(k), v(k + 1), v(k + width), v(k + width + 1)] of read l.
+        // SAFETY: k ≤ last, so k + width + 1 is an index of `map` (the caller's promise); each
+        // load is of two contiguous f32, unaligned.
+        let square = |l: usize| unsafe {
+            let k = reads[l] as usize;
+            let (upper, lower) = (
+                above.add(k).cast::<i64>().read_unaligned(),
+                below.add(k).cast::<i64>().read_unaligned(),
+            );
+            _mm_castsi128_ps(_mm_set_epi64x(lower, upper))
+        };
+        // Points l and l + 4 share a register: [square l | square l + 4].
+        let p04 = _mm256_set_m128(square(4), square(0));
+        let p15 = _mm256_set_m128(square(5), square(1));
+        let p26 = _mm256_set_m128(square(6), square(2));
+        let p37 = _mm256_set_m128(square(7), square(3));
+        let top01 = _mm256_unpacklo_ps(p04, p15);
+        let top23 = _mm256_unpacklo_ps(p26, p37);
+        let bottom01 = _mm256_unpackhi_ps(p04, p15);
+        let bottom23 = _mm256_unpackhi_ps(p26, p37);
+        let t0 = _mm256_shuffle_ps::<0x44>(top01, top23);
+        let t1 = _mm256_shuffle_ps::<0xEE>(top01, top23);
+        let b0 = _mm256_shuffle_ps::<0x44>(bottom01, bottom23);
+        let b1 = _mm256_shuffle_ps::<0xEE>(bottom01, bottom23);
+        // SAFETY: `i + 8 ≤ len` for every array of `s` (they share the length of `cell`).
+        let (fx, fy, product) = unsafe {
+            (
+                _mm256_loadu_ps(s.fx.as_ptr().add(i)),
+                _mm256_loadu_ps(s.fy.as_ptr().add(i)),
+                _mm256_loadu_ps(s.product.as_ptr().add(i)),
+            )
+        };
+        let top = _mm256_add_ps(t0, _mm256_mul_ps(_mm256_sub_ps(t1, t0), fx));
+        let bottom = _mm256_add_ps(b0, _mm256_mul_ps(_mm256_sub_ps(b1, b0), fx));
+        let value = _mm256_add_ps(top, _mm256_mul_ps(_mm256_sub_ps(bottom, top), fy));
+        // Off the grid: +0, as the scalar loop's `0.0`.
+        let discarded = _mm256_castsi256_ps(_mm256_cmpeq_epi32(cell, off_grid));
+        let value = _mm256_andnot_ps(discarded, value);
+        let factor = _mm256_add_ps(eps_v, _mm256_mul_ps(one_minus_v, value));
+        // SAFETY: as the loads above.
+        unsafe { _mm256_storeu_ps(s.product.as_mut_ptr().add(i), _mm256_mul_ps(product, factor)) };
+    }
+    groups * 8
 }
 
 /// Log-likelihood of a hypothesis (`poses[0]` is camera 0 = identity); `−∞` if masked.
@@ -1017,7 +1103,7 @@ mod tests {
             }
             let full: Vec<&[f32]> = maps.iter().map(|m| m.as_slice()).collect();
             let plain = reference_product(&cube, &full, width, n, 0.01);
-            let portable = cube_product_sized(&cube, n, 0.01);
+            let portable = cube_product_sized::<false>(&cube, n, 0.01);
             assert_eq!(
                 portable.to_bits(),
                 plain.to_bits(),
