@@ -327,3 +327,29 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
     h.run_steps(2);
     h.get_by_label_contains("start: best of 16 uniform-prior candidates, refined by bundle adjustment");
 }
+
+#[test]
+fn the_run_menus_list_every_value_by_its_cli_name() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    for (menu, values) in [
+        ("Init", &["mixture", "uniform", "search", "uniform-ba"][..]),
+        ("Likelihood (pt)", &["product", "heatmap-points", "points", "paper"]),
+        ("Strategy", &["is", "elite"]),
+        ("Proposal", &["independent", "coupled"]),
+        ("Output", &["mean", "map"]),
+    ] {
+        h.get_by_label(menu).click();
+        h.run_steps(2);
+        for value in values {
+            assert!(
+                h.query_all_by_label(value).next().is_some(),
+                "the {menu} menu lists {value}"
+            );
+        }
+        h.get_by_label(menu).click();
+        h.run_steps(2);
+    }
+}

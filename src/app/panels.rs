@@ -7,9 +7,7 @@ use egui::{Color32, RichText};
 use super::cameras_view::detection_text;
 use super::model::SceneSource;
 use super::model::WindowChoice;
-use super::{plots, style, DialogAnswer, Selection, Tab, TriscopeApp};
-use crate::estimate::probtri::likelihood::LikelihoodKind;
-use crate::estimate::probtri::{Init, Output, ProposalKind, Strategy};
+use super::{style, DialogAnswer, Selection, Tab, TriscopeApp};
 use crate::estimate::Method;
 use crate::eval::default_methods;
 use crate::geometry::camera_center;
@@ -113,50 +111,11 @@ impl TriscopeApp {
                 .text("samples"),
         );
         ui.add(egui::Slider::new(&mut pt.iterations, 1..=12).text("iterations"));
-        // The CLI's names (`--init uniform-ba`).
-        let init_name = |v: Init| {
-            clap::ValueEnum::to_possible_value(&v).map_or_else(|| format!("{v:?}"), |p| p.get_name().to_string())
-        };
-        egui::ComboBox::from_label("Init")
-            .selected_text(init_name(pt.init))
-            .show_ui(ui, |ui| {
-                for v in [Init::Search, Init::Mixture, Init::Uniform, Init::UniformBa] {
-                    ui.selectable_value(&mut pt.init, v, init_name(v));
-                }
-            });
-        egui::ComboBox::from_label("Likelihood (pt)")
-            .selected_text(plots::kind_name(pt.likelihood.kind))
-            .show_ui(ui, |ui| {
-                for v in [
-                    LikelihoodKind::Product,
-                    LikelihoodKind::HeatmapPoints,
-                    LikelihoodKind::Points,
-                    LikelihoodKind::Paper,
-                ] {
-                    ui.selectable_value(&mut pt.likelihood.kind, v, plots::kind_name(v));
-                }
-            });
-        egui::ComboBox::from_label("Strategy")
-            .selected_text(format!("{:?}", pt.strategy).to_lowercase())
-            .show_ui(ui, |ui| {
-                for v in [Strategy::Is, Strategy::Elite] {
-                    ui.selectable_value(&mut pt.strategy, v, format!("{v:?}").to_lowercase());
-                }
-            });
-        egui::ComboBox::from_label("Proposal")
-            .selected_text(format!("{:?}", pt.proposal).to_lowercase())
-            .show_ui(ui, |ui| {
-                for v in [ProposalKind::Coupled, ProposalKind::Independent] {
-                    ui.selectable_value(&mut pt.proposal, v, format!("{v:?}").to_lowercase());
-                }
-            });
-        egui::ComboBox::from_label("Output")
-            .selected_text(format!("{:?}", pt.output).to_lowercase())
-            .show_ui(ui, |ui| {
-                for v in [Output::Map, Output::Mean] {
-                    ui.selectable_value(&mut pt.output, v, format!("{v:?}").to_lowercase());
-                }
-            });
+        value_enum_combo_ui(ui, "Init", &mut pt.init);
+        value_enum_combo_ui(ui, "Likelihood (pt)", &mut pt.likelihood.kind);
+        value_enum_combo_ui(ui, "Strategy", &mut pt.strategy);
+        value_enum_combo_ui(ui, "Proposal", &mut pt.proposal);
+        value_enum_combo_ui(ui, "Output", &mut pt.output);
         ui.horizontal(|ui| {
             let changed = self.analysis.as_ref().is_some_and(|a| a.settings != self.settings);
             let run = ui.add_enabled(
@@ -421,4 +380,23 @@ impl TriscopeApp {
                 });
         }
     }
+}
+
+/// The CLI's name of an option's value (`--init uniform-ba`), so that the app and the CLI say
+/// the same.
+pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
+    value
+        .to_possible_value()
+        .map_or_else(String::new, |p| p.get_name().to_string())
+}
+
+/// A combo box over every value of a CLI option, in the CLI's order and by its names.
+fn value_enum_combo_ui<T: clap::ValueEnum + Clone + PartialEq>(ui: &mut egui::Ui, label: &str, value: &mut T) {
+    egui::ComboBox::from_label(label)
+        .selected_text(value_name(value))
+        .show_ui(ui, |ui| {
+            for v in T::value_variants() {
+                ui.selectable_value(value, v.clone(), value_name(v));
+            }
+        });
 }

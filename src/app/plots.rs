@@ -318,15 +318,6 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &
         });
 }
 
-pub fn kind_name(kind: LikelihoodKind) -> &'static str {
-    match kind {
-        LikelihoodKind::Product => "product",
-        LikelihoodKind::HeatmapPoints => "heatmap-points",
-        LikelihoodKind::Points => "points",
-        LikelihoodKind::Paper => "paper",
-    }
-}
-
 /// One plot per likelihood: log L - max along the sweep through the estimate and through the
 /// ground truth.
 pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Color32) {
@@ -363,7 +354,7 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
                 .or(truth.as_ref())
                 .map(|c| c.0)
                 .unwrap_or(LikelihoodKind::Product);
-            column.label(egui::RichText::new(kind_name(kind)).strong());
+            column.label(egui::RichText::new(super::panels::value_name(&kind)).strong());
             Plot::new(format!("landscape-{i}"))
                 .height(height)
                 .legend(Legend::default())
