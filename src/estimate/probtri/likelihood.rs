@@ -692,7 +692,7 @@ unsafe fn bilinear_reads_avx2(map: &[f32], width: usize, last: usize, s: &mut Cu
     let groups = s.cell.len() / 8;
     let (eps_v, one_minus_v) = (_mm256_set1_ps(eps), _mm256_set1_ps(1.0 - eps));
     let off_grid = _mm256_set1_epi32(-1);
-    // A window is a few dozen cells wide: its indices fit in 32 bits.
+    // Indices are 32-bit, as the cell pass computes them.
     let last_v = _mm256_set1_epi32(last as i32);
     let (above, below) = (map.as_ptr(), map[width..].as_ptr());
     for g in 0..groups {
