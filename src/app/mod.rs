@@ -700,6 +700,14 @@ impl eframe::App for TriscopeApp {
     }
 }
 
+/// The CLI's name of an option's value (`--init uniform-ba`), so that the app and the CLI say
+/// the same.
+pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
+    value
+        .to_possible_value()
+        .map_or_else(String::new, |p| p.get_name().to_string())
+}
+
 /// Opens the app in a window.
 pub fn run_native(config: AppConfig) -> Result<(), String> {
     let options = eframe::NativeOptions {

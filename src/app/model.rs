@@ -50,7 +50,7 @@ impl SceneSource {
         match self {
             Self::Demo => "bundled demo (Pose2Sim balancing)".into(),
             Self::Dataset(dir) => dir.display().to_string(),
-            Self::Synthetic(o) => format!("synthetic {:?}, seed {}", o.preset, o.seed).to_lowercase(),
+            Self::Synthetic(o) => format!("synthetic {}, seed {}", super::value_name(&o.preset), o.seed),
         }
     }
 }

@@ -7,13 +7,12 @@ use egui::{Color32, RichText};
 use super::cameras_view::detection_text;
 use super::model::SceneSource;
 use super::model::WindowChoice;
-use super::{style, DialogAnswer, Selection, Tab, TriscopeApp};
+use super::{style, value_name, DialogAnswer, Selection, Tab, TriscopeApp};
 use crate::estimate::Method;
 use crate::eval::default_methods;
 use crate::geometry::camera_center;
 use crate::geometry::metrics::camera_error;
 use crate::scene::skeleton::JOINT_NAMES;
-use crate::scene::synthetic::Preset;
 
 impl TriscopeApp {
     pub(super) fn menu_ui(&mut self, ui: &mut egui::Ui) {
@@ -73,13 +72,7 @@ impl TriscopeApp {
         });
         egui::CollapsingHeader::new("Synthetic scene").show(ui, |ui| {
             let o = &mut self.draft_source;
-            egui::ComboBox::from_label("Preset")
-                .selected_text(format!("{:?}", o.preset).to_lowercase())
-                .show_ui(ui, |ui| {
-                    for p in [Preset::H36m, Preset::Panoptic, Preset::Random] {
-                        ui.selectable_value(&mut o.preset, p, format!("{p:?}").to_lowercase());
-                    }
-                });
+            value_enum_combo_ui(ui, "Preset", &mut o.preset);
             ui.add(egui::Slider::new(&mut o.noise.noise_px, 0.0..=20.0).text("noise px"));
             ui.add(egui::Slider::new(&mut o.noise.outliers, 0.0..=0.5).text("outliers"));
             ui.add(egui::Slider::new(&mut o.noise.missing, 0.0..=0.5).text("missing"));
@@ -380,14 +373,6 @@ impl TriscopeApp {
                 });
         }
     }
-}
-
-/// The CLI's name of an option's value (`--init uniform-ba`), so that the app and the CLI say
-/// the same.
-pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
-    value
-        .to_possible_value()
-        .map_or_else(String::new, |p| p.get_name().to_string())
 }
 
 /// A combo box over every value of a CLI option, in the CLI's order and by its names.

@@ -354,7 +354,7 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
                 .or(truth.as_ref())
                 .map(|c| c.0)
                 .unwrap_or(LikelihoodKind::Product);
-            column.label(egui::RichText::new(super::panels::value_name(&kind)).strong());
+            column.label(egui::RichText::new(super::value_name(&kind)).strong());
             Plot::new(format!("landscape-{i}"))
                 .height(height)
                 .legend(Legend::default())
