@@ -12,6 +12,7 @@ use triscope::estimate::probtri::search::SearchOptions;
 use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
 use triscope::estimate::{BaselineOptions, Method};
 use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
+use triscope::scene::heatmap::HeatmapOptions;
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 use triscope::scene::Scene;
@@ -267,6 +268,20 @@ struct EvalArgs {
     /// PT: points per side of the product likelihood's cube around each joint (n of n³).
     #[arg(long, default_value_t = LikelihoodOptions::default().cube_points)]
     cube_points: usize,
+    /// PT: side of the product likelihood's cube, as a fraction of the body height under the
+    /// hypothesis.
+    #[arg(long, default_value_t = LikelihoodOptions::default().cube_fraction)]
+    cube_fraction: f64,
+    /// PT: the heatmap likelihoods' floor ε of each view's factor `ε + (1 − ε)·H`.
+    #[arg(long, default_value_t = LikelihoodOptions::default().epsilon)]
+    epsilon: f64,
+    /// PT: side of the heatmaps rendered from the keypoints, in cells (each view's grid spans
+    /// its keypoints' box and a margin).
+    #[arg(long, default_value_t = HeatmapOptions::default().size)]
+    heatmap_size: usize,
+    /// PT: spread σ of each rendered joint at confidence 1, in cells (σ / √confidence below).
+    #[arg(long, default_value_t = HeatmapOptions::default().sigma_cells)]
+    heatmap_sigma: f64,
     /// PT: frames (evenly spaced) whose likelihood scores the hypotheses of a longer window.
     #[arg(long, default_value_t = PtOptions::default().likelihood_frames)]
     likelihood_frames: usize,
@@ -412,6 +427,35 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             args.cube_points, args.likelihood_frames, args.search_draws
         ));
     }
+    let likelihood_shape = [
+        (
+            "--cube-fraction",
+            args.cube_fraction,
+            args.cube_fraction > 0.0 && args.cube_fraction.is_finite(),
+            "> 0",
+        ),
+        (
+            "--heatmap-sigma",
+            args.heatmap_sigma,
+            args.heatmap_sigma > 0.0 && args.heatmap_sigma.is_finite(),
+            "> 0",
+        ),
+        (
+            "--epsilon",
+            args.epsilon,
+            args.epsilon > 0.0 && args.epsilon < 1.0,
+            "in (0, 1)",
+        ),
+        (
+            "--heatmap-size",
+            args.heatmap_size as f64,
+            (2..=1024).contains(&args.heatmap_size),
+            "in 2..=1024",
+        ),
+    ];
+    if let Some((name, value, _, range)) = likelihood_shape.iter().find(|(_, _, valid, _)| !valid) {
+        return Err(format!("{name} must be {range} (got {value})"));
+    }
     let mut pt = PtOptions {
         samples: args.samples,
         iterations: args.iterations,
@@ -430,6 +474,10 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     };
     pt.likelihood.kind = args.likelihood;
     pt.likelihood.cube_points = args.cube_points;
+    pt.likelihood.cube_fraction = args.cube_fraction;
+    pt.likelihood.epsilon = args.epsilon;
+    pt.likelihood.heatmap.size = args.heatmap_size;
+    pt.likelihood.heatmap.sigma_cells = args.heatmap_sigma;
     let options = EvalOptions {
         methods,
         window: args.window,

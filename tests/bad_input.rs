@@ -176,6 +176,25 @@ fn the_cli_reports_the_error_and_exits_nonzero() {
 }
 
 #[test]
+fn the_likelihood_shape_options_are_checked_and_named() {
+    for (option, value) in [
+        ("--heatmap-sigma", "0"),
+        ("--cube-fraction", "-0.1"),
+        ("--epsilon", "1"),
+        ("--heatmap-size", "1"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args(["eval", "--methods", "pt", "--frames", "0:1", &format!("{option}={value}")])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{option} {value} was accepted");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(&format!("error: {option} must be")), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
 fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
     let dir = small_dataset(4, 3);
     let calib = dir.join("calibration/Calib.toml");

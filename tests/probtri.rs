@@ -59,14 +59,21 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
         (3, Vector3::new(1.0, 0.3, 0.0)),
         (1, Vector3::new(0.2, 0.0, 1.0)),
     ] {
-        // Strictly falling while the camera still sees the person, then flat at the floor
-        // (the robust DLT drops the view, whose terms are all ε): never rising.
+        // Strictly falling while the turned camera still sees the person, then flat at the
+        // floor (its view's terms all ε, the robust DLT drops it): never rising. The floor is
+        // where 45° ends. The fall must span at least the first 1°: on this rig 1° moves a view's
+        // joints by about 20 px, two heatmap σ (1 cell ≈ 10 px), where the maps still read 0.14.
+        let floor = log_likelihood(&evidence, &rotated(&truth, k, axis, 45.0), &options);
         let mut previous = log_likelihood(&evidence, &truth, &options);
-        // Rotated about its own centre by ~10°, a camera no longer sees the person inside its
-        // heatmap box: strictly falling up to 5°, never rising after.
         for degrees in [0.5, 1.0, 2.0, 3.5, 5.0, 10.0, 20.0, 30.0, 45.0] {
             let ll = log_likelihood(&evidence, &rotated(&truth, k, axis, degrees), &options);
-            if degrees <= 5.0 {
+            if degrees <= 1.0 {
+                assert!(
+                    ll > floor + 1.0,
+                    "camera {k} at {degrees}°: {ll} already at the floor {floor}"
+                );
+            }
+            if previous > floor + 1e-3 {
                 assert!(ll < previous - 1e-3, "camera {k} at {degrees}°: {ll} ≥ {previous}");
             } else {
                 // (1e-3 nats: "flat" allows the robust DLT's round-off on the plateau.)
@@ -178,9 +185,10 @@ fn batched_likelihoods_equal_one_at_a_time_evaluations() {
 #[test]
 fn the_papers_literal_term_prefers_hypotheses_that_miss() {
     let (scene, truth) = scene(1);
-    // The cube of BRIEF §2's study (side 0.2 × body height), for both terms.
+    // The cube of BRIEF §2's study (side 0.2 × body height, 8³ points), for both terms.
     let product = LikelihoodOptions {
         cube_fraction: 0.2,
+        cube_points: 8,
         ..Default::default()
     };
     let paper = LikelihoodOptions {

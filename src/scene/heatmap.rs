@@ -82,7 +82,11 @@ pub struct Heatmaps {
 pub struct HeatmapOptions {
     /// Grid side in cells (the grid is square).
     pub size: usize,
-    /// σ₀, cells, at confidence 1.
+    /// σ₀, cells, at confidence 1. 1.0 (16–21 px on the bundled demo, the size of its
+    /// detections' errors against the marker calibration) measured better for `pt` there than
+    /// 1.5, with the smaller likelihood cube (`LikelihoodOptions::cube_fraction`), and the
+    /// same on synthetic h36m. 0.75 was better still per frame, but its likelihood rises
+    /// again where a turned camera's terms reach the floor (the monotonicity test fails).
     pub sigma_cells: f64,
     /// Margin around the keypoints' box, as a fraction of its larger side.
     pub margin: f64,
@@ -92,7 +96,7 @@ impl Default for HeatmapOptions {
     fn default() -> Self {
         Self {
             size: 64,
-            sigma_cells: 1.5,
+            sigma_cells: 1.0,
             margin: 0.25,
         }
     }
@@ -203,7 +207,12 @@ mod tests {
             normalized: Vector2::zeros(),
             confidence: 1.0,
         });
-        let maps = Heatmaps::render(&view, &HeatmapOptions::default()).unwrap();
+        // A σ given here, not the default's: the bound below is computed from it.
+        let options = HeatmapOptions {
+            sigma_cells: 1.5,
+            ..Default::default()
+        };
+        let maps = Heatmaps::render(&view, &options).unwrap();
         // Bilinear between cell centres: at most half a cell off in x and y, σ = 1.5 cells,
         // so no less than exp(-0.5 / (2 · 1.5²)) ≈ 0.895.
         let peak = maps.sample(0, pixel);

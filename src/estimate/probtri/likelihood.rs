@@ -4,7 +4,7 @@
 //! that put joints behind a camera that sees them. Then (BRIEF §2):
 //!
 //! - `product` (default of `pt`): `Σⱼ log meanₓ∈cubeⱼ Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, a small
-//!   cube of `n³` points per joint (side 0.05 × body height by default) centred at the
+//!   cube of `n³` points per joint (4³, side 0.02 × body height by default) centred at the
 //!   triangulated joint;
 //! - `heatmap-points`: `Σⱼ Σₖ log(ε + (1−ε) Hₖⱼ(proj(Xⱼ, yₖ)))`, no cube;
 //! - `points` (default of `pt-points`): `−Σⱼ Σₖ cₖⱼ log(1 + ‖proj(Xⱼ, yₖ) − xₖⱼ‖² / s²)`;
@@ -45,15 +45,15 @@ pub enum LikelihoodKind {
 pub struct LikelihoodOptions {
     pub kind: LikelihoodKind,
     pub epsilon: f64,
-    /// Cube side in points (n of n³). 5³ costs 58% of 6³ and measured as good on every 5th
-    /// frame of the bundled demo (worst-camera median 7.09° against 7.07°), but over all 100
-    /// frames worse: 7.77° and 27 failures against 7.44° and 25 (`triscope eval --methods pt
-    /// --cube-points 5`, and 6).
+    /// Cube side in points (n of n³). With the small cube below, 4³ measured as good as 6³
+    /// at 30 % of its cost (see `cube_fraction`; the 2026-12-15 sweep in the README).
     pub cube_points: usize,
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
-    /// (single frames: every 5th of 100; all frames for the clip) 0.05 measured better (per-frame worst-camera median 7.1° against 10.6°, all frames
-    /// 1.10/1.59/1.27° against 3.09/2.92/2.67°): a large cube averages the product over
-    /// positions the joint cannot be and blurs the optimum.
+    /// 0.05 measured far better than 0.2 (per-frame worst-camera median 7.1° against 10.6°),
+    /// and with the narrower heatmaps of [`HeatmapOptions`] 0.02 better still (seeds 0–7,
+    /// `eval --methods pt --window 1|20`: 12–25 failures of 100 per frame against 20–27 for
+    /// 0.05 with 6³ and σ 1.5; over 20 frames every seed ≤ 4.83° against 5 of 8 ≤ 5°): a large
+    /// cube averages the product over positions the joint cannot be and blurs the optimum.
     pub cube_fraction: f64,
     /// Cauchy scale of the point likelihood and the robust DLT, pixels.
     pub robust_scale_px: f64,
@@ -65,8 +65,8 @@ impl Default for LikelihoodOptions {
         Self {
             kind: LikelihoodKind::Product,
             epsilon: 0.01,
-            cube_points: 6,
-            cube_fraction: 0.05,
+            cube_points: 4,
+            cube_fraction: 0.02,
             robust_scale_px: 10.0,
             heatmap: HeatmapOptions::default(),
         }
