@@ -184,7 +184,14 @@ fn the_likelihood_shape_options_are_checked_and_named() {
         ("--heatmap-size", "1"),
     ] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args(["eval", "--methods", "pt", "--frames", "0:1", &format!("{option}={value}")])
+            .args([
+                "eval",
+                "--methods",
+                "pt",
+                "--frames",
+                "0:1",
+                &format!("{option}={value}"),
+            ])
             .output()
             .unwrap();
         assert!(!out.status.success(), "{option} {value} was accepted");

@@ -62,7 +62,7 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
         // Strictly falling while the turned camera still sees the person, then flat at the
         // floor (its view's terms all ε, the robust DLT drops it): never rising. The floor is
         // where 45° ends. The fall must span at least the first 1°: on this rig 1° moves a view's
-        // joints by about 20 px, two heatmap σ (1 cell ≈ 10 px), where the maps still read 0.14.
+        // joints by about 20 px, under two heatmap σ (1.25 cells of about 10 px).
         let floor = log_likelihood(&evidence, &rotated(&truth, k, axis, 45.0), &options);
         let mut previous = log_likelihood(&evidence, &truth, &options);
         for degrees in [0.5, 1.0, 2.0, 3.5, 5.0, 10.0, 20.0, 30.0, 45.0] {

@@ -82,11 +82,13 @@ pub struct Heatmaps {
 pub struct HeatmapOptions {
     /// Grid side in cells (the grid is square).
     pub size: usize,
-    /// σ₀, cells, at confidence 1. 1.0 (16–21 px on the bundled demo, the size of its
-    /// detections' errors against the marker calibration) measured better for `pt` there than
-    /// 1.5, with the smaller likelihood cube (`LikelihoodOptions::cube_fraction`), and the
-    /// same on synthetic h36m. 0.75 was better still per frame, but its likelihood rises
-    /// again where a turned camera's terms reach the floor (the monotonicity test fails).
+    /// σ₀, cells, at confidence 1. 1.25 (20–26 px on the bundled demo, about its detections'
+    /// errors against the marker calibration) measured better for `pt` there than 1.5 per
+    /// frame and over 20 frames at every seed tried, with the smaller likelihood cube
+    /// (`LikelihoodOptions::cube_fraction`); narrower still (1.0, 0.75) was better per frame
+    /// but over the whole clip lands more often in a second mode of the likelihood (README,
+    /// "The likelihood's shape"), and at 0.75 the likelihood rises again where a turned camera's
+    /// terms reach the floor.
     pub sigma_cells: f64,
     /// Margin around the keypoints' box, as a fraction of its larger side.
     pub margin: f64,
@@ -96,7 +98,7 @@ impl Default for HeatmapOptions {
     fn default() -> Self {
         Self {
             size: 64,
-            sigma_cells: 1.0,
+            sigma_cells: 1.25,
             margin: 0.25,
         }
     }

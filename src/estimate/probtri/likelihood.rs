@@ -51,8 +51,8 @@ pub struct LikelihoodOptions {
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
     /// 0.05 measured far better than 0.2 (per-frame worst-camera median 7.1° against 10.6°),
     /// and with the narrower heatmaps of [`HeatmapOptions`] 0.02 better still (seeds 0–7,
-    /// `eval --methods pt --window 1|20`: 12–25 failures of 100 per frame against 20–27 for
-    /// 0.05 with 6³ and σ 1.5; over 20 frames every seed ≤ 4.83° against 5 of 8 ≤ 5°): a large
+    /// `eval --methods pt --window 1|20`: 13–24 failures of 100 per frame against 20–27 for
+    /// 0.05 with 6³ and σ 1.5; over 20 frames every seed ≤ 4.85° against 5 of 8 ≤ 5°): a large
     /// cube averages the product over positions the joint cannot be and blurs the optimum.
     pub cube_fraction: f64,
     /// Cauchy scale of the point likelihood and the robust DLT, pixels.
