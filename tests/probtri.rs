@@ -422,3 +422,24 @@ fn bundle_adjusted_uniform_draws_find_the_demo_cameras_where_sampling_alone_does
         "worst camera: uniform-ba {refined}°, uniform {sampled}°"
     );
 }
+
+#[test]
+fn pt_over_twenty_frames_of_the_demo_meets_five_degrees_with_the_default_likelihood() {
+    use triscope::estimate::Method;
+    use triscope::eval::{evaluate, EvalOptions, Window};
+    let (scene, _) = demo();
+    // `triscope eval --methods pt --window 20 --seed 1`: a seed at which the previous shape of
+    // the product likelihood (σ 1.5 cells, cube 0.05 × height, 6³) missed the goal (5.54°).
+    let report = evaluate(
+        &scene,
+        &EvalOptions::new(vec![Method::Pt], Window::Frames(20), 1),
+        &|| {},
+    );
+    let pt = &report.methods[0];
+    assert_eq!((pt.estimates, pt.failures), (5, 0), "{:?}", pt.notes);
+    assert!(
+        pt.worst_rot_err_deg_median <= 5.0,
+        "median worst camera over 20-frame windows: {}°",
+        pt.worst_rot_err_deg_median
+    );
+}
