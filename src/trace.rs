@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::estimate::probtri::likelihood::LikelihoodOptions;
 use crate::estimate::Method;
 use crate::geometry::metrics::CameraError;
 use crate::scene::{Scene, Skeleton3};
@@ -175,6 +176,11 @@ pub struct Trace {
     /// Soft-argmax of the weighted-average volumes (when the likelihood has heatmaps).
     pub joints_volume: Option<Vec<Skeleton3>>,
     pub volumes: Vec<VolumeRecord>,
+    /// The likelihood the run scored with (kind, ε, cube, heatmaps), so that a shown trace's
+    /// heatmaps and likelihood sweeps are the ones it used; `None` in files written before
+    /// it was recorded.
+    #[serde(default)]
+    pub likelihood: Option<LikelihoodOptions>,
 }
 
 /// One entry of a trace file.

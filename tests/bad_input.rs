@@ -327,6 +327,12 @@ fn bad_trace_files_are_named_errors() {
         e
     };
     let good_text = fs::read_to_string(&good).unwrap();
+    // A file written before traces recorded their likelihood still reads, without it.
+    let mut old: serde_json::Value = serde_json::from_str(&good_text).unwrap();
+    assert!(old[0]["trace"].as_object_mut().unwrap().remove("likelihood").is_some());
+    let old_path = dir.join("old.json");
+    fs::write(&old_path, old.to_string()).unwrap();
+    assert_eq!(read_trace_file(&old_path).unwrap()[0].1.trace.likelihood, None);
     assert!(case("not-json.json", "{oops").contains("not a triscope trace file"));
     assert!(case("empty.json", "[]").contains("holds no trace"));
     assert!(case("method.json", &good_text.replacen("\"pt-points\"", "\"ba\"", 1))

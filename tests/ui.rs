@@ -232,6 +232,10 @@ fn a_trace_file_from_eval_is_shown_without_rerunning_and_a_foreign_one_is_refuse
     scene.select_frames(5..7);
     let mut options = EvalOptions::new(vec![Method::Pt, Method::PtPoints], Window::All, 3);
     options.trace_window = Some(0);
+    // Not the app's default shape (`--heatmap-sigma 2 --cube-points 5`): the shown heatmaps
+    // must be the recorded run's.
+    options.pt.likelihood.heatmap.sigma_cells = 2.0;
+    options.pt.likelihood.cube_points = 5;
     let (_, traces) = evaluate_traced(&scene, &options, &|| {});
     let path = dir.join("demo.json");
     let entries: Vec<_> = traces.iter().map(|(m, t)| (*m, 0, t)).collect();
@@ -258,6 +262,17 @@ fn a_trace_file_from_eval_is_shown_without_rerunning_and_a_foreign_one_is_refuse
         assert_eq!(estimate.camera_from_cam0, trace.answer);
     }
     assert!(analysis.report.methods.iter().all(|m| m.rot_err_deg.is_finite()));
+    let shape = analysis.settings.pt.likelihood;
+    assert_eq!((shape.heatmap.sigma_cells, shape.cube_points), (2.0, 5));
+    let recorded_maps: Vec<_> = scene.frames[0]
+        .views
+        .iter()
+        .map(|v| triscope::scene::heatmap::Heatmaps::render(v, &options.pt.likelihood.heatmap))
+        .collect();
+    assert!(
+        analysis.heatmaps == recorded_maps,
+        "the heatmaps shown are those the run scored with"
+    );
     h.get_by_label("recorded in demo.json");
     h.get_by_label_contains("frames 5–6 (2 frames)");
 

@@ -12,7 +12,7 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Vector3};
 
 use crate::analysis::{rotation_sweep, SweepCurve, SweepKind};
-use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::estimate::probtri::likelihood::{LikelihoodKind, LikelihoodOptions};
 use crate::estimate::probtri::PtOptions;
 use crate::estimate::{Estimate, Method};
 use crate::eval::{
@@ -251,7 +251,7 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
     }
     let window_scene = scene.window(frames.clone());
     let report = report_of_results(&window_scene, &results);
-    let settings = RunSettings {
+    let mut settings = RunSettings {
         first_frame: frames.start,
         window: if frames.len() == scene.frames.len() && frames.len() > 1 {
             WindowChoice::All
@@ -260,6 +260,19 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
         },
         ..settings.clone()
     };
+    // The likelihood's shape the traces recorded (`pt`'s first: it is the one with heatmaps),
+    // so that the heatmaps and sweeps shown are the ones the run scored with.
+    let recorded = |m: Method| {
+        runs.iter()
+            .find(|r| r.method == m)
+            .and_then(|r| r.trace.as_ref()?.likelihood)
+    };
+    if let Some(l) = recorded(Method::Pt).or_else(|| recorded(Method::PtPoints)) {
+        settings.pt.likelihood = LikelihoodOptions {
+            kind: settings.pt.likelihood.kind,
+            ..l
+        };
+    }
     Ok(FrameAnalysis::new(
         scene,
         frames,

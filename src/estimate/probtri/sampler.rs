@@ -624,6 +624,7 @@ pub fn run_pt_from(
         joints_algebraic: joints_algebraic.clone(),
         joints_volume,
         volumes,
+        likelihood: Some(options.likelihood),
     };
     Ok(PtResult {
         estimate: Estimate {
