@@ -16,6 +16,7 @@ use triscope::app::model::SceneSource;
 use triscope::app::snapshot::{gpu_available, NO_ADAPTER};
 use triscope::app::{AppConfig, Tab};
 use triscope::estimate::Method;
+use triscope::scene::heatmap::{HeatmapOptions, Heatmaps};
 
 const SIZE: [u32; 2] = [1400, 900];
 
@@ -367,4 +368,52 @@ fn the_run_menus_list_every_value_by_its_cli_name() {
         h.get_by_label(menu).click();
         h.run_steps(2);
     }
+}
+
+#[test]
+fn the_likelihood_shape_is_set_in_the_run_panel_and_the_heatmaps_follow_it() {
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    h.get_by_label("Likelihood shape").click();
+    h.run_steps(2);
+    for control in [
+        "heatmap σ (cells)",
+        "heatmap size (cells)",
+        "cube side (× height)",
+        "cube points",
+        "ε",
+    ] {
+        assert!(h.query_all_by_label(control).next().is_some(), "{control} is shown");
+    }
+    // A wider σ (as its slider would set it): the run is marked, then made with it.
+    h.state_mut().settings_mut().pt.likelihood.heatmap.sigma_cells = 2.5;
+    h.run_steps(2);
+    h.get_by_label("Run *").click();
+    settle(&mut h);
+    let analysis = h.state().analysis().unwrap();
+    assert_eq!(analysis.settings.pt.likelihood.heatmap.sigma_cells, 2.5);
+    let scene = SceneSource::Demo.load().unwrap();
+    let wide = HeatmapOptions {
+        sigma_cells: 2.5,
+        ..Default::default()
+    };
+    let expected: Vec<_> = scene.frames[0]
+        .views
+        .iter()
+        .map(|v| Heatmaps::render(v, &wide))
+        .collect();
+    assert!(
+        analysis.heatmaps == expected,
+        "the Cameras view shows the run's heatmaps"
+    );
+    // Back to the default shape: the shown run differs from the settings again.
+    h.get_by_label("Default shape").click();
+    h.run_steps(2);
+    assert_eq!(
+        h.state().settings().pt.likelihood.heatmap.sigma_cells,
+        HeatmapOptions::default().sigma_cells
+    );
+    h.get_by_label("Run *");
 }

@@ -283,6 +283,16 @@ impl TriscopeApp {
         &self.errors
     }
 
+    /// The run panel's settings, as its controls have set them (the next Run's).
+    pub fn settings(&self) -> &RunSettings {
+        &self.settings
+    }
+
+    /// The run panel's settings, to set as a control would (tests, scripts).
+    pub fn settings_mut(&mut self) -> &mut RunSettings {
+        &mut self.settings
+    }
+
     /// Turns the 3D eye (benchmarks).
     pub fn turn_eye(&mut self, yaw: f32) {
         if let Some(eye) = &mut self.view.eye {

@@ -8,6 +8,7 @@ use super::cameras_view::detection_text;
 use super::model::SceneSource;
 use super::model::WindowChoice;
 use super::{style, value_name, DialogAnswer, Selection, Tab, TriscopeApp};
+use crate::estimate::probtri::likelihood::LikelihoodOptions;
 use crate::estimate::Method;
 use crate::eval::default_methods;
 use crate::geometry::camera_center;
@@ -106,6 +107,7 @@ impl TriscopeApp {
         ui.add(egui::Slider::new(&mut pt.iterations, 1..=12).text("iterations"));
         value_enum_combo_ui(ui, "Init", &mut pt.init);
         value_enum_combo_ui(ui, "Likelihood (pt)", &mut pt.likelihood.kind);
+        likelihood_shape_ui(ui, &mut pt.likelihood);
         value_enum_combo_ui(ui, "Strategy", &mut pt.strategy);
         value_enum_combo_ui(ui, "Proposal", &mut pt.proposal);
         value_enum_combo_ui(ui, "Output", &mut pt.output);
@@ -384,4 +386,31 @@ fn value_enum_combo_ui<T: clap::ValueEnum + Clone + PartialEq>(ui: &mut egui::Ui
                 ui.selectable_value(value, v.clone(), value_name(v));
             }
         });
+}
+
+/// The heatmap likelihoods' shape (`triscope eval --heatmap-sigma --heatmap-size
+/// --cube-fraction --cube-points --epsilon`), folded away: the defaults are what measured best.
+fn likelihood_shape_ui(ui: &mut egui::Ui, likelihood: &mut LikelihoodOptions) {
+    egui::CollapsingHeader::new("Likelihood shape").show(ui, |ui| {
+        let l = likelihood;
+        ui.add(egui::Slider::new(&mut l.heatmap.sigma_cells, 0.25..=4.0).text("heatmap σ (cells)"));
+        ui.add(egui::Slider::new(&mut l.heatmap.size, 16..=256).text("heatmap size (cells)"));
+        ui.add(
+            egui::Slider::new(&mut l.cube_fraction, 0.005..=0.3)
+                .logarithmic(true)
+                .text("cube side (× height)"),
+        );
+        ui.add(egui::Slider::new(&mut l.cube_points, 1..=10).text("cube points"));
+        ui.add(
+            egui::Slider::new(&mut l.epsilon, 0.001..=0.2)
+                .logarithmic(true)
+                .text("ε"),
+        );
+        if ui.button("Default shape").clicked() {
+            *l = LikelihoodOptions {
+                kind: l.kind,
+                ..Default::default()
+            };
+        }
+    });
 }
