@@ -421,40 +421,11 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             args.samples, args.iterations
         ));
     }
-    if args.cube_points < 1 || args.search_draws < 16 || args.likelihood_frames < 1 {
+    if args.search_draws < 16 || args.likelihood_frames < 1 {
         return Err(format!(
-            "--cube-points and --likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {}, {} and {})",
-            args.cube_points, args.likelihood_frames, args.search_draws
+            "--likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
+            args.likelihood_frames, args.search_draws
         ));
-    }
-    let likelihood_shape = [
-        (
-            "--cube-fraction",
-            args.cube_fraction,
-            args.cube_fraction > 0.0 && args.cube_fraction.is_finite(),
-            "> 0",
-        ),
-        (
-            "--heatmap-sigma",
-            args.heatmap_sigma,
-            args.heatmap_sigma > 0.0 && args.heatmap_sigma.is_finite(),
-            "> 0",
-        ),
-        (
-            "--epsilon",
-            args.epsilon,
-            args.epsilon > 0.0 && args.epsilon < 1.0,
-            "in (0, 1)",
-        ),
-        (
-            "--heatmap-size",
-            args.heatmap_size as f64,
-            (2..=1024).contains(&args.heatmap_size),
-            "in 2..=1024",
-        ),
-    ];
-    if let Some((name, value, _, range)) = likelihood_shape.iter().find(|(_, _, valid, _)| !valid) {
-        return Err(format!("{name} must be {range} (got {value})"));
     }
     let mut pt = PtOptions {
         samples: args.samples,
@@ -478,6 +449,17 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     pt.likelihood.epsilon = args.epsilon;
     pt.likelihood.heatmap.size = args.heatmap_size;
     pt.likelihood.heatmap.sigma_cells = args.heatmap_sigma;
+    if let Some((field, range, value)) = pt.likelihood.out_of_range() {
+        let option = match field {
+            "epsilon" => "--epsilon",
+            "cube_points" => "--cube-points",
+            "cube_fraction" => "--cube-fraction",
+            "heatmap.size" => "--heatmap-size",
+            "heatmap.sigma_cells" => "--heatmap-sigma",
+            other => other,
+        };
+        return Err(format!("{option} must be {range} (got {value})"));
+    }
     let options = EvalOptions {
         methods,
         window: args.window,

@@ -311,6 +311,9 @@ impl Trace {
         if self.iterations.is_empty() {
             return Err("`iterations` is empty".into());
         }
+        if let Some((field, range, value)) = self.likelihood.as_ref().and_then(|l| l.out_of_range()) {
+            return Err(format!("`likelihood.{field}` is {value}, must be {range}"));
+        }
         for (i, it) in self.iterations.iter().enumerate() {
             poses(&format!("iteration {i}: `posterior_mean`"), &it.posterior_mean)?;
             poses(&format!("iteration {i}: `best`"), &it.best)?;

@@ -182,6 +182,7 @@ fn the_likelihood_shape_options_are_checked_and_named() {
         ("--cube-fraction", "-0.1"),
         ("--epsilon", "1"),
         ("--heatmap-size", "1"),
+        ("--cube-points", "0"),
     ] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
             .args([
@@ -333,6 +334,16 @@ fn bad_trace_files_are_named_errors() {
     let old_path = dir.join("old.json");
     fs::write(&old_path, old.to_string()).unwrap();
     assert_eq!(read_trace_file(&old_path).unwrap()[0].1.trace.likelihood, None);
+    // A recorded likelihood out of range (here heatmaps of 10⁸ × 10⁸ cells, which the app would
+    // render) is named, not used.
+    let mut huge = trace.clone();
+    huge.likelihood.as_mut().unwrap().heatmap.size = 100_000_000;
+    write_trace_file(&old_path, &[(Method::PtPoints, 0, &huge)]).unwrap();
+    let e = read_trace_file(&old_path).unwrap_err().to_string();
+    assert!(
+        e.contains("`likelihood.heatmap.size` is 100000000, must be in 2..=1024"),
+        "{e}"
+    );
     assert!(case("not-json.json", "{oops").contains("not a triscope trace file"));
     assert!(case("empty.json", "[]").contains("holds no trace"));
     assert!(case("method.json", &good_text.replacen("\"pt-points\"", "\"ba\"", 1))

@@ -73,6 +73,53 @@ impl Default for LikelihoodOptions {
     }
 }
 
+impl LikelihoodOptions {
+    /// The first option outside its range, as `(field, range, value)`; `None` when every one is
+    /// in range. The ranges keep the likelihood finite and its working memory bounded (a cube
+    /// of 64³ points, heatmaps of 1024² cells).
+    pub fn out_of_range(&self) -> Option<(&'static str, &'static str, f64)> {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        let h = &self.heatmap;
+        [
+            (
+                "epsilon",
+                "in (0, 1)",
+                self.epsilon,
+                self.epsilon > 0.0 && self.epsilon < 1.0,
+            ),
+            (
+                "cube_points",
+                "in 1..=64",
+                self.cube_points as f64,
+                (1..=64).contains(&self.cube_points),
+            ),
+            ("cube_fraction", "> 0", self.cube_fraction, positive(self.cube_fraction)),
+            (
+                "robust_scale_px",
+                "> 0",
+                self.robust_scale_px,
+                positive(self.robust_scale_px),
+            ),
+            (
+                "heatmap.size",
+                "in 2..=1024",
+                h.size as f64,
+                (2..=1024).contains(&h.size),
+            ),
+            ("heatmap.sigma_cells", "> 0", h.sigma_cells, positive(h.sigma_cells)),
+            (
+                "heatmap.margin",
+                "≥ 0",
+                h.margin,
+                h.margin >= 0.0 && h.margin.is_finite(),
+            ),
+        ]
+        .into_iter()
+        .find(|(_, _, _, valid)| !valid)
+        .map(|(field, range, value, _)| (field, range, value))
+    }
+}
+
 /// A view's heatmaps with the affine map `cell = A · (x, y, 1)` from normalised coordinates.
 /// Only each joint's [`MapWindow`] is kept: every read outside it is 0.
 #[derive(Clone, Debug)]
