@@ -78,45 +78,30 @@ impl LikelihoodOptions {
     /// in range. The ranges keep the likelihood finite and its working memory bounded (a cube
     /// of 64³ points, heatmaps of 1024² cells).
     pub fn out_of_range(&self) -> Option<(&'static str, &'static str, f64)> {
-        let positive = |v: f64| v > 0.0 && v.is_finite();
+        // (value, whether in range)
+        let positive = |v: f64| (v, v > 0.0 && v.is_finite());
+        let count = |v: usize, lo: usize, hi: usize| (v as f64, (lo..=hi).contains(&v));
         let h = &self.heatmap;
         [
             (
                 "epsilon",
                 "in (0, 1)",
-                self.epsilon,
-                self.epsilon > 0.0 && self.epsilon < 1.0,
+                (self.epsilon, self.epsilon > 0.0 && self.epsilon < 1.0),
             ),
-            (
-                "cube_points",
-                "in 1..=64",
-                self.cube_points as f64,
-                (1..=64).contains(&self.cube_points),
-            ),
-            ("cube_fraction", "> 0", self.cube_fraction, positive(self.cube_fraction)),
-            (
-                "robust_scale_px",
-                "> 0",
-                self.robust_scale_px,
-                positive(self.robust_scale_px),
-            ),
-            (
-                "heatmap.size",
-                "in 2..=1024",
-                h.size as f64,
-                (2..=1024).contains(&h.size),
-            ),
-            ("heatmap.sigma_cells", "> 0", h.sigma_cells, positive(h.sigma_cells)),
+            ("cube_points", "in 1..=64", count(self.cube_points, 1, 64)),
+            ("cube_fraction", "> 0", positive(self.cube_fraction)),
+            ("robust_scale_px", "> 0", positive(self.robust_scale_px)),
+            ("heatmap.size", "in 2..=1024", count(h.size, 2, 1024)),
+            ("heatmap.sigma_cells", "> 0", positive(h.sigma_cells)),
             (
                 "heatmap.margin",
                 "≥ 0",
-                h.margin,
-                h.margin >= 0.0 && h.margin.is_finite(),
+                (h.margin, h.margin >= 0.0 && h.margin.is_finite()),
             ),
         ]
         .into_iter()
-        .find(|(_, _, _, valid)| !valid)
-        .map(|(field, range, value, _)| (field, range, value))
+        .find(|(_, _, (_, valid))| !valid)
+        .map(|(field, range, (value, _))| (field, range, value))
     }
 }
 
