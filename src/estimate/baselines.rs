@@ -21,16 +21,24 @@ pub struct BaselineOptions {
     /// Robust loss scale, pixels.
     pub robust_scale_px: f64,
     pub bundle_iterations: usize,
-    /// Hypotheses drawn by the eight-point RANSAC (at least) and PnP RANSAC (at most).
+    /// Hypotheses drawn by the eight-point RANSAC: at least, and at most (its adaptive count,
+    /// from the best inlier ratio so far, stops anywhere between).
     pub essential_min_iterations: usize,
+    pub essential_max_iterations: usize,
+    /// Hypotheses drawn by the PnP RANSAC, at most.
     pub pnp_max_iterations: usize,
 }
 
 impl BaselineOptions {
     /// A quicker RANSAC, for when the result only centres the estimator's initial proposal.
+    /// The cap of 200 eight-point hypotheses matters on single frames: on a person's 17 joints
+    /// the best inlier ratio is often low enough for an adaptive count of 500–2000 (the
+    /// default cap), which made this RANSAC more than half of `pt-points`' time with the
+    /// paper's initialisation.
     pub fn quick() -> Self {
         Self {
             essential_min_iterations: 40,
+            essential_max_iterations: 200,
             pnp_max_iterations: 100,
             ..Self::default()
         }
@@ -46,6 +54,7 @@ impl Default for BaselineOptions {
             robust_scale_px: 10.0,
             bundle_iterations: 100,
             essential_min_iterations: 300,
+            essential_max_iterations: 2000,
             pnp_max_iterations: 500,
         }
     }
@@ -94,6 +103,7 @@ pub fn ransac8(
         &RansacOptions {
             threshold: options.essential_threshold_px / focal01,
             min_iterations: options.essential_min_iterations,
+            max_iterations: options.essential_max_iterations,
             ..Default::default()
         },
         rng,
