@@ -54,7 +54,7 @@ impl Default for BaselineOptions {
             robust_scale_px: 10.0,
             bundle_iterations: 100,
             essential_min_iterations: 300,
-            essential_max_iterations: 2000,
+            essential_max_iterations: RansacOptions::default().max_iterations,
             pnp_max_iterations: 500,
         }
     }

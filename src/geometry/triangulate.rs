@@ -270,31 +270,42 @@ fn lanes_with<const V: usize>(
     cauchy_scale: f64,
     passes: usize,
 ) -> [Option<TriangulatedPoint>; LANES] {
-    let views = projections.len().min(observations.len()).min(V);
-    // rows[k][r][c][l]: row r, column c of view k's DLT rows for point l, before weighting.
+    // Only the views that see a lane's point take part, in view order: a view that sees none
+    // would add zeros to every sum (which leaves them bit for bit as they are) at the cost of
+    // a projection per pass. The person search scores two views of four.
+    let mut view_of = [0usize; V];
+    let mut views = 0;
+    for (k, seen) in observations.iter().enumerate().take(projections.len().min(V)) {
+        if seen.iter().any(Option::is_some) {
+            view_of[views] = k;
+            views += 1;
+        }
+    }
+    let projections: [Matrix3x4<f64>; V] = std::array::from_fn(|i| projections[view_of[i]]);
+    // rows[i][r][c][l]: row r, column c of view view_of[i]'s DLT rows for point l, before weighting.
     let mut rows = [[[[0.0; LANES]; 4]; 2]; V];
     let mut seen = [[false; LANES]; V];
     let mut base = [[0.0; LANES]; V];
     let mut observed = [[[0.0; LANES]; 2]; V];
-    for k in 0..views {
+    for i in 0..views {
         for l in 0..LANES {
-            let Some((normalized, weight)) = observations[k][l] else {
+            let Some((normalized, weight)) = observations[view_of[i]][l] else {
                 continue;
             };
             let ray = Ray {
-                projection: projections[k],
+                projection: projections[i],
                 normalized,
                 weight,
             };
             let r = dlt_rows(&ray);
-            for (row, pair) in rows[k].iter_mut().zip(r) {
+            for (row, pair) in rows[i].iter_mut().zip(r) {
                 for (column, value) in row.iter_mut().zip(pair) {
                     column[l] = value;
                 }
             }
-            seen[k][l] = true;
-            base[k][l] = weight;
-            (observed[k][0][l], observed[k][1][l]) = (normalized.x, normalized.y);
+            seen[i][l] = true;
+            base[i][l] = weight;
+            (observed[i][0][l], observed[i][1][l]) = (normalized.x, normalized.y);
         }
     }
     let (rows, base, observed, seen) = (&rows[..views], &base[..views], &observed[..views], &seen[..views]);
