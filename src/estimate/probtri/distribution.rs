@@ -274,6 +274,14 @@ impl StudentT {
         if total.is_nan() || total <= 0.0 {
             return start.clone();
         }
+        // Samples of weight 0 add exact zeros to every sum below: leaving them out changes no
+        // bit, and a refit on one batch of several gives most samples weight 0.
+        let (samples, weights): (Vec<Vector3<f64>>, Vec<f64>) = samples
+            .iter()
+            .zip(weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(t, &w)| (*t, w))
+            .unzip();
         let mut current = start.clone();
         for _ in 0..20 {
             let (_, inverse, _) = current.cache();
@@ -286,13 +294,13 @@ impl StudentT {
                     (NU + 3.0) / (NU + (d.transpose() * inverse * d)[0])
                 })
                 .collect();
-            for ((t, &w), &u) in samples.iter().zip(weights).zip(&us) {
+            for ((t, &w), &u) in samples.iter().zip(&weights).zip(&us) {
                 wu_sum += w * u;
                 mean += t * (w * u);
             }
             mean /= wu_sum;
             let mut scale = Matrix3::zeros();
-            for ((t, &w), &u) in samples.iter().zip(weights).zip(&us) {
+            for ((t, &w), &u) in samples.iter().zip(&weights).zip(&us) {
                 let d = t - mean;
                 scale += d * d.transpose() * (w * u);
             }
