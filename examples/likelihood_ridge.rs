@@ -91,7 +91,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 continue;
             }
         };
-        let (mut best, mut best_l) = (answer.clone(), score(&answer));
+        let answer_l = score(&answer);
+        let (mut best, mut best_l) = (answer.clone(), answer_l);
         // (1+1)-ES with the 1/5 success rule; σ in degrees (rotations) and 1/100 units.
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut sigma = 0.05f64;
@@ -113,9 +114,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             sigma = sigma.clamp(0.002, 0.5);
         }
         println!(
-            "seed {seed}: answer {} ({:.1})  climbed {} ({best_l:.1})",
+            "seed {seed}: answer {} ({answer_l:.1})  climbed {} ({best_l:.1})",
             errors(&answer),
-            score(&answer),
             errors(&best)
         );
     }

@@ -281,7 +281,13 @@ fn lanes_with<const V: usize>(
             views += 1;
         }
     }
-    let projections: [Matrix3x4<f64>; V] = std::array::from_fn(|i| projections[view_of[i]]);
+    let projections: [Matrix3x4<f64>; V] = std::array::from_fn(|i| {
+        if i < views {
+            projections[view_of[i]]
+        } else {
+            Matrix3x4::zeros()
+        }
+    });
     // rows[i][r][c][l]: row r, column c of view view_of[i]'s DLT rows for point l, before weighting.
     let mut rows = [[[[0.0; LANES]; 4]; 2]; V];
     let mut seen = [[false; LANES]; V];
@@ -494,6 +500,13 @@ mod tests {
         let a = triangulate_robust(&views, 0.01, 3).unwrap();
         let b = triangulate_rays_robust(&rays, 0.01, 3).unwrap();
         assert!((a.point - b.point).norm() < 1e-12 && (a.min_depth - b.min_depth).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lanes_of_an_empty_rig_have_no_answer() {
+        assert!(triangulate_lanes(&[], &[], 0.01, 3).iter().all(Option::is_none));
+        let seen: LaneObservations = [Some((Vector2::zeros(), 1.0)); LANES];
+        assert!(triangulate_lanes(&[], &[seen], 0.01, 3).iter().all(Option::is_none));
     }
 
     #[test]
