@@ -384,3 +384,31 @@ fn bad_trace_files_are_named_errors() {
     assert!(trace.frames_in(&five).unwrap_err().contains("the trace has 4 cameras"));
     fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn keypoints_far_outside_the_image_are_left_out_with_a_warning() {
+    let dir = small_dataset(2, 3);
+    let file = dir.join("pose/cam02_json/cam02.0001.json");
+    let clean = load_pose2sim(&dir).unwrap();
+    let seen =
+        |scene: &triscope::scene::Scene| -> usize { scene.frames[1].views[1].iter().filter(|o| o.is_some()).count() };
+    // The subject's first keypoint (the nose, BODY_25B) thrown 10⁶ px off the image.
+    let text = fs::read_to_string(&file).unwrap();
+    let start = text.find("\"pose_keypoints_2d\":[").unwrap() + "\"pose_keypoints_2d\":[".len();
+    let end = start + text[start..].find(',').unwrap();
+    fs::write(&file, format!("{}1e6{}", &text[..start], &text[end..])).unwrap();
+    let scene = load_pose2sim(&dir).unwrap();
+    let warning = scene
+        .warnings
+        .iter()
+        .find(|w| w.contains("outside the"))
+        .unwrap_or_else(|| panic!("no warning in {:?}", scene.warnings));
+    assert!(
+        warning.contains("cam02_json") && warning.contains("1 keypoint") && warning.contains("frame 1"),
+        "{warning}"
+    );
+    assert_eq!(seen(&scene) + 1, seen(&clean), "the nose must be left out, and only it");
+    // The nose is the only source of joint 9 (neck_nose).
+    assert!(scene.frames[1].views[1][9].is_none() && clean.frames[1].views[1][9].is_some());
+    assert_eq!(scene.frames[0], clean.frames[0], "other frames are untouched");
+}

@@ -124,6 +124,36 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
 
 type Keypoints = Vec<[f64; 3]>;
 
+/// Marks as undetected (confidence 0) every keypoint more than one image size outside the
+/// image: no detector puts one there, and a single such value would pull the subject's box,
+/// the tracking and every triangulation with it. One warning per camera names the frames.
+fn leave_out_keypoints_off_the_image(d: &mut CameraDetections, size: [f64; 2], warnings: &mut Vec<String>) {
+    let [w, h] = size;
+    let mut frames = Vec::new();
+    let mut count = 0;
+    for (number, people) in d.frames.iter_mut() {
+        let before = count;
+        for k in people.iter_mut().flat_map(|p| p.keypoints.iter_mut()) {
+            if k[2] > 0.0 && !((-w..=2.0 * w).contains(&k[0]) && (-h..=2.0 * h).contains(&k[1])) {
+                k[2] = 0.0;
+                count += 1;
+            }
+        }
+        if count > before {
+            frames.push(*number);
+        }
+    }
+    if count > 0 {
+        let shown: Vec<String> = frames.iter().take(5).map(|n| n.to_string()).collect();
+        warnings.push(format!(
+            "{}: {count} keypoint(s) more than one image size outside the {w}×{h} image left out (frame {}{})",
+            d.folder.display(),
+            shown.join(", "),
+            if frames.len() > 5 { ", …" } else { "" }
+        ));
+    }
+}
+
 fn keypoint_box_height(k: &Keypoints) -> f64 {
     Person { keypoints: k.clone() }.box_height()
 }
@@ -242,7 +272,7 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
         _ => {}
     }
     let mut warnings = Vec::new();
-    let detections = camera_folders
+    let mut detections = camera_folders
         .iter()
         .map(|f| read_camera_folder(f, &mut warnings))
         .collect::<Result<Vec<_>, _>>()?;
@@ -259,6 +289,9 @@ pub fn load_pose2sim(dir: &Path) -> Result<Scene, LoadError> {
         .ok_or_else(|| LoadError::invalid(dir, "no calibration/*.toml: camera intrinsics are required"))?;
     let calibration = read_calibration(&calibration_path)?;
     let calibrated = match_calibration(&calibration_path, &calibration, &detections, &mut warnings)?;
+    for (d, cal) in detections.iter_mut().zip(&calibrated) {
+        leave_out_keypoints_off_the_image(d, cal.camera.image_size, &mut warnings);
+    }
 
     // Frames: the union of all cameras' frame numbers.
     let numbers: std::collections::BTreeSet<i64> = detections.iter().flat_map(|d| d.frames.keys().copied()).collect();
