@@ -15,16 +15,20 @@
 //! standard deviation of 10⁻⁴. No random start and a fixed summation order, so the same samples
 //! give the same picture bit for bit, whatever the thread count; that is why this is written
 //! here rather than taken from the `bhtsne` crate, which starts from an unseeded random map and
-//! sums in parallel. Exact t-SNE costs O(N²) per step: `triscope bench --repeats 5` measured 91–127 ms for
-//! 256 samples and 1.13–1.25 s for 1024 (two runs, 2 threads; in a later session 91–135 ms and
-//! 1.18–1.37 s), so the app computes it off the
-//! UI thread.
+//! sums in parallel. Exact t-SNE costs O(N²) per step: three runs of `triscope bench --repeats 9`
+//! measured 89–117 ms for 256 samples and 1.15–1.26 s for 1024 (2 threads), so the app computes
+//! it off the UI thread.
 //!
 //! Sweep: camera `k` is turned by `θ` about an axis of its own frame, keeping its centre
 //! (`R' = R(axis, θ) · R`, `t' = −R' c`), or its translation direction is turned by `θ` about
 //! one of the two axes perpendicular to it (`t' = R(u, θ) · t`, `R` and `‖t‖` kept), and every
 //! likelihood is evaluated on the same evidence. Curves are shifted so that each one's maximum is 0, since only their shapes
 //! compare across likelihoods.
+//!
+//! Sample volume: the explicit 3D heatmap of any recorded hypothesis on the first frame of its
+//! window, by the estimator's own readout (`volume::average_volume`, one hypothesis of weight 1)
+//! on the trace's common grid (cubes centred at the answer's joints); for an iteration's best
+//! sample it is, bit for bit, the volume that `--record-volumes` records.
 //!
 //! Pitfalls: t-SNE keeps neighbourhoods, not distances: clusters (modes, such as the
 //! depth-reversed mirror) are real, but their sizes and the gaps between them are not, so a
@@ -36,10 +40,13 @@ use nalgebra::{DMatrix, Isometry3, Point3, Translation3, UnitQuaternion, Vector3
 use rayon::prelude::*;
 
 use crate::estimate::probtri::likelihood::{log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions};
+use crate::estimate::probtri::volume::average_volume;
+use crate::estimate::probtri::PtOptions;
 use crate::geometry::camera_center;
 use crate::geometry::Camera;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::Frame;
+use crate::trace::{Trace, VolumeRecord};
 
 /// Tangent coordinates of one hypothesis about `center` (cameras 1..K).
 fn tangent(poses: &[Isometry3<f64>], center: &[Isometry3<f64>]) -> Vec<f64> {
@@ -378,6 +385,42 @@ pub fn rotation_sweep(
             }
         })
         .collect()
+}
+
+/// The volume of sample `sample` of iteration `iteration` of `trace` on `first_frame`, the first
+/// frame of the trace's window, scored with the trace's likelihood options and `heatmaps` (as
+/// [`Evidence::new`] takes them; `None` renders them from the keypoints, as the estimator does
+/// unless a user's heatmaps were given). `None` when the trace has no such sample, or its
+/// likelihood reads no heatmaps.
+pub fn sample_volume(
+    first_frame: &Frame,
+    cameras: &[Camera],
+    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    trace: &Trace,
+    iteration: usize,
+    sample: usize,
+) -> Option<VolumeRecord> {
+    let options = trace.likelihood.unwrap_or_default();
+    if options.kind == LikelihoodKind::Points {
+        return None;
+    }
+    let poses = &trace.iterations.get(iteration)?.samples.get(sample)?.poses;
+    let centres = trace.joints_algebraic.first()?;
+    // The grid of the volumes the run recorded, else the estimator's default.
+    let n = trace
+        .volumes
+        .iter()
+        .flat_map(|v| v.joints.first())
+        .map(|j| j.n)
+        .next()
+        .unwrap_or(PtOptions::default().volume_points);
+    let evidence = Evidence::new(std::slice::from_ref(first_frame), cameras, &options, heatmaps);
+    let (_, joints) = average_volume(&evidence, 0, centres, &[(poses, 1.0)], &options, n, true);
+    Some(VolumeRecord {
+        frame: 0,
+        sample: Some((iteration, sample)),
+        joints,
+    })
 }
 
 #[cfg(test)]

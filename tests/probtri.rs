@@ -443,3 +443,69 @@ fn pt_over_twenty_frames_of_the_demo_meets_five_degrees_with_the_default_likelih
         pt.worst_rot_err_deg_median
     );
 }
+
+#[test]
+fn a_sample_volume_computed_from_the_trace_is_the_one_the_run_recorded() {
+    let (scene, truth) = scene_with(&SyntheticOptions {
+        frames: 2,
+        seed: 4,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let options = PtOptions {
+        record_sample_volumes: true,
+        ..PtOptions::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let trace = run_pt(&scene.frames, &scene.cameras, Some(&truth), None, &options, &mut rng)
+        .unwrap()
+        .trace;
+    let recorded: Vec<_> = trace.volumes.iter().filter(|v| v.sample.is_some()).collect();
+    // Each iteration's best so far, once, named by where it was drawn.
+    let mut bests: Vec<&Vec<Isometry3<f64>>> = trace.iterations.iter().map(|it| &it.best).collect();
+    bests.dedup();
+    assert_eq!(recorded.len(), bests.len());
+    for (r, best) in recorded.iter().zip(bests) {
+        let (i, s) = r.sample.unwrap();
+        assert_eq!(
+            &trace.iterations[i].samples[s].poses, best,
+            "the record names its sample"
+        );
+    }
+    for r in &recorded {
+        let (i, s) = r.sample.unwrap();
+        let computed = triscope::analysis::sample_volume(&scene.frames[0], &scene.cameras, None, &trace, i, s)
+            .expect("a recorded sample of a heatmap likelihood has a volume");
+        assert_eq!(&computed, *r, "iteration {i}, sample {s}");
+    }
+    // The least likely sample of the last iteration has another volume than the best's.
+    let last = trace.iterations.len() - 1;
+    let best_record = recorded.last().unwrap();
+    let best = best_record.sample.unwrap();
+    let worst = (0..trace.iterations[last].samples.len())
+        .filter(|&s| trace.iterations[last].samples[s].log_likelihood.is_finite())
+        .min_by(|&a, &b| {
+            let l = |s: usize| trace.iterations[last].samples[s].log_likelihood;
+            l(a).total_cmp(&l(b))
+        })
+        .unwrap();
+    assert_ne!((last, worst), best);
+    let other = triscope::analysis::sample_volume(&scene.frames[0], &scene.cameras, None, &trace, last, worst).unwrap();
+    assert_ne!(other.joints, best_record.joints);
+    // Out of range, or a likelihood without heatmaps: no volume.
+    assert!(triscope::analysis::sample_volume(&scene.frames[0], &scene.cameras, None, &trace, last + 1, 0).is_none());
+    let points = run_pt(
+        &scene.frames,
+        &scene.cameras,
+        None,
+        None,
+        &options.with_point_likelihood(),
+        &mut ChaCha8Rng::seed_from_u64(3),
+    )
+    .unwrap()
+    .trace;
+    assert!(triscope::analysis::sample_volume(&scene.frames[0], &scene.cameras, None, &points, 0, 0).is_none());
+}

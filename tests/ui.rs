@@ -417,3 +417,48 @@ fn the_likelihood_shape_is_set_in_the_run_panel_and_the_heatmaps_follow_it() {
     );
     h.get_by_label("Run *");
 }
+
+#[test]
+fn a_selected_sample_shows_its_own_volume() {
+    let Some(mut h) = harness(config(Tab::Volume), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let readout = |h: &egui_kittest::Harness<'static, triscope::app::TriscopeApp>| {
+        // A label's text is its AccessKit value.
+        h.get_by_label_contains("ring: soft-argmax")
+            .value()
+            .expect("the readout line has a text")
+    };
+    let average = readout(&h);
+    // The least likely finite sample of the last iteration, as a click in the 3D view selects it.
+    let trace = h.state().analysis().unwrap().trace(Method::Pt).unwrap();
+    let (iteration, last) = (trace.iterations.len() - 1, trace.iterations.last().unwrap());
+    let sample = (0..last.samples.len())
+        .filter(|&s| last.samples[s].log_likelihood.is_finite())
+        .min_by(|&a, &b| {
+            last.samples[a]
+                .log_likelihood
+                .total_cmp(&last.samples[b].log_likelihood)
+        })
+        .unwrap();
+    h.state_mut()
+        .select(Some(triscope::app::Selection::Sample { iteration, sample }));
+    h.run_steps(2);
+    h.get_by_label_contains("its volume: Volume page");
+    let menu = egui::accesskit::Role::ComboBox;
+    h.get_by_role_and_label(menu, "Volume").click();
+    h.run_steps(2);
+    h.get_by_label(&format!("selected sample: iteration {iteration}, #{sample}"))
+        .click();
+    h.run_steps(2);
+    let selected = readout(&h);
+    assert_ne!(selected, average, "the selected sample's volume is not the average's");
+    h.snapshot("volume_selected_sample");
+    // Back to the average by the same menu.
+    h.get_by_role_and_label(menu, "Volume").click();
+    h.run_steps(2);
+    h.get_by_label("weighted average").click();
+    h.run_steps(2);
+    assert_eq!(readout(&h), average);
+}

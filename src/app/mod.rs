@@ -151,6 +151,9 @@ enum DialogAnswer {
 /// What an embedding was computed from: analysis, traced method, iteration, layout.
 type EmbeddingKey = (u64, Method, usize, plots::EmbeddingKind);
 
+/// Whose volume a selected sample's is: analysis, traced method, iteration, sample.
+type SampleKey = (u64, Method, usize, usize);
+
 pub struct TriscopeApp {
     config: AppConfig,
     source: SceneSource,
@@ -179,6 +182,8 @@ pub struct TriscopeApp {
     textures: TextureCache,
     scene3d_cache: Option<(u64, Scene3dOptions, Arc<Scene3d>)>,
     embedding_cache: Option<(EmbeddingKey, Arc<plots::Embedding>)>,
+    /// The selected sample's volume (computed from the trace on the Volume page, ~1 ms).
+    sample_volume_cache: Option<(SampleKey, Option<Arc<crate::trace::VolumeRecord>>)>,
     /// A t-SNE being computed (it takes ~0.1 s for 256 samples, seconds for thousands).
     embedding_job: Option<Job<(EmbeddingKey, Option<plots::Embedding>)>>,
     embedding_pending: Option<EmbeddingKey>,
@@ -250,6 +255,7 @@ impl TriscopeApp {
             textures: TextureCache::default(),
             scene3d_cache: None,
             embedding_cache: None,
+            sample_volume_cache: None,
             embedding_job: None,
             embedding_pending: None,
             embedding_stop: Arc::default(),
@@ -286,6 +292,11 @@ impl TriscopeApp {
     /// The run panel's settings, as its controls have set them (the next Run's).
     pub fn settings(&self) -> &RunSettings {
         &self.settings
+    }
+
+    /// Selects as a click in a view would (tests, scripts).
+    pub fn select(&mut self, selection: Option<Selection>) {
+        self.view.selection = selection;
     }
 
     /// The run panel's settings, to set as a control would (tests, scripts).

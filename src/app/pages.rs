@@ -6,13 +6,15 @@ use std::sync::Arc;
 use egui::RichText;
 
 use super::cameras_view::{cameras_ui, CamerasOptions};
+use super::model::FrameAnalysis;
 use super::model::Job;
 use super::plots::EmbeddingKind;
 use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
 use super::volume_view::volume_ui;
-use super::{plots, style, table, TriscopeApp};
+use super::{plots, style, table, Selection, TriscopeApp};
 use crate::estimate::Method;
 use crate::scene::skeleton::JOINT_NAMES;
+use crate::trace::{Trace, VolumeRecord};
 
 impl TriscopeApp {
     /// The 3D draw data, rebuilt only when the analysis or what is shown changes.
@@ -89,7 +91,16 @@ impl TriscopeApp {
             return;
         };
         match analysis.trace(self.view.trace_method) {
-            Some(trace) => volume_ui(ui, trace, analysis.truth_joints.first(), &mut self.view.volume),
+            Some(trace) => {
+                let selected = self.selected_sample_volume(&analysis, trace);
+                volume_ui(
+                    ui,
+                    trace,
+                    selected.as_deref(),
+                    analysis.truth_joints.first(),
+                    &mut self.view.volume,
+                );
+            }
             None => {
                 ui.label(format!(
                     "{} left no trace on this window.",
@@ -97,6 +108,23 @@ impl TriscopeApp {
                 ));
             }
         }
+    }
+
+    /// The volume of the sample selected in the 3D view, computed from the trace by the
+    /// estimator's readout (`analysis::sample_volume`) and kept until the selection changes.
+    fn selected_sample_volume(&mut self, analysis: &FrameAnalysis, trace: &Trace) -> Option<Arc<VolumeRecord>> {
+        let Some(Selection::Sample { iteration, sample }) = self.view.selection else {
+            return None;
+        };
+        let key = (self.analysis_key, self.view.trace_method, iteration, sample);
+        if self.sample_volume_cache.as_ref().map(|(k, _)| *k) != Some(key) {
+            let scene = self.scene.as_ref()?;
+            let volume = scene.frames.get(analysis.frames.start).and_then(|first| {
+                crate::analysis::sample_volume(first, &scene.cameras, None, trace, iteration, sample).map(Arc::new)
+            });
+            self.sample_volume_cache = Some((key, volume));
+        }
+        self.sample_volume_cache.as_ref().and_then(|(_, v)| v.clone())
     }
 
     pub(super) fn plots_panel_ui(&mut self, ui: &mut egui::Ui) {

@@ -226,6 +226,13 @@ impl TriscopeApp {
                         ));
                     }
                 }
+                let heatmaps = self
+                    .trace()
+                    .and_then(|t| t.likelihood)
+                    .is_some_and(|l| l.kind != crate::estimate::probtri::likelihood::LikelihoodKind::Points);
+                if heatmaps {
+                    text.push_str("\nits volume: Volume page, \"selected sample\"");
+                }
                 text
             }
             Selection::Joint { method, joint } => {

@@ -1,6 +1,6 @@
-//! Volume slices: for a chosen joint, the explicit 3D heatmap (the weighted average, or an
-//! iteration's best sample) as three maximum projections and one axis-aligned slice, with the
-//! soft-argmax and the ground truth marked.
+//! Volume slices: for a chosen joint, the explicit 3D heatmap (the weighted average, a best
+//! sample the run recorded, or the sample selected in the 3D view) as three maximum projections
+//! and one axis-aligned slice, with the soft-argmax and the ground truth marked.
 
 use egui::{Color32, Pos2, Rect, Stroke};
 use nalgebra::Point3;
@@ -9,10 +9,18 @@ use super::style::inferno;
 use crate::scene::skeleton::JOINT_NAMES;
 use crate::trace::{JointVolume, Trace, VolumeRecord};
 
+/// Which hypotheses' volume is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VolumeSource {
+    /// The weighted average over hypotheses (the run's readout).
+    Average,
+    /// One hypothesis: sample `sample` of iteration `iteration`.
+    Sample { iteration: usize, sample: usize },
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct VolumeOptions {
-    /// `None`: the weighted average; `Some(i)`: the best sample of iteration `i`.
-    pub source: Option<usize>,
+    pub source: VolumeSource,
     pub joint: usize,
     /// 0, 1, 2: slice across x, y, z.
     pub axis: usize,
@@ -22,7 +30,7 @@ pub struct VolumeOptions {
 impl Default for VolumeOptions {
     fn default() -> Self {
         Self {
-            source: None,
+            source: VolumeSource::Average,
             joint: 10,
             axis: 2,
             slice: 6,
@@ -30,11 +38,26 @@ impl Default for VolumeOptions {
     }
 }
 
-pub fn record(trace: &Trace, source: Option<usize>) -> Option<&VolumeRecord> {
+fn sample_of(source: VolumeSource) -> Option<(usize, usize)> {
+    match source {
+        VolumeSource::Average => None,
+        VolumeSource::Sample { iteration, sample } => Some((iteration, sample)),
+    }
+}
+
+/// The first frame's volume of `source`: recorded in the trace, or `selected` (computed from
+/// the trace for the selected sample).
+pub fn record<'a>(
+    trace: &'a Trace,
+    selected: Option<&'a VolumeRecord>,
+    source: VolumeSource,
+) -> Option<&'a VolumeRecord> {
+    let sample = sample_of(source);
     trace
         .volumes
         .iter()
-        .find(|v| v.frame == 0 && v.sample.map(|(i, _)| i) == source)
+        .chain(selected)
+        .find(|v| v.frame == 0 && v.sample == sample)
 }
 
 /// The two in-plane axes of a view across `axis`.
@@ -130,26 +153,48 @@ fn image_ui(
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
-/// Controls and images of the volume view.
+/// Controls and images of the volume view; `selected` is the volume of the sample selected in
+/// the 3D view, when there is one.
 pub fn volume_ui(
     ui: &mut egui::Ui,
     trace: &Trace,
+    selected: Option<&VolumeRecord>,
     truth: Option<&crate::scene::Skeleton3>,
     options: &mut VolumeOptions,
 ) {
-    let sources: Vec<Option<usize>> = std::iter::once(None)
-        .chain(trace.volumes.iter().filter_map(|v| v.sample.map(|(i, _)| Some(i))))
+    let recorded: Vec<(usize, usize)> = trace
+        .volumes
+        .iter()
+        .filter(|v| v.frame == 0)
+        .filter_map(|v| v.sample)
         .collect();
+    let mut sources: Vec<(VolumeSource, String)> = vec![(VolumeSource::Average, "weighted average".to_string())];
+    for &(iteration, sample) in &recorded {
+        sources.push((
+            VolumeSource::Sample { iteration, sample },
+            format!("best sample: iteration {iteration}, #{sample}"),
+        ));
+    }
+    if let Some((iteration, sample)) = selected.and_then(|v| v.sample).filter(|s| !recorded.contains(s)) {
+        sources.push((
+            VolumeSource::Sample { iteration, sample },
+            format!("selected sample: iteration {iteration}, #{sample}"),
+        ));
+    }
+    // A source the shown trace no longer has (another run, another selection): the average.
+    if !sources.iter().any(|(s, _)| *s == options.source) {
+        options.source = VolumeSource::Average;
+    }
     ui.horizontal(|ui| {
-        let label = |s: Option<usize>| match s {
-            None => "weighted average".to_string(),
-            Some(i) => format!("best sample of iteration {i}"),
-        };
+        let selected_text = sources
+            .iter()
+            .find(|(s, _)| *s == options.source)
+            .map_or(String::new(), |(_, label)| label.clone());
         egui::ComboBox::from_label("Volume")
-            .selected_text(label(options.source))
+            .selected_text(selected_text)
             .show_ui(ui, |ui| {
-                for s in &sources {
-                    ui.selectable_value(&mut options.source, *s, label(*s));
+                for (s, label) in &sources {
+                    ui.selectable_value(&mut options.source, *s, label);
                 }
             });
         egui::ComboBox::from_label("Joint")
@@ -167,7 +212,7 @@ pub fn volume_ui(
                 }
             });
     });
-    let Some(record) = record(trace, options.source) else {
+    let Some(record) = record(trace, selected, options.source) else {
         ui.label("This trace recorded no volume (the point likelihood has no heatmaps).");
         return;
     };

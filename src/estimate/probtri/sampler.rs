@@ -115,7 +115,8 @@ pub struct PtOptions {
     /// Record the weighted-average volume of every frame of the window (otherwise only the
     /// first frame's).
     pub record_all_volumes: bool,
-    /// Also record the volume of each iteration's best sample (first frame).
+    /// Also record the volume of each iteration's best sample so far (first frame), once per
+    /// distinct sample.
     pub record_sample_volumes: bool,
     /// The person search of `Init::Search`.
     pub search: SearchOptions,
@@ -593,7 +594,21 @@ pub fn run_pt_from(
         joints
     });
     if uses_heatmaps && options.record_sample_volumes {
+        // Each iteration's best hypothesis so far, named by where it was drawn (iteration,
+        // index), once: the best of a later iteration may be an earlier one's sample.
+        let mut recorded: Vec<(usize, usize)> = Vec::new();
         for (i, r) in records.iter().enumerate() {
+            let Some(drawn) = records[..=i]
+                .iter()
+                .enumerate()
+                .find_map(|(j, rj)| rj.samples.iter().position(|s| s.poses == r.best).map(|s| (j, s)))
+            else {
+                continue;
+            };
+            if recorded.contains(&drawn) {
+                continue;
+            }
+            recorded.push(drawn);
             let (_, vols) = super::volume::average_volume(
                 &readout,
                 0,
@@ -603,10 +618,9 @@ pub fn run_pt_from(
                 options.volume_points,
                 true,
             );
-            let s = r.samples.iter().position(|s| s.poses == r.best).unwrap_or(0);
             volumes.push(VolumeRecord {
                 frame: 0,
-                sample: Some((i, s)),
+                sample: Some(drawn),
                 joints: vols,
             });
         }
