@@ -11,17 +11,96 @@
 //! under the median ankle midpoint; x is camera 0's x axis made horizontal. Pose2Sim and
 //! Anipose then triangulate in a z-up frame standing on the floor.
 //!
+//! **Uncertainty.** The clip is cut into disjoint windows (20 frames each by default), each is
+//! estimated alone, and per camera the root mean square over windows of the rotation angle and
+//! centre distance to the whole clip's estimate is `s`; the whole clip's standard error is then
+//! about `s / √W` for `W` windows, as if the windows' errors were independent and the clip's
+//! estimate were their mean. It is measured, not modelled: it holds what the detections do from
+//! window to window, which a Laplace covariance of the robust cost, treating every joint of every
+//! frame as independent, would not.
+//!
 //! # Pitfalls
+//! - The window spread cannot see an error every window shares (a bias of the detector against
+//!   the marker system, say): the whole clip can be further from a ground truth than `s / √W`.
 //! - The body-height scale assumes the subject stands for most of the clip; a sitting or
 //!   crouching subject makes it short. Its uncertainty (± 6 % for ± 0.10 m) carries to every
 //!   distance in the export.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::eval::median;
+use crate::estimate::Method;
+use crate::eval::{median, run_methods, EvalOptions, Window};
 use crate::geometry::{camera_center, Gauge};
 use crate::scene::io::calibration::CalibratedCamera;
 use crate::scene::{Scene, Skeleton3};
+
+/// Frames per window of [`window_spread`] by default.
+pub const SPREAD_WINDOW_FRAMES: usize = 20;
+
+/// How far the cameras of disjoint windows of a clip lie from the whole clip's estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WindowSpread {
+    pub frames_per_window: usize,
+    /// Windows that gave an estimate (of all the clip's full windows).
+    pub windows: usize,
+    /// Per camera, root mean square over windows of the rotation angle to the clip's estimate,
+    /// degrees (camera 0: 0).
+    pub rotation_rms_deg: Vec<f64>,
+    /// Per camera, root mean square over windows of the camera centre's distance to the clip's,
+    /// normalised units (camera 0: 0).
+    pub centre_rms: Vec<f64>,
+}
+
+impl WindowSpread {
+    /// `s / √W`: the whole clip's standard error if the windows' errors were independent.
+    pub fn standard_error(&self, rms: f64) -> f64 {
+        rms / (self.windows as f64).sqrt()
+    }
+}
+
+/// Runs `method` on each full window of `frames_per_window` frames of `scene` and measures its
+/// cameras against `clip` (the whole clip's `camera_from_cam0`, normalised). `None` when fewer
+/// than two windows give an estimate.
+pub fn window_spread(
+    scene: &Scene,
+    method: Method,
+    seed: u64,
+    frames_per_window: usize,
+    clip: &[Isometry3<f64>],
+) -> Option<WindowSpread> {
+    let n = frames_per_window.max(1);
+    let options = EvalOptions::new(vec![method], Window::Frames(n), seed);
+    let full = scene.frames.len() / n;
+    let runs = run_methods(scene, &options, &|| {}).into_iter().next()?;
+    let estimates: Vec<&[Isometry3<f64>]> = runs
+        .iter()
+        .take(full)
+        .filter_map(|w| w.result.as_ref().ok())
+        .map(|e| e.camera_from_cam0.as_slice())
+        .filter(|y| y.len() == clip.len())
+        .collect();
+    if estimates.len() < 2 {
+        return None;
+    }
+    let rms = |v: Vec<f64>| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let (rotation_rms_deg, centre_rms) = (0..clip.len())
+        .map(|k| {
+            let angles = estimates
+                .iter()
+                .map(|y| y[k].rotation.angle_to(&clip[k].rotation).to_degrees());
+            let centres = estimates
+                .iter()
+                .map(|y| (camera_center(&y[k]) - camera_center(&clip[k])).norm());
+            (rms(angles.collect()), rms(centres.collect()))
+        })
+        .unzip();
+    Some(WindowSpread {
+        frames_per_window: n,
+        windows: estimates.len(),
+        rotation_rms_deg,
+        centre_rms,
+    })
+}
 
 /// Ankle height as a fraction of body height.
 pub const ANKLE_HEIGHT_FRACTION: f64 = 0.039;

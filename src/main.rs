@@ -578,6 +578,55 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
             cells.join(", ")
         );
     }
+    if let Some(truth) = scene.camera_from_world.as_deref() {
+        if let Ok((truth, _)) = triscope::geometry::align::normalize_poses(truth) {
+            let cells: Vec<String> = estimate
+                .camera_from_cam0
+                .iter()
+                .zip(&truth)
+                .zip(&scene.cameras)
+                .skip(1)
+                .map(|((e, t), c)| format!("{} {:.2}°", c.name, e.rotation.angle_to(&t.rotation).to_degrees()))
+                .collect();
+            println!("rotation error against the ground truth: {}", cells.join(", "));
+        }
+    }
+    match triscope::calibrate::window_spread(
+        &scene,
+        args.method,
+        args.scene.seed,
+        triscope::calibrate::SPREAD_WINDOW_FRAMES,
+        &estimate.camera_from_cam0,
+    ) {
+        Some(spread) => {
+            let mm = 1000.0 * calibration.metres_per_unit;
+            let cells: Vec<String> = scene
+                .cameras
+                .iter()
+                .enumerate()
+                .skip(1)
+                .map(|(k, c)| {
+                    format!(
+                        "{} ±{:.2}° ±{:.0} mm",
+                        c.name,
+                        spread.standard_error(spread.rotation_rms_deg[k]),
+                        spread.standard_error(spread.centre_rms[k]) * mm
+                    )
+                })
+                .collect();
+            println!(
+                "uncertainty (the spread of {} windows of {} frames about the whole clip's cameras, / √{}): {}",
+                spread.windows,
+                spread.frames_per_window,
+                spread.windows,
+                cells.join(", ")
+            );
+        }
+        None => println!(
+            "uncertainty: not measured (fewer than two windows of {} frames gave an estimate)",
+            triscope::calibrate::SPREAD_WINDOW_FRAMES
+        ),
+    }
     Ok(())
 }
 

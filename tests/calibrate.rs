@@ -52,3 +52,51 @@ fn calibrate_writes_a_calibration_that_reads_back_close_to_the_truth() {
     }
     let _ = std::fs::remove_file(&out);
 }
+
+/// The whole clip's `pt-points` cameras and the ground truth, both normalised.
+fn clip_and_truth(scene: &triscope::scene::Scene) -> (Vec<nalgebra::Isometry3<f64>>, Vec<nalgebra::Isometry3<f64>>) {
+    use triscope::eval::{run_methods, EvalOptions, Window};
+    let options = EvalOptions::new(vec![triscope::estimate::Method::PtPoints], Window::All, 0);
+    let clip = run_methods(scene, &options, &|| {})
+        .remove(0)
+        .remove(0)
+        .result
+        .unwrap()
+        .camera_from_cam0;
+    let (truth, _) = triscope::geometry::align::normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
+    (clip, truth)
+}
+
+#[test]
+fn the_window_spread_bounds_the_whole_clips_error_and_vanishes_without_noise() {
+    use triscope::calibrate::window_spread;
+    use triscope::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+    for (seed, noise_px) in [(0, 4.0), (1, 4.0), (0, 0.0)] {
+        let scene = generate(&SyntheticOptions {
+            frames: 100,
+            seed,
+            noise: NoiseModel {
+                noise_px,
+                outliers: if noise_px > 0.0 { 0.05 } else { 0.0 },
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let (clip, truth) = clip_and_truth(&scene);
+        let spread = window_spread(&scene, triscope::estimate::Method::PtPoints, 0, 20, &clip).unwrap();
+        assert_eq!((spread.windows, spread.frames_per_window), (5, 20));
+        assert_eq!((spread.rotation_rms_deg[0], spread.centre_rms[0]), (0.0, 0.0));
+        for k in 1..clip.len() {
+            let se = spread.standard_error(spread.rotation_rms_deg[k]);
+            let error = clip[k].rotation.angle_to(&truth[k].rotation).to_degrees();
+            if noise_px == 0.0 {
+                assert!(se < 0.01, "seed {seed}, camera {k}: ±{se}° without noise");
+            } else {
+                // Measured over seeds 0–7 (README): every error within 1.04 standard errors.
+                assert!(se > 0.05 && se < 2.0, "seed {seed}, camera {k}: ±{se}°");
+                assert!(error <= 2.0 * se, "seed {seed}, camera {k}: {error}° against ±{se}°");
+            }
+        }
+    }
+}
