@@ -118,6 +118,7 @@ pub struct IterationRecord {
     pub distribution: DistributionRecord,
     /// Weighted posterior mean after this iteration (all samples so far, at T = 1).
     pub posterior_mean: Vec<Isometry3<f64>>,
+    /// The most likely sample drawn so far: of this iteration or of an earlier one.
     pub best: Vec<Isometry3<f64>>,
     #[serde(with = "non_finite")]
     pub best_log_likelihood: f64,
