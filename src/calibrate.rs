@@ -11,7 +11,8 @@
 //! under the median ankle midpoint; x is camera 0's x axis made horizontal. Pose2Sim and
 //! Anipose then triangulate in a z-up frame standing on the floor.
 //!
-//! **Uncertainty.** The clip is cut into disjoint windows (20 frames each by default), each is
+//! **Uncertainty.** The clip is cut into disjoint windows (20 frames each, fewer in a clip under
+//! 100 frames), each is
 //! estimated alone, and per camera the root mean square over windows of the rotation angle and
 //! centre distance to the whole clip's estimate is `s`; the whole clip's standard error is then
 //! about `s / √W` for `W` windows, as if the windows' errors were independent and the clip's
@@ -36,6 +37,12 @@ use crate::scene::{Scene, Skeleton3};
 
 /// Frames per window of [`window_spread`] by default.
 pub const SPREAD_WINDOW_FRAMES: usize = 20;
+
+/// Frames per window for a clip of `frames`: 20, or fewer (at least 5) so that a short clip
+/// still has five windows.
+pub fn spread_window_frames(frames: usize) -> usize {
+    (frames / 5).clamp(5, SPREAD_WINDOW_FRAMES)
+}
 
 /// How far the cameras of disjoint windows of a clip lie from the whole clip's estimate.
 #[derive(Clone, Debug, PartialEq)]

@@ -595,7 +595,7 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
         &scene,
         args.method,
         args.scene.seed,
-        triscope::calibrate::SPREAD_WINDOW_FRAMES,
+        triscope::calibrate::spread_window_frames(scene.frames.len()),
         &estimate.camera_from_cam0,
     ) {
         Some(spread) => {
@@ -624,7 +624,7 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
         }
         None => println!(
             "uncertainty: not measured (fewer than two windows of {} frames gave an estimate)",
-            triscope::calibrate::SPREAD_WINDOW_FRAMES
+            triscope::calibrate::spread_window_frames(scene.frames.len())
         ),
     }
     Ok(())
