@@ -462,3 +462,55 @@ fn a_selected_sample_shows_its_own_volume() {
     h.run_steps(2);
     assert_eq!(readout(&h), average);
 }
+
+/// Three frames of the demo with a calibration of intrinsics only (no ground truth).
+fn demo_without_ground_truth() -> std::path::PathBuf {
+    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    let dir = std::env::temp_dir().join(format!("triscope-ui-nogt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("calibration")).unwrap();
+    let text: String = std::fs::read_to_string(demo.join("calibration/Calib.toml"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("rotation") && !l.starts_with("translation"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(dir.join("calibration/Calib.toml"), text).unwrap();
+    for k in 1..=4 {
+        let folder = dir.join(format!("pose/cam{k:02}_json"));
+        std::fs::create_dir_all(&folder).unwrap();
+        for f in 0..3 {
+            let name = format!("cam{k:02}.{f:04}.json");
+            std::fs::copy(demo.join(format!("pose/cam{k:02}_json/{name}")), folder.join(name)).unwrap();
+        }
+    }
+    dir
+}
+
+#[test]
+fn without_ground_truth_the_plots_show_the_samples_spread() {
+    let Some(mut h) = harness(
+        AppConfig {
+            source: SceneSource::Dataset(demo_without_ground_truth()),
+            ..config(Tab::Plots)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    assert!(h.state().analysis().unwrap().truth.is_none());
+    h.get_by_label_contains("no ground truth: spread of the samples about the posterior mean");
+    h.get_by_label_contains("camera centres' spread about the posterior mean");
+    // The series the plots draw: one per camera, one point per iteration, and the cloud that
+    // starts with the broad prior's draws contracts.
+    let trace = h.state().analysis().unwrap().trace(Method::Pt).unwrap();
+    let c = triscope::app::plots::convergence(trace);
+    assert!(c.rotation_error.is_empty());
+    assert_eq!(c.rotation_spread.len(), 3);
+    for (k, series) in c.rotation_spread.iter().enumerate() {
+        assert_eq!(series.len(), trace.iterations.len());
+        let (first, last) = (series[0][1], series.last().unwrap()[1]);
+        assert!(last.is_finite() && last < first, "camera {k}: {first}° then {last}°");
+    }
+}

@@ -9,6 +9,7 @@ use super::model::Landscape;
 use super::style::{method_color, viridis};
 use crate::analysis::{embed_samples, tsne_samples_until, TsneOptions};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::geometry::camera_center;
 use crate::trace::Trace;
 
 /// Per-iteration series of a trace.
@@ -25,6 +26,12 @@ pub struct Convergence {
     pub translation_error: Vec<Vec<[f64; 2]>>,
     /// The same for the best sample so far.
     pub best_rotation_error: Vec<Vec<[f64; 2]>>,
+    /// Per non-reference camera: root mean square over the iteration's samples (those with a
+    /// finite likelihood) of the rotation angle (degrees) and of the centre's distance
+    /// (normalised units) to the posterior mean: how wide the cloud is, with or without a
+    /// ground truth.
+    pub rotation_spread: Vec<Vec<[f64; 2]>>,
+    pub centre_spread: Vec<Vec<[f64; 2]>>,
 }
 
 pub fn convergence(trace: &Trace) -> Convergence {
@@ -54,6 +61,27 @@ pub fn convergence(trace: &Trace) -> Convergence {
             c.best_rotation_error.resize(errors.len(), Vec::new());
             for (k, e) in errors.iter().enumerate() {
                 c.best_rotation_error[k].push([x, e.rot_err_deg]);
+            }
+        }
+        let cameras = it.posterior_mean.len().saturating_sub(1);
+        let drawn: Vec<_> = finite.iter().filter(|s| s.poses.len() == cameras + 1).collect();
+        if cameras > 0 && !drawn.is_empty() {
+            c.rotation_spread.resize(cameras, Vec::new());
+            c.centre_spread.resize(cameras, Vec::new());
+            let rms = |v: &mut dyn Iterator<Item = f64>| {
+                let (sum, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+                (sum / n.max(1) as f64).sqrt()
+            };
+            for k in 0..cameras {
+                let mean = &it.posterior_mean[k + 1];
+                let rotation = rms(&mut drawn
+                    .iter()
+                    .map(|s| s.poses[k + 1].rotation.angle_to(&mean.rotation).to_degrees()));
+                let centre = rms(&mut drawn
+                    .iter()
+                    .map(|s| (camera_center(&s.poses[k + 1]) - camera_center(mean)).norm()));
+                c.rotation_spread[k].push([x, rotation]);
+                c.centre_spread[k].push([x, centre]);
             }
         }
     }
@@ -104,10 +132,13 @@ fn plot(id: &str, height: f32, legend: bool) -> Plot<'static> {
     }
 }
 
-/// ESS, log-likelihood and (with ground truth) error of the posterior mean against the
-/// iteration, the chosen iteration marked. `compact`: ESS and rotation error only.
+/// ESS, log-likelihood and error of the posterior mean against the iteration (without ground
+/// truth: the samples' spread about it), the chosen iteration marked. `compact`: ESS and
+/// rotation error (or spread) only.
 pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera_names: &[String], compact: bool) {
     let c = convergence(trace);
+    // Without a ground truth the error plots would be empty: the cloud's spread instead.
+    let truth = !c.rotation_error.is_empty();
     let rows = if compact { 1.0 } else { 2.0 };
     let height = ((ui.available_height() - rows * 22.0) / rows - 4.0).clamp(60.0, 320.0);
     // Unnamed, so it stays out of the legend.
@@ -130,7 +161,7 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     let error_ui = |ui: &mut egui::Ui, id: &str, title: &str, series: &[Vec<[f64; 2]>], dashed: &[Vec<[f64; 2]>]| {
         ui.label(title);
         if series.is_empty() {
-            ui.label("no ground truth: no error curves");
+            ui.label("no curves");
             return;
         }
         plot(id, height, true).show(ui, |p| {
@@ -150,13 +181,17 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
     if compact {
         ui.columns(2, |columns| {
             ess_ui(&mut columns[0]);
-            error_ui(
-                &mut columns[1],
-                "rot-err",
-                "rotation error (°): posterior mean, best sample dashed",
-                &c.rotation_error,
-                &c.best_rotation_error,
-            );
+            if truth {
+                error_ui(
+                    &mut columns[1],
+                    "rot-err",
+                    "rotation error (°): posterior mean, best sample dashed",
+                    &c.rotation_error,
+                    &c.best_rotation_error,
+                );
+            } else {
+                error_ui(&mut columns[1], "rot-spread", ROTATION_SPREAD, &c.rotation_spread, &[]);
+            }
         });
         return;
     }
@@ -170,22 +205,30 @@ pub fn convergence_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, camera
         });
     });
     ui.columns(2, |columns| {
-        error_ui(
-            &mut columns[0],
-            "rot-err",
-            "rotation error (°): posterior mean, best sample dashed",
-            &c.rotation_error,
-            &c.best_rotation_error,
-        );
-        error_ui(
-            &mut columns[1],
-            "trans-err",
-            "translation direction error of the posterior mean (°)",
-            &c.translation_error,
-            &[],
-        );
+        if truth {
+            error_ui(
+                &mut columns[0],
+                "rot-err",
+                "rotation error (°): posterior mean, best sample dashed",
+                &c.rotation_error,
+                &c.best_rotation_error,
+            );
+            error_ui(
+                &mut columns[1],
+                "trans-err",
+                "translation direction error of the posterior mean (°)",
+                &c.translation_error,
+                &[],
+            );
+        } else {
+            error_ui(&mut columns[0], "rot-spread", ROTATION_SPREAD, &c.rotation_spread, &[]);
+            error_ui(&mut columns[1], "centre-spread", CENTRE_SPREAD, &c.centre_spread, &[]);
+        }
     });
 }
+
+const ROTATION_SPREAD: &str = "no ground truth: spread of the samples about the posterior mean, rotation (°, RMS)";
+const CENTRE_SPREAD: &str = "camera centres' spread about the posterior mean (normalised units, RMS)";
 
 /// How an iteration's samples are laid out in 2D.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
