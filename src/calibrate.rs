@@ -30,7 +30,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::estimate::Method;
-use crate::eval::{median, run_methods, EvalOptions, Window};
+use crate::eval::{median, rms, run_methods, EvalOptions, Window};
 use crate::geometry::{camera_center, Gauge};
 use crate::scene::io::calibration::CalibratedCamera;
 use crate::scene::{Scene, Skeleton3};
@@ -77,11 +77,12 @@ pub fn window_spread(
 ) -> Option<WindowSpread> {
     let n = frames_per_window.max(1);
     let options = EvalOptions::new(vec![method], Window::Frames(n), seed);
-    let full = scene.frames.len() / n;
-    let runs = run_methods(scene, &options, &|| {}).into_iter().next()?;
+    // Full windows only (each window's random stream is its index's, so a trailing partial one
+    // changes no other).
+    let full = scene.window(0..scene.frames.len() / n * n);
+    let runs = run_methods(&full, &options, &|| {}).into_iter().next()?;
     let estimates: Vec<&[Isometry3<f64>]> = runs
         .iter()
-        .take(full)
         .filter_map(|w| w.result.as_ref().ok())
         .map(|e| e.camera_from_cam0.as_slice())
         .filter(|y| y.len() == clip.len())
@@ -89,7 +90,6 @@ pub fn window_spread(
     if estimates.len() < 2 {
         return None;
     }
-    let rms = |v: Vec<f64>| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let (rotation_rms_deg, centre_rms) = (0..clip.len())
         .map(|k| {
             let angles = estimates
@@ -98,7 +98,7 @@ pub fn window_spread(
             let centres = estimates
                 .iter()
                 .map(|y| (camera_center(&y[k]) - camera_center(&clip[k])).norm());
-            (rms(angles.collect()), rms(centres.collect()))
+            (rms(angles), rms(centres))
         })
         .unzip();
     Some(WindowSpread {

@@ -580,13 +580,11 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
     }
     if let Some(truth) = scene.camera_from_world.as_deref() {
         if let Ok((truth, _)) = triscope::geometry::align::normalize_poses(truth) {
-            let cells: Vec<String> = estimate
-                .camera_from_cam0
+            let errors = triscope::geometry::metrics::camera_errors(&estimate.camera_from_cam0, &truth);
+            let cells: Vec<String> = errors
                 .iter()
-                .zip(&truth)
-                .zip(&scene.cameras)
-                .skip(1)
-                .map(|((e, t), c)| format!("{} {:.2}°", c.name, e.rotation.angle_to(&t.rotation).to_degrees()))
+                .zip(scene.cameras.iter().skip(1))
+                .map(|(e, c)| format!("{} {:.2}°", c.name, e.rot_err_deg))
                 .collect();
             println!("rotation error against the ground truth: {}", cells.join(", "));
         }

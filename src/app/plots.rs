@@ -9,6 +9,7 @@ use super::model::Landscape;
 use super::style::{method_color, viridis};
 use crate::analysis::{embed_samples, tsne_samples_until, TsneOptions};
 use crate::estimate::probtri::likelihood::LikelihoodKind;
+use crate::eval::rms;
 use crate::geometry::camera_center;
 use crate::trace::Trace;
 
@@ -68,16 +69,12 @@ pub fn convergence(trace: &Trace) -> Convergence {
         if cameras > 0 && !drawn.is_empty() {
             c.rotation_spread.resize(cameras, Vec::new());
             c.centre_spread.resize(cameras, Vec::new());
-            let rms = |v: &mut dyn Iterator<Item = f64>| {
-                let (sum, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-                (sum / n.max(1) as f64).sqrt()
-            };
             for k in 0..cameras {
                 let mean = &it.posterior_mean[k + 1];
-                let rotation = rms(&mut drawn
+                let rotation = rms(drawn
                     .iter()
                     .map(|s| s.poses[k + 1].rotation.angle_to(&mean.rotation).to_degrees()));
-                let centre = rms(&mut drawn
+                let centre = rms(drawn
                     .iter()
                     .map(|s| (camera_center(&s.poses[k + 1]) - camera_center(mean)).norm()));
                 c.rotation_spread[k].push([x, rotation]);

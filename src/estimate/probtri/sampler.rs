@@ -379,6 +379,9 @@ pub fn run_pt_from(
     let prior = Proposal::Independent(Proposal::broad(k));
     let mut final_weights: Vec<f64> = Vec::new();
     let mut records = Vec::with_capacity(options.iterations);
+    // Index into `samples` of each iteration's best so far (batches are `m` long, so it names
+    // the iteration and sample it was drawn in).
+    let mut best_so_far: Vec<usize> = Vec::with_capacity(options.iterations);
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
     for i in 0..options.iterations.max(1) {
@@ -447,6 +450,7 @@ pub fn run_pt_from(
         let best = (0..samples.len())
             .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
             .expect("samples were drawn");
+        best_so_far.push(best);
         let mean = if final_weights.iter().sum::<f64>() > 0.0 {
             posterior_mean(&samples, &final_weights)
         } else {
@@ -596,24 +600,15 @@ pub fn run_pt_from(
     if uses_heatmaps && options.record_sample_volumes {
         // Each iteration's best hypothesis so far, named by where it was drawn (iteration,
         // index), once: the best of a later iteration may be an earlier one's sample.
-        let mut recorded: Vec<(usize, usize)> = Vec::new();
-        for (i, r) in records.iter().enumerate() {
-            let Some(drawn) = records[..=i]
-                .iter()
-                .enumerate()
-                .find_map(|(j, rj)| rj.samples.iter().position(|s| s.poses == r.best).map(|s| (j, s)))
-            else {
-                continue;
-            };
-            if recorded.contains(&drawn) {
-                continue;
-            }
-            recorded.push(drawn);
+        let mut distinct = best_so_far.clone();
+        distinct.dedup();
+        for best in distinct {
+            let drawn = (best / m, best % m);
             let (_, vols) = super::volume::average_volume(
                 &readout,
                 0,
                 &joints_algebraic[0],
-                &[(&r.best, 1.0)],
+                &[(&samples[best], 1.0)],
                 &options.likelihood,
                 options.volume_points,
                 true,
