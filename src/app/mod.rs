@@ -183,7 +183,7 @@ pub struct TriscopeApp {
     scene3d_cache: Option<(u64, Scene3dOptions, Arc<Scene3d>)>,
     embedding_cache: Option<(EmbeddingKey, Arc<plots::Embedding>)>,
     /// The selected sample's volume (computed from the trace on the Volume page once per
-    /// selection: ~3 ms on the demo, most of it rendering the frame's heatmaps).
+    /// selection: 3 ms on the demo's frame 0, release build).
     sample_volume_cache: Option<(SampleKey, Option<Arc<crate::trace::VolumeRecord>>)>,
     /// A t-SNE being computed (it takes ~0.1 s for 256 samples, seconds for thousands).
     embedding_job: Option<Job<(EmbeddingKey, Option<plots::Embedding>)>>,
