@@ -31,7 +31,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 
 use crate::estimate::Method;
 use crate::eval::{median, rms, run_methods, EvalOptions, Window};
-use crate::geometry::{camera_center, Gauge};
+use crate::geometry::{camera_center, Camera, Gauge};
 use crate::scene::io::calibration::CalibratedCamera;
 use crate::scene::{Scene, Skeleton3};
 
@@ -65,18 +65,52 @@ impl WindowSpread {
     }
 }
 
-/// Runs `method` on each full window of `frames_per_window` frames of `scene` and measures its
-/// cameras against `clip` (the whole clip's `camera_from_cam0`, normalised). `None` when fewer
-/// than two windows give an estimate.
+impl WindowSpread {
+    /// What the figures are, for a reader of the output.
+    pub fn describe(&self) -> String {
+        format!(
+            "the spread of {} windows of {} frames about the whole clip's cameras, / √{}",
+            self.windows, self.frames_per_window, self.windows
+        )
+    }
+
+    /// Per camera but the first, `"cam_02 ±1.48° ±82 mm"`: the standard errors of rotation and
+    /// centre, the centre in millimetres at `metres_per_unit`.
+    pub fn camera_cells(&self, cameras: &[Camera], metres_per_unit: f64) -> Vec<String> {
+        cameras
+            .iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(k, _)| *k < self.rotation_rms_deg.len())
+            .map(|(k, c)| {
+                format!(
+                    "{} ±{:.2}° ±{:.0} mm",
+                    c.name,
+                    self.standard_error(self.rotation_rms_deg[k]),
+                    self.standard_error(self.centre_rms[k]) * metres_per_unit * 1000.0
+                )
+            })
+            .collect()
+    }
+}
+
+/// Runs `method` with `options` (its seed and PT options; the methods and window are set here)
+/// on each full window of `frames_per_window` frames of `scene` and measures its cameras
+/// against `clip` (the whole clip's `camera_from_cam0`, normalised). `None` when fewer than two
+/// windows give an estimate.
 pub fn window_spread(
     scene: &Scene,
+    options: &EvalOptions,
     method: Method,
-    seed: u64,
     frames_per_window: usize,
     clip: &[Isometry3<f64>],
 ) -> Option<WindowSpread> {
     let n = frames_per_window.max(1);
-    let options = EvalOptions::new(vec![method], Window::Frames(n), seed);
+    let mut options = options.clone();
+    options.methods = vec![method];
+    options.window = Window::Frames(n);
+    options.trace_window = None;
+    options.pt.record_sample_volumes = false;
     // Full windows only (each window's random stream is its index's, so a trailing partial one
     // changes no other).
     let full = scene.window(0..scene.frames.len() / n * n);
@@ -277,4 +311,54 @@ pub fn calibration_from_estimate(
         scale_description: description,
         centre_errors_mm,
     })
+}
+
+/// The comment lines an exported calibration starts with: what made it, from which frames, its
+/// scale and, when measured, how far to trust each camera. TOML readers (Pose2Sim's, Anipose's)
+/// skip comments, so the file stays a plain calibration.
+pub fn export_comments(
+    scene: &Scene,
+    method: Method,
+    seed: u64,
+    calibration: &Calibration,
+    spread: Option<&WindowSpread>,
+) -> Vec<String> {
+    let frames = match (scene.frames.first(), scene.frames.last()) {
+        (Some(a), Some(b)) if scene.frames.len() > 1 => {
+            format!("frames {}–{} ({})", a.number, b.number, scene.frames.len())
+        }
+        (Some(a), _) => format!("frame {}", a.number),
+        _ => "no frames".to_string(),
+    };
+    let mut lines = vec![
+        format!(
+            "Cameras estimated from the person alone by triscope {} ({}, seed {seed}) on {frames} of {}.",
+            env!("CARGO_PKG_VERSION"),
+            method.name(),
+            scene.name
+        ),
+        "Intrinsics as given; world z up along the body, origin on the floor under the ankles.".to_string(),
+        format!(
+            "Scale: {} → {:.4} m per unit (±{:.1} %, carried by every distance).",
+            calibration.scale_description,
+            calibration.metres_per_unit,
+            100.0 * calibration.relative_scale_sd
+        ),
+    ];
+    match spread {
+        Some(spread) => {
+            lines.push(format!("Uncertainty ({}):", spread.describe()));
+            lines.extend(
+                spread
+                    .camera_cells(&scene.cameras, calibration.metres_per_unit)
+                    .into_iter()
+                    .map(|cell| format!("  {cell}")),
+            );
+        }
+        None => lines.push(format!(
+            "Uncertainty: not measured (fewer than two windows of {} frames gave an estimate).",
+            spread_window_frames(scene.frames.len())
+        )),
+    }
+    lines
 }

@@ -551,7 +551,16 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
     };
     let calibration = calibration_from_estimate(&scene, &estimate.camera_from_cam0, &estimate.joints, &scale)
         .map_err(|e| e.to_string())?;
-    let text = triscope::scene::io::calibration::format_calibration(&calibration.cameras);
+    let spread = triscope::calibrate::window_spread(
+        &scene,
+        &options,
+        args.method,
+        triscope::calibrate::spread_window_frames(scene.frames.len()),
+        &estimate.camera_from_cam0,
+    );
+    let comments =
+        triscope::calibrate::export_comments(&scene, args.method, args.scene.seed, &calibration, spread.as_ref());
+    let text = triscope::scene::io::calibration::format_calibration(&calibration.cameras, &comments);
     std::fs::write(&args.out, text).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
     println!(
         "wrote {} ({} cameras, {} frames, {})",
@@ -589,37 +598,14 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
             println!("rotation error against the ground truth: {}", cells.join(", "));
         }
     }
-    match triscope::calibrate::window_spread(
-        &scene,
-        args.method,
-        args.scene.seed,
-        triscope::calibrate::spread_window_frames(scene.frames.len()),
-        &estimate.camera_from_cam0,
-    ) {
-        Some(spread) => {
-            let mm = 1000.0 * calibration.metres_per_unit;
-            let cells: Vec<String> = scene
-                .cameras
-                .iter()
-                .enumerate()
-                .skip(1)
-                .map(|(k, c)| {
-                    format!(
-                        "{} ±{:.2}° ±{:.0} mm",
-                        c.name,
-                        spread.standard_error(spread.rotation_rms_deg[k]),
-                        spread.standard_error(spread.centre_rms[k]) * mm
-                    )
-                })
-                .collect();
-            println!(
-                "uncertainty (the spread of {} windows of {} frames about the whole clip's cameras, / √{}): {}",
-                spread.windows,
-                spread.frames_per_window,
-                spread.windows,
-                cells.join(", ")
-            );
-        }
+    match &spread {
+        Some(spread) => println!(
+            "uncertainty ({}): {} (also in the file's comments)",
+            spread.describe(),
+            spread
+                .camera_cells(&scene.cameras, calibration.metres_per_unit)
+                .join(", ")
+        ),
         None => println!(
             "uncertainty: not measured (fewer than two windows of {} frames gave an estimate)",
             triscope::calibrate::spread_window_frames(scene.frames.len())

@@ -24,6 +24,27 @@ fn calibrate_writes_a_calibration_that_reads_back_close_to_the_truth() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(stdout.contains("scale: the ground-truth"), "{stdout}");
     let cameras = read_calibration(&out).unwrap();
+    // The file says what made it and how far to trust each camera, as printed.
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        text.starts_with("# Cameras estimated from the person alone by triscope"),
+        "{text}"
+    );
+    assert!(text.contains("ba-ransac, seed 0) on frames 0–99 (100)"), "{text}");
+    assert!(
+        text.contains("# Uncertainty (the spread of 5 windows of 20 frames"),
+        "{text}"
+    );
+    for camera in ["cam_02", "cam_03", "cam_04"] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("#   {camera} ±")))
+            .unwrap_or_else(|| panic!("no uncertainty for {camera} in\n{text}"));
+        assert!(
+            stdout.contains(line.trim_start_matches("#   ")),
+            "{line} not printed: {stdout}"
+        );
+    }
     let truth = read_calibration(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing/calibration/Calib.toml"),
     )
@@ -84,7 +105,8 @@ fn the_window_spread_bounds_the_whole_clips_error_and_vanishes_without_noise() {
         })
         .unwrap();
         let (clip, truth) = clip_and_truth(&scene);
-        let spread = window_spread(&scene, triscope::estimate::Method::PtPoints, 0, 20, &clip).unwrap();
+        let options = triscope::eval::EvalOptions::new(Vec::new(), triscope::eval::Window::All, 0);
+        let spread = window_spread(&scene, &options, triscope::estimate::Method::PtPoints, 20, &clip).unwrap();
         assert_eq!((spread.windows, spread.frames_per_window), (5, 20));
         assert_eq!((spread.rotation_rms_deg[0], spread.centre_rms[0]), (0.0, 0.0));
         for k in 1..clip.len() {

@@ -203,6 +203,12 @@ fn exports_round_trip() {
         .export_calibration(&calibration_path)
         .expect("calibration export");
     assert!(note.contains("body height"), "{note}");
+    // One frame has no windows to measure an uncertainty from: the file and the notice say so.
+    assert!(note.contains("uncertainty not measured"), "{note}");
+    let text = std::fs::read_to_string(&calibration_path).unwrap();
+    assert!(text.starts_with("# Cameras estimated from the person alone"), "{text}");
+    assert!(text.contains("(pt, seed 0) on frame 0 of"), "{text}");
+    assert!(text.contains("# Uncertainty: not measured"), "{text}");
     let cameras = triscope::scene::io::calibration::read_calibration(&calibration_path).expect("reads back");
     let estimate = h
         .state()
@@ -221,6 +227,55 @@ fn exports_round_trip() {
         assert!(cam_from_cam0.rotation.angle_to(&e.rotation) < 1e-6);
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A longer window's export carries its uncertainty, measured with the analysis's own seed and
+/// options (as `triscope calibrate` measures it).
+#[test]
+fn a_windows_calibration_export_carries_its_uncertainty() {
+    use triscope::app::model::{analyse, export_calibration, RunSettings, WindowChoice};
+    use triscope::calibrate::window_spread;
+    let scene = SceneSource::Demo.load().unwrap();
+    let mut settings = RunSettings {
+        first_frame: 30,
+        window: WindowChoice::Frames(10),
+        seed: 2,
+        ..Default::default()
+    };
+    settings.pt.iterations = 3;
+    let analysis = analyse(&scene, &settings, &|| {});
+    let path = std::env::temp_dir().join(format!("triscope-ui-calib-window-{}.toml", std::process::id()));
+    let note = export_calibration(&scene, &analysis, Method::PtPoints, &path).expect("export");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cameras = triscope::scene::io::calibration::read_calibration(&path).expect("reads back");
+    std::fs::remove_file(&path).ok();
+    assert_eq!(cameras.len(), 4);
+    assert!(text.contains("(pt-points, seed 2) on frames 30–39 (10)"), "{text}");
+    assert!(
+        text.contains("# Uncertainty (the spread of 2 windows of 5 frames"),
+        "{text}"
+    );
+    // The same figures as the library's, run with the analysis's options, in file and notice.
+    let mut options = triscope::eval::EvalOptions::new(Vec::new(), triscope::eval::Window::All, 2);
+    options.pt = settings.pt;
+    let window = scene.window(30..40);
+    let clip = &analysis
+        .run(Method::PtPoints)
+        .unwrap()
+        .estimate
+        .as_ref()
+        .unwrap()
+        .camera_from_cam0;
+    let spread = window_spread(&window, &options, Method::PtPoints, 5, clip).unwrap();
+    for k in 1..4 {
+        let degrees = format!("±{:.2}°", spread.standard_error(spread.rotation_rms_deg[k]));
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("#   cam_0{} ", k + 1)))
+            .unwrap_or_else(|| panic!("camera {k} missing in\n{text}"));
+        assert!(line.contains(&degrees), "{line} against {degrees}");
+        assert!(note.contains(line.trim_start_matches("#   ")), "{note}");
+    }
 }
 
 #[test]

@@ -174,6 +174,8 @@ pub struct TriscopeApp {
     pending_trace: Option<PathBuf>,
     clip_job: Option<Job<EvalReport>>,
     landscape_job: Option<Job<Landscape>>,
+    /// Writing a calibration (with its uncertainty, which runs the method on sub-windows).
+    export_job: Option<Job<Result<String, String>>>,
     dialogs: Option<Receiver<DialogAnswer>>,
     view: ViewState,
     errors: Vec<String>,
@@ -231,6 +233,7 @@ impl TriscopeApp {
             pending_trace: config.trace.clone(),
             clip_job: None,
             landscape_job: None,
+            export_job: None,
             dialogs: None,
             view: ViewState {
                 tab: config.tab,
@@ -327,6 +330,7 @@ impl TriscopeApp {
             || self.clip_job.is_some()
             || self.landscape_job.is_some()
             || self.embedding_job.is_some()
+            || self.export_job.is_some()
     }
 
     fn load_scene(&mut self, source: SceneSource) {
@@ -540,6 +544,13 @@ impl TriscopeApp {
                 None => self.errors.push("the likelihood sweep failed unexpectedly".into()),
             }
         }
+        if let Some((result, _)) = settle(&mut self.export_job, block) {
+            match result {
+                Some(Ok(note)) => self.notices.push(note),
+                Some(Err(e)) => self.errors.push(e),
+                None => self.errors.push("the calibration export failed unexpectedly".into()),
+            }
+        }
         if let Some((result, _)) = settle(&mut self.embedding_job, block) {
             self.embedding_pending = None;
             match result {
@@ -617,10 +628,7 @@ impl TriscopeApp {
         match answer {
             DialogAnswer::OpenDataset(Some(dir)) => self.load_scene(SceneSource::Dataset(dir)),
             DialogAnswer::OpenTrace(Some(path)) => self.open_trace(path),
-            DialogAnswer::ExportCalibration(Some(path)) => match self.export_calibration(&path) {
-                Ok(note) => self.notices.push(note),
-                Err(e) => self.errors.push(e),
-            },
+            DialogAnswer::ExportCalibration(Some(path)) => self.start_export_calibration(path),
             DialogAnswer::ExportTrace(Some(path)) => match self.export_trace(&path) {
                 Ok(()) => self.notices.push(format!("trace written to {}", path.display())),
                 Err(e) => self.errors.push(e),
@@ -629,35 +637,24 @@ impl TriscopeApp {
         }
     }
 
-    /// Writes the shown method's cameras of the current window as a Pose2Sim calibration,
-    /// scaled by the default body height.
+    /// Writes the shown method's cameras of the current window as a Pose2Sim calibration
+    /// ([`model::export_calibration`]), here and now (tests; the menu runs it as a job).
     pub fn export_calibration(&self, path: &std::path::Path) -> Result<String, String> {
-        use crate::calibrate::{
-            calibration_from_estimate, ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
-        };
         let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) else {
             return Err("nothing to export yet: no analysis".into());
         };
-        let method = self.view.trace_method;
-        let estimate = analysis
-            .run(method)
-            .and_then(|r| r.estimate.as_ref().ok())
-            .ok_or_else(|| format!("{} has no estimate on this window", method.name()))?;
-        let window = scene.window(analysis.frames.clone());
-        let scale = ScaleSource::BodyHeight {
-            metres: DEFAULT_BODY_HEIGHT_M,
-            sd: DEFAULT_BODY_HEIGHT_SD_M,
+        model::export_calibration(scene, analysis, self.view.trace_method, path)
+    }
+
+    fn start_export_calibration(&mut self, path: PathBuf) {
+        let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
+            self.errors.push("nothing to export yet: no analysis".into());
+            return;
         };
-        let calibration = calibration_from_estimate(&window, &estimate.camera_from_cam0, &estimate.joints, &scale)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let text = crate::scene::io::calibration::format_calibration(&calibration.cameras);
-        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(format!(
-            "calibration of {} written to {} (scale: {})",
-            method.name(),
-            path.display(),
-            calibration.scale_description
-        ))
+        let method = self.view.trace_method;
+        self.export_job = Some(Job::spawn("exporting the calibration", 1, self.wake(), move |_| {
+            model::export_calibration(&scene, &analysis, method, &path)
+        }));
     }
 
     /// Writes the shown method's trace as a trace file (which File → Open trace reads back).

@@ -283,6 +283,61 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
     ))
 }
 
+/// Writes `method`'s cameras of the analysed window to `path` as a Pose2Sim calibration, scaled
+/// by the default body height, with comments saying what made it. A window of ten frames or
+/// more also gets its uncertainty, measured as `triscope calibrate` does
+/// ([`crate::calibrate::window_spread`], with the analysis's seed and PT options): seconds of
+/// work for a whole clip, so this runs off the UI thread. Returns the notice to show.
+pub fn export_calibration(
+    scene: &Scene,
+    analysis: &FrameAnalysis,
+    method: Method,
+    path: &Path,
+) -> Result<String, String> {
+    use crate::calibrate::{
+        calibration_from_estimate, export_comments, spread_window_frames, window_spread, ScaleSource,
+        DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
+    };
+    let estimate = analysis
+        .run(method)
+        .and_then(|r| r.estimate.as_ref().ok())
+        .ok_or_else(|| format!("{} has no estimate on this window", method.name()))?;
+    let window = scene.window(analysis.frames.clone());
+    let scale = ScaleSource::BodyHeight {
+        metres: DEFAULT_BODY_HEIGHT_M,
+        sd: DEFAULT_BODY_HEIGHT_SD_M,
+    };
+    let calibration = calibration_from_estimate(&window, &estimate.camera_from_cam0, &estimate.joints, &scale)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut options = EvalOptions::new(vec![method], Window::All, analysis.settings.seed);
+    options.pt = analysis.settings.pt;
+    let spread = window_spread(
+        &window,
+        &options,
+        method,
+        spread_window_frames(window.frames.len()),
+        &estimate.camera_from_cam0,
+    );
+    let comments = export_comments(&window, method, analysis.settings.seed, &calibration, spread.as_ref());
+    let text = crate::scene::io::calibration::format_calibration(&calibration.cameras, &comments);
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let trust = match &spread {
+        Some(spread) => format!(
+            "uncertainty {}",
+            spread
+                .camera_cells(&window.cameras, calibration.metres_per_unit)
+                .join(", ")
+        ),
+        None => "uncertainty not measured on this window: choose a longer one (20 or all frames)".to_string(),
+    };
+    Ok(format!(
+        "calibration of {} written to {} (scale: {}; {trust})",
+        method.name(),
+        path.display(),
+        calibration.scale_description
+    ))
+}
+
 /// Number of progress ticks [`analyse`] makes.
 pub fn analyse_steps(scene: &Scene) -> usize {
     default_methods(scene).len()

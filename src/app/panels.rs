@@ -335,6 +335,7 @@ impl TriscopeApp {
                 self.trace_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.clip_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.landscape_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.export_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
             ]
             .into_iter()
             .flatten()

@@ -129,9 +129,21 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
     });
     ui.label(
         RichText::new(format!(
-            "{} · {} frames · window {} · worst cam° md: median worst-camera rotation error · PA: MPJPE after a per-frame similarity alignment · * best among methods without ground truth (calibrated and ba-gt use it)",
-            report.dataset, report.frames, report.window
+            "{} · {} · worst cam° md: median worst-camera rotation error · PA: MPJPE after a per-frame similarity alignment · * best among methods without ground truth (calibrated and ba-gt use it)",
+            report.dataset,
+            estimates_text(report)
         ))
         .small(),
     );
+}
+
+/// How the report's frames were estimated, in words: "1 frame", "100 frames, one estimate
+/// each", "100 frames in windows of 20", "20 frames, one estimate".
+fn estimates_text(report: &EvalReport) -> String {
+    match (report.frames, report.window.as_str()) {
+        (1, _) => "1 frame".to_string(),
+        (n, "1") => format!("{n} frames, one estimate each"),
+        (n, "all") => format!("{n} frames, one estimate"),
+        (n, w) => format!("{n} frames in windows of {w}"),
+    }
 }

@@ -137,7 +137,12 @@ fn image_ui(
             )
         };
         painter.circle_stroke(to_screen(&v.soft_argmax), 5.0, Stroke::new(2.0, Color32::WHITE));
-        if let Some(t) = truth {
+        if let Some(t) = truth.map(|t| to_screen(&t)).filter(|s| !rect.contains(*s)) {
+            // Outside the cube in this view: an arrow at the edge, pointing to it.
+            let edge = rect.shrink(4.0).clamp(t);
+            let towards = (t - edge).normalized() * 12.0;
+            painter.arrow(edge - towards, towards, Stroke::new(2.0, Color32::GREEN));
+        } else if let Some(t) = truth {
             let s = to_screen(&t);
             painter.line_segment(
                 [s - egui::vec2(5.0, 0.0), s + egui::vec2(5.0, 0.0)],
@@ -257,7 +262,17 @@ pub fn volume_ui(
         volume.soft_argmax.y,
         volume.soft_argmax.z,
         match truth_point {
-            Some(t) => format!("cross: reference ({:.3}, {:.3}, {:.3}), {:.3} away", t.x, t.y, t.z, (t - volume.soft_argmax).norm()),
+            Some(t) => {
+                let inside = (0..3).all(|i| (volume.corner[i]..=volume.corner[i] + volume.side).contains(&t[i]));
+                format!(
+                    "cross: reference ({:.3}, {:.3}, {:.3}), {:.3} away{}",
+                    t.x,
+                    t.y,
+                    t.z,
+                    (t - volume.soft_argmax).norm(),
+                    if inside { "" } else { " (outside the cube: an arrow at an image's edge points to it)" }
+                )
+            }
             None => "no reference".into(),
         },
         volume.side,

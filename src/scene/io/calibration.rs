@@ -218,9 +218,19 @@ fn list(values: &[f64]) -> String {
     format!("[ {}]", parts.join(", "))
 }
 
-/// Writes cameras in the Pose2Sim TOML format (same fields as Pose2Sim writes).
-pub fn format_calibration(cameras: &[CalibratedCamera]) -> String {
+/// Writes cameras in the Pose2Sim TOML format (same fields as Pose2Sim writes), after
+/// `comments` as `#` lines (what made the file; TOML readers skip them).
+pub fn format_calibration(cameras: &[CalibratedCamera], comments: &[String]) -> String {
     let mut out = String::new();
+    for line in comments {
+        // One comment per line, whatever the caller's text holds.
+        for part in line.lines() {
+            out += &format!("# {part}\n");
+        }
+    }
+    if !comments.is_empty() {
+        out += "\n";
+    }
     for c in cameras {
         let k = c.camera.intrinsics.matrix();
         let d = c.camera.distortion;
@@ -252,7 +262,7 @@ mod tests {
     fn round_trip_preserves_every_field() {
         let p = Path::new("Calib.toml");
         let cams = parse_calibration(p, ONE).unwrap();
-        let again = parse_calibration(p, &format_calibration(&cams)).unwrap();
+        let again = parse_calibration(p, &format_calibration(&cams, &[])).unwrap();
         assert_eq!(cams.len(), 1);
         let (a, b) = (&cams[0], &again[0]);
         assert_eq!(a.camera, b.camera);
@@ -264,7 +274,19 @@ mod tests {
             .replace("translation = [ 0.32, 0.95, 2.89]\n", "");
         let cams = parse_calibration(p, &bare).unwrap();
         assert!(cams[0].camera_from_world.is_none());
-        assert!(!format_calibration(&cams).contains("rotation"));
+        assert!(!format_calibration(&cams, &[]).contains("rotation"));
+    }
+
+    #[test]
+    fn comments_go_first_and_read_back_as_nothing() {
+        let p = Path::new("Calib.toml");
+        let cams = parse_calibration(p, ONE).unwrap();
+        let text = format_calibration(&cams, &["made here\nover two lines".into(), "[cam_09]".into()]);
+        assert!(
+            text.starts_with("# made here\n# over two lines\n# [cam_09]\n\n[cam_01]\n"),
+            "{text}"
+        );
+        assert_eq!(parse_calibration(p, &text).unwrap(), cams);
     }
 
     #[test]
