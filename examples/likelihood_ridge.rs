@@ -7,7 +7,7 @@
 //! end at one point the seeds' spread is Monte Carlo noise; if they end level but apart, the
 //! likelihood itself cannot tell those cameras apart.
 //!
-//! `cargo run --release --example likelihood_ridge [-- --likelihood points --seeds 4]`
+//! `cargo run --release --example likelihood_ridge [-- --likelihood points --seeds 4 --frames 40:60]`
 
 use clap::Parser;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -33,6 +33,9 @@ struct Args {
     evaluations: usize,
     #[arg(long, default_value = "assets/pose2sim-balancing")]
     dataset: std::path::PathBuf,
+    /// Frames `A:B` (B exclusive) of the dataset instead of all.
+    #[arg(long)]
+    frames: Option<String>,
 }
 
 /// `y` with camera `1 + i / 6`'s parameter `i % 6` moved by `step`: a rotation about a
@@ -53,7 +56,15 @@ fn moved(y: &mut [Isometry3<f64>], i: usize, step: f64) {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
-    let scene = triscope::scene::io::dataset::load_pose2sim(&args.dataset)?;
+    let mut scene = triscope::scene::io::dataset::load_pose2sim(&args.dataset)?;
+    if let Some(text) = &args.frames {
+        let (a, b) = text.split_once(':').ok_or("--frames must be A:B")?;
+        let range = a.parse::<usize>()?..b.parse::<usize>()?;
+        if range.is_empty() || range.end > scene.frames.len() {
+            return Err(format!("--frames {text}: the dataset has {} frames", scene.frames.len()).into());
+        }
+        scene.select_frames(range);
+    }
     let truth = scene
         .camera_from_world
         .as_ref()
@@ -76,7 +87,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .join("/")
     };
     println!(
-        "{} over all {} frames; cameras 2/3/4 rotation error (°), log-likelihood\n",
+        "{} over {} frames; cameras 2/3/4 rotation error (°), log-likelihood\n",
         args.likelihood,
         scene.frames.len()
     );
