@@ -111,6 +111,10 @@ struct AppArgs {
     /// instead of running the methods first.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// A folder of your heatmaps for the scene (camNN/FRAME.npy with a mapping.json, or
+    /// camNN.npz; as `eval --heatmaps`), scored by `pt` and shown instead of rendered ones.
+    #[arg(long)]
+    heatmaps: Option<PathBuf>,
 }
 
 #[cfg(feature = "gui")]
@@ -143,6 +147,7 @@ impl AppArgs {
             embedding: self.embedding,
             evaluate_clip: !self.no_clip,
             trace: self.trace.clone(),
+            heatmaps: self.heatmaps.clone(),
             ..Default::default()
         }
     }

@@ -182,6 +182,10 @@ pub struct Trace {
     /// it was recorded.
     #[serde(default)]
     pub likelihood: Option<LikelihoodOptions>,
+    /// How many of the window's (frame, camera) heatmaps the run scored with were the user's
+    /// (`--heatmaps`); 0 when all were rendered from the keypoints or the likelihood reads none.
+    #[serde(default)]
+    pub users_heatmaps: usize,
 }
 
 /// One entry of a trace file.

@@ -4,67 +4,17 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{export, write_npy};
 use triscope::scene::heatmap::{HeatmapOptions, Heatmaps};
 use triscope::scene::io::heatmaps::load_heatmaps;
 use triscope::scene::synthetic::{generate, SyntheticOptions};
-
-/// A NumPy .npy (version 1.0, little-endian float32, C order) as numpy.save writes it.
-fn write_npy(path: &Path, shape: &[usize], values: &[f32]) {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let mut header = format!(
-        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({},), }}",
-        dims.join(", ")
-    );
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(header.as_bytes());
-    for v in values {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    fs::write(path, bytes).unwrap();
-}
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("triscope-heatmaps-{tag}-{}", std::process::id()));
     let _ = fs::remove_dir_all(&dir);
     fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-/// Writes the heatmaps triscope would render for the synthetic scene, as a user would.
-fn export(scene: &triscope::scene::Scene, dir: &Path) -> Vec<Vec<Heatmaps>> {
-    let mut all = Vec::new();
-    for frame in &scene.frames {
-        let mut per_view = Vec::new();
-        for (k, view) in frame.views.iter().enumerate() {
-            let maps = Heatmaps::render(view, &HeatmapOptions::default()).unwrap();
-            let folder = dir.join(format!("cam{:02}", k + 1));
-            fs::create_dir_all(&folder).unwrap();
-            write_npy(
-                &folder.join(format!("{:04}.npy", frame.number)),
-                &[17, maps.height, maps.width],
-                &maps.values,
-            );
-            let m = maps.image_from_heatmap;
-            fs::write(
-                folder.join(format!("{:04}.json", frame.number)),
-                format!(
-                    "{{\"scale\": {}, \"offset\": [{}, {}]}}",
-                    m.scale(),
-                    m.offset.x,
-                    m.offset.y
-                ),
-            )
-            .unwrap();
-            per_view.push(maps);
-        }
-        all.push(per_view);
-    }
-    all
 }
 
 #[test]
@@ -111,11 +61,13 @@ fn pt_runs_on_a_users_heatmaps_and_recovers_noise_free_cameras() {
             "--frames",
             "0:2",
             "--methods",
-            "pt",
+            "pt,pt-points",
             "--format",
             "json",
-            "--heatmaps",
+            "--trace",
         ])
+        .arg(dir.join("trace.json"))
+        .arg("--heatmaps")
         .arg(&dir)
         .output()
         .unwrap();
@@ -123,6 +75,13 @@ fn pt_runs_on_a_users_heatmaps_and_recovers_noise_free_cameras() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rot = report["methods"][0]["rot_err_deg"].as_f64().unwrap();
     assert!(rot < 0.1, "{rot}°");
+    // The trace says the first frame's four maps were the user's; pt-points reads none.
+    let traces = triscope::trace::read_trace_file(&dir.join("trace.json")).unwrap();
+    let used: Vec<(String, usize)> = traces
+        .iter()
+        .map(|(m, e)| (m.name().to_string(), e.trace.users_heatmaps))
+        .collect();
+    assert_eq!(used, [("pt".to_string(), 4), ("pt-points".to_string(), 0)]);
 }
 
 #[test]

@@ -9,6 +9,8 @@
 //! `UPDATE_SNAPSHOTS=1 cargo test --test ui` rewrites tests/snapshots/.
 #![cfg(feature = "gui")]
 
+mod common;
+
 use egui::Key;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{OsThreshold, SnapshotOptions};
@@ -229,6 +231,160 @@ fn exports_round_trip() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// A user's heatmaps (`--heatmaps DIR`) are what `pt` scores with and what the Cameras page
+/// shows, and *File → Render heatmaps from keypoints* goes back.
+#[test]
+fn the_users_heatmaps_are_scored_and_shown_until_dropped() {
+    use std::sync::Arc;
+    use triscope::eval::{run_methods, EvalOptions, Window};
+    use triscope::scene::io::heatmaps::load_heatmaps;
+    let demo = SceneSource::Demo.load().unwrap();
+    let dir = std::env::temp_dir().join(format!("triscope-ui-heatmaps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // Wider than the app renders them: which maps a run used shows in its answer.
+    let wide = HeatmapOptions {
+        sigma_cells: 2.5,
+        ..Default::default()
+    };
+    common::export_with(&demo.window(0..2), &dir, &wide);
+    let loaded = load_heatmaps(&dir, &demo).unwrap();
+    let Some(mut h) = harness(
+        AppConfig {
+            heatmaps: Some(dir.clone()),
+            ..config(Tab::Cameras)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    h.run_steps(2);
+    assert_eq!(h.state().heatmaps_dir(), Some(dir.as_path()));
+    h.get_by_label_contains("heatmaps: yours, from");
+    let analysis = h.state().analysis().unwrap();
+    for (k, shown) in analysis.heatmaps.iter().enumerate() {
+        assert_eq!(
+            shown.as_ref().unwrap().values,
+            loaded[0][k].as_ref().unwrap().values,
+            "camera {k}"
+        );
+    }
+    // pt's answer is the library's on the same maps.
+    let mut options = EvalOptions::new(vec![Method::Pt], Window::All, 0);
+    options.pt = h.state().settings().pt;
+    options.heatmaps = Some(Arc::new(loaded[0..1].to_vec()));
+    let expected = run_methods(&demo.window(0..1), &options, &|| {})
+        .remove(0)
+        .remove(0)
+        .result
+        .unwrap();
+    let on_users = analysis.run(Method::Pt).unwrap().estimate.clone().unwrap();
+    assert_eq!(on_users.camera_from_cam0, expected.camera_from_cam0);
+    let scores = |a: &triscope::app::model::FrameAnalysis| -> Vec<f64> {
+        let trace = a.trace(Method::Pt).unwrap();
+        trace.iterations[0].samples.iter().map(|s| s.log_likelihood).collect()
+    };
+    let scored_on_users = scores(analysis);
+
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "File").click();
+    h.run_steps(2);
+    h.get_by_label("Render heatmaps from keypoints").click();
+    settle(&mut h);
+    assert!(h.state().heatmaps_dir().is_none());
+    assert!(h.query_by_label_contains("heatmaps: yours").is_none());
+    let analysis = h.state().analysis().unwrap();
+    let rendered = Heatmaps::render(&demo.frames[0].views[0], &h.state().settings().pt.likelihood.heatmap).unwrap();
+    assert_eq!(analysis.heatmaps[0].as_ref().unwrap().values, rendered.values);
+    // The same draws (same seed) scored on other maps. (The answer can be the same: on this
+    // frame pt answers with its bundle-adjusted start.)
+    let scored_on_rendered = scores(analysis);
+    assert_eq!(scored_on_rendered.len(), scored_on_users.len());
+    assert!(scored_on_rendered
+        .iter()
+        .zip(&scored_on_users)
+        .all(|(a, b)| a != b || !a.is_finite()));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A trace scored on a user's heatmaps says so when opened without them, and is shown again
+/// over them (not re-run) once they are opened.
+#[test]
+fn a_trace_scored_on_a_users_heatmaps_is_shown_over_them_once_opened() {
+    use std::sync::Arc;
+    use triscope::eval::{evaluate_traced, EvalOptions, Window};
+    use triscope::scene::io::heatmaps::load_heatmaps;
+    let demo = SceneSource::Demo.load().unwrap();
+    let dir = std::env::temp_dir().join(format!("triscope-ui-trace-heatmaps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let wide = HeatmapOptions {
+        sigma_cells: 2.5,
+        ..Default::default()
+    };
+    common::export_with(&demo.window(0..1), &dir, &wide);
+    let loaded = load_heatmaps(&dir, &demo).unwrap();
+    // What `triscope eval --frames 0:1 --methods pt --heatmaps DIR --trace FILE` writes.
+    let mut options = EvalOptions::new(vec![Method::Pt], Window::All, 0);
+    options.trace_window = Some(0);
+    options.heatmaps = Some(Arc::new(loaded[0..1].to_vec()));
+    let (_, traces) = evaluate_traced(&demo.window(0..1), &options, &|| {});
+    assert_eq!(traces[0].1.users_heatmaps, 4);
+    let path = dir.join("trace.json");
+    triscope::trace::write_trace_file(&path, &[(Method::Pt, 0, &traces[0].1)]).unwrap();
+
+    let Some(mut h) = harness(
+        AppConfig {
+            trace: Some(path.clone()),
+            ..config(Tab::Cameras)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    let notices = h.state().notices().join("\n");
+    assert!(notices.contains("was scored on 4 of your heatmaps"), "{notices}");
+    let rendered = Heatmaps::render(&demo.frames[0].views[0], &HeatmapOptions::default());
+    assert!(h.state().analysis().unwrap().heatmaps[0] == rendered);
+
+    h.state_mut().open_heatmaps(dir.clone());
+    settle(&mut h);
+    let analysis = h.state().analysis().unwrap();
+    assert_eq!(
+        analysis.trace_file.as_deref(),
+        Some(path.as_path()),
+        "shown again, not re-run"
+    );
+    assert_eq!(analysis.runs.len(), 1);
+    assert_eq!(analysis.trace(Method::Pt).unwrap(), &traces[0].1);
+    assert!(analysis.heatmaps[0] == loaded[0][0], "the maps it was scored on");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A folder that is not a heatmap folder is refused with its name; the app runs on rendered maps.
+#[test]
+fn a_bad_heatmap_folder_is_named_and_the_app_runs_on() {
+    let missing = std::env::temp_dir().join("triscope-no-such-heatmaps");
+    let Some(mut h) = harness(
+        AppConfig {
+            heatmaps: Some(missing.clone()),
+            ..config(Tab::Overview)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    h.run_steps(2);
+    assert!(h.state().heatmaps_dir().is_none());
+    assert!(
+        h.state()
+            .errors()
+            .iter()
+            .any(|e| e.contains("could not use the heatmaps") && e.contains("triscope-no-such-heatmaps")),
+        "{:?}",
+        h.state().errors()
+    );
+    assert!(h.state().analysis().is_some_and(|a| a.run(Method::Pt).is_some()));
+}
+
 /// A longer window's export carries its uncertainty, measured with the analysis's own seed and
 /// options (as `triscope calibrate` measures it).
 #[test]
@@ -243,7 +399,7 @@ fn a_windows_calibration_export_carries_its_uncertainty() {
         ..Default::default()
     };
     settings.pt.iterations = 3;
-    let analysis = analyse(&scene, &settings, &|| {});
+    let analysis = analyse(&scene, &settings, None, &|| {});
     let path = std::env::temp_dir().join(format!("triscope-ui-calib-window-{}.toml", std::process::id()));
     let note = export_calibration(&scene, &analysis, Method::PtPoints, &path).expect("export");
     let text = std::fs::read_to_string(&path).unwrap();

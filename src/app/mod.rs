@@ -29,7 +29,7 @@ use crate::scene::Scene;
 use cameras_view::TextureCache;
 use model::{
     analyse, analyse_steps, evaluate_clip, evaluate_clip_steps, landscape, settle, FrameAnalysis, Job, Landscape,
-    LandscapeRequest, RunSettings, SceneSource, WindowChoice,
+    LandscapeRequest, RunSettings, SceneSource, UserHeatmaps, WindowChoice,
 };
 use view3d::{Eye, Scene3d, Scene3dOptions};
 use volume_view::VolumeOptions;
@@ -103,6 +103,8 @@ pub struct AppConfig {
     /// A trace file (`triscope eval --trace`) to show over the scene instead of running the
     /// methods first.
     pub trace: Option<PathBuf>,
+    /// A folder of the user's heatmaps for the scene (`--heatmaps`, as `triscope eval` reads).
+    pub heatmaps: Option<PathBuf>,
 }
 
 impl Default for AppConfig {
@@ -117,6 +119,7 @@ impl Default for AppConfig {
             evaluate_clip: true,
             hide_timings: false,
             trace: None,
+            heatmaps: None,
         }
     }
 }
@@ -144,6 +147,7 @@ struct ViewState {
 enum DialogAnswer {
     OpenDataset(Option<PathBuf>),
     OpenTrace(Option<PathBuf>),
+    OpenHeatmaps(Option<PathBuf>),
     ExportCalibration(Option<PathBuf>),
     ExportTrace(Option<PathBuf>),
 }
@@ -172,6 +176,12 @@ pub struct TriscopeApp {
     trace_job: Option<Job<(PathBuf, Result<FrameAnalysis, String>)>>,
     /// A trace file to open once the scene has loaded.
     pending_trace: Option<PathBuf>,
+    /// The user's heatmaps for the scene, which `pt` scores with and the views show.
+    user_heatmaps: Option<Arc<UserHeatmaps>>,
+    /// Reading a heatmap folder for the scene: the folder, and its maps or why not.
+    heatmaps_job: Option<Job<(PathBuf, Result<UserHeatmaps, String>)>>,
+    /// A heatmap folder to read once the scene has loaded.
+    pending_heatmaps: Option<PathBuf>,
     clip_job: Option<Job<EvalReport>>,
     landscape_job: Option<Job<Landscape>>,
     /// Writing a calibration (with its uncertainty, which runs the method on sub-windows).
@@ -231,6 +241,9 @@ impl TriscopeApp {
             analysis_job: None,
             trace_job: None,
             pending_trace: config.trace.clone(),
+            user_heatmaps: None,
+            heatmaps_job: None,
+            pending_heatmaps: config.heatmaps.clone(),
             clip_job: None,
             landscape_job: None,
             export_job: None,
@@ -289,6 +302,11 @@ impl TriscopeApp {
         self.analysis.as_deref()
     }
 
+    /// What the app told the user so far (not errors).
+    pub fn notices(&self) -> &[String] {
+        &self.notices
+    }
+
     pub fn errors(&self) -> &[String] {
         &self.errors
     }
@@ -327,6 +345,7 @@ impl TriscopeApp {
         self.scene_job.is_some()
             || self.analysis_job.is_some()
             || self.trace_job.is_some()
+            || self.heatmaps_job.is_some()
             || self.clip_job.is_some()
             || self.landscape_job.is_some()
             || self.embedding_job.is_some()
@@ -353,8 +372,9 @@ impl TriscopeApp {
             "analysing frame {}",
             scene.frames.get(settings.first_frame).map_or(0, |f| f.number)
         );
+        let heatmaps = self.user_heatmaps.clone();
         self.analysis_job = Some(Job::spawn(label, analyse_steps(&scene), self.wake(), move |tick| {
-            analyse(&scene, &settings, tick)
+            analyse(&scene, &settings, heatmaps, tick)
         }));
     }
 
@@ -366,15 +386,54 @@ impl TriscopeApp {
             return;
         };
         let settings = self.settings.clone();
+        let heatmaps = self.user_heatmaps.clone();
         self.trace_job = Some(Job::spawn(
             format!("reading {}", path.display()),
             1,
             self.wake(),
             move |_| {
-                let result = model::analysis_from_trace_file(&scene, &path, &settings);
+                let result = model::analysis_from_trace_file(&scene, &path, &settings, heatmaps);
                 (path, result)
             },
         ));
+    }
+
+    /// Reads a folder of the user's heatmaps for the current scene; once read, every method
+    /// runs again on them. On failure the error is shown and the current heatmaps stay.
+    pub fn open_heatmaps(&mut self, dir: PathBuf) {
+        let Some(scene) = self.scene.clone() else {
+            self.pending_heatmaps = Some(dir);
+            return;
+        };
+        self.heatmaps_job = Some(Job::spawn(
+            format!("reading {}", dir.display()),
+            1,
+            self.wake(),
+            move |_| {
+                let result = UserHeatmaps::load(&dir, &scene);
+                (dir, result)
+            },
+        ));
+    }
+
+    /// Back to heatmaps rendered from the keypoints; every method runs again.
+    pub fn drop_heatmaps(&mut self) {
+        if self.user_heatmaps.take().is_some() {
+            self.restart_after_heatmaps();
+        }
+    }
+
+    /// New heatmaps: the analysis and the clip's table are of the old ones.
+    fn restart_after_heatmaps(&mut self) {
+        self.clip = None;
+        self.clip_job = None;
+        self.landscape = None;
+        self.start_analysis();
+    }
+
+    /// The folder of the user's heatmaps in use, if any.
+    pub fn heatmaps_dir(&self) -> Option<&std::path::Path> {
+        self.user_heatmaps.as_ref().map(|h| h.dir.as_path())
     }
 
     fn start_clip(&mut self) {
@@ -383,6 +442,7 @@ impl TriscopeApp {
             return;
         }
         let settings = self.settings.clone();
+        let heatmaps = self.user_heatmaps.clone();
         let blocking = self.config.blocking;
         self.clip_job = Some(Job::spawn(
             "evaluating every frame",
@@ -394,8 +454,8 @@ impl TriscopeApp {
                 let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
                 let threads = if blocking { cores } else { (cores / 2).max(1) };
                 match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, tick)),
-                    Err(_) => evaluate_clip(&scene, &settings, tick),
+                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, heatmaps.as_deref(), tick)),
+                    Err(_) => evaluate_clip(&scene, &settings, heatmaps.as_deref(), tick),
                 }
             },
         ));
@@ -445,9 +505,20 @@ impl TriscopeApp {
                 self.view.eye = None;
                 self.view.selection = None;
                 self.clip_job = None;
-                match self.pending_trace.take() {
-                    Some(path) => self.open_trace(path),
-                    None => self.start_analysis(),
+                if let Some(old) = self.user_heatmaps.take() {
+                    self.notices.push(format!(
+                        "the heatmaps of {} were for the previous scene: this one's are rendered from its keypoints",
+                        old.dir.display()
+                    ));
+                }
+                if let Some(dir) = self.pending_heatmaps.take() {
+                    // The trace, if one waits too, opens once the heatmaps are read.
+                    self.open_heatmaps(dir);
+                } else {
+                    match self.pending_trace.take() {
+                        Some(path) => self.open_trace(path),
+                        None => self.start_analysis(),
+                    }
                 }
             }
             Err(e) => self.errors.push(format!("could not open {}: {e}", source.label())),
@@ -488,6 +559,39 @@ impl TriscopeApp {
                 None => self.errors.push("loading the scene failed unexpectedly".into()),
             }
         }
+        if let Some((result, _)) = settle(&mut self.heatmaps_job, block) {
+            match result {
+                Some((dir, Ok(heatmaps))) => {
+                    let given: usize = heatmaps.maps.iter().flatten().filter(|m| m.is_some()).count();
+                    self.notices.push(format!(
+                        "heatmaps from {}: {given} maps for {} frames × {} cameras (the keypoints' are rendered where none is given)",
+                        dir.display(),
+                        heatmaps.maps.len(),
+                        heatmaps.maps.first().map_or(0, Vec::len)
+                    ));
+                    self.user_heatmaps = Some(Arc::new(heatmaps));
+                    // A shown trace file is shown again over the new maps, not re-run.
+                    let shown_trace = self.analysis.as_ref().and_then(|a| a.trace_file.clone());
+                    match self.pending_trace.take().or(shown_trace) {
+                        Some(path) => {
+                            self.landscape = None;
+                            self.open_trace(path);
+                        }
+                        None => self.restart_after_heatmaps(),
+                    }
+                }
+                Some((_, Err(e))) => {
+                    // `e` names the file.
+                    self.errors.push(format!("could not use the heatmaps: {e}"));
+                    if let Some(path) = self.pending_trace.take() {
+                        self.open_trace(path);
+                    } else if self.analysis.is_none() && self.analysis_job.is_none() {
+                        self.start_analysis();
+                    }
+                }
+                None => self.errors.push("reading the heatmaps failed unexpectedly".into()),
+            }
+        }
         if let Some((result, _)) = settle(&mut self.analysis_job, block) {
             match result {
                 Some(analysis) => self.analysis_done(analysis),
@@ -509,6 +613,24 @@ impl TriscopeApp {
                         methods.join(", "),
                         path.display()
                     ));
+                    let users: usize = analysis
+                        .runs
+                        .iter()
+                        .filter_map(|r| r.trace.as_ref())
+                        .map(|t| t.users_heatmaps)
+                        .max()
+                        .unwrap_or(0);
+                    if users > 0 && self.user_heatmaps.is_none() {
+                        self.notices.push(format!(
+                            "{} was scored on {users} of your heatmaps: the views show heatmaps rendered from the keypoints until you open those (File → Open heatmaps…)",
+                            path.display()
+                        ));
+                    } else if users == 0 && self.user_heatmaps.is_some() {
+                        self.notices.push(format!(
+                            "{} was scored on heatmaps rendered from the keypoints: those are shown, not yours",
+                            path.display()
+                        ));
+                    }
                     if let Some(first) = analysis.runs.first() {
                         self.view.trace_method = first.method;
                     }
@@ -628,6 +750,7 @@ impl TriscopeApp {
         match answer {
             DialogAnswer::OpenDataset(Some(dir)) => self.load_scene(SceneSource::Dataset(dir)),
             DialogAnswer::OpenTrace(Some(path)) => self.open_trace(path),
+            DialogAnswer::OpenHeatmaps(Some(dir)) => self.open_heatmaps(dir),
             DialogAnswer::ExportCalibration(Some(path)) => self.start_export_calibration(path),
             DialogAnswer::ExportTrace(Some(path)) => match self.export_trace(&path) {
                 Ok(()) => self.notices.push(format!("trace written to {}", path.display())),

@@ -22,6 +22,7 @@ use crate::eval::{
 use crate::geometry::Gauge;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::io::dataset::load_pose2sim;
+use crate::scene::io::heatmaps::load_heatmaps;
 use crate::scene::synthetic::{generate, SyntheticOptions};
 use crate::scene::{Scene, Skeleton3};
 use crate::trace::{read_trace_file, Trace};
@@ -117,13 +118,47 @@ pub struct FrameAnalysis {
     pub truth: Option<Vec<Isometry3<f64>>>,
     /// Reference joints per frame of the window, in the estimates' gauge.
     pub truth_joints: Vec<Skeleton3>,
-    /// The first frame's heatmaps per camera, as the estimator renders them from the keypoints.
+    /// The first frame's heatmaps per camera, as the estimator scored with them: the user's
+    /// where given, else rendered from the keypoints.
     pub heatmaps: Vec<Option<Heatmaps>>,
+    /// The user's heatmaps the runs used (whole scene), if any.
+    pub user_heatmaps: Option<Arc<UserHeatmaps>>,
     /// The trace file the runs were read from; `None` when they ran here.
     pub trace_file: Option<PathBuf>,
 }
 
+/// A user's heatmaps for the loaded scene (`triscope app --heatmaps DIR`, *File → Open
+/// heatmaps…*), scored by `pt` and shown instead of heatmaps rendered from the keypoints.
+#[derive(Debug)]
+pub struct UserHeatmaps {
+    pub dir: PathBuf,
+    /// `[frame][camera]` over the whole scene, as [`load_heatmaps`] reads them; `None` where the
+    /// folder has no map (there the keypoints' are rendered, as the estimator does).
+    pub maps: Arc<Vec<Vec<Option<Heatmaps>>>>,
+}
+
+impl UserHeatmaps {
+    pub fn load(dir: &Path, scene: &Scene) -> Result<Self, String> {
+        let maps = load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            maps: Arc::new(maps),
+        })
+    }
+
+    /// The maps of `frames`, indexed from the window's first frame (`EvalOptions::heatmaps` of
+    /// a window scene).
+    pub fn window(&self, frames: Range<usize>) -> Vec<Vec<Option<Heatmaps>>> {
+        self.maps.get(frames).map_or_else(Vec::new, <[_]>::to_vec)
+    }
+}
+
 impl FrameAnalysis {
+    /// The user's heatmaps of the analysed window, as the runs scored with them.
+    pub fn window_heatmaps(&self) -> Option<Vec<Vec<Option<Heatmaps>>>> {
+        self.user_heatmaps.as_ref().map(|h| h.window(self.frames.clone()))
+    }
+
     pub fn run(&self, method: Method) -> Option<&MethodRun> {
         self.runs.iter().find(|r| r.method == method)
     }
@@ -133,14 +168,21 @@ impl FrameAnalysis {
     }
 }
 
-/// Runs every method on the settings' window of `scene`.
-pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> FrameAnalysis {
+/// Runs every method on the settings' window of `scene`, `pt` on the user's `heatmaps` when
+/// given.
+pub fn analyse(
+    scene: &Scene,
+    settings: &RunSettings,
+    heatmaps: Option<Arc<UserHeatmaps>>,
+    progress: &(dyn Fn() + Sync),
+) -> FrameAnalysis {
     let frames = settings.frame_range(scene.frames.len());
     let window_scene = scene.window(frames.clone());
     let methods = default_methods(scene);
     let mut options = EvalOptions::new(methods.clone(), Window::All, settings.seed);
     options.pt = settings.pt;
     options.trace_window = Some(0);
+    options.heatmaps = heatmaps.as_ref().map(|h| Arc::new(h.window(frames.clone())));
     let (report, results) = evaluate_runs(&window_scene, &options, progress);
     let runs = methods
         .iter()
@@ -155,7 +197,7 @@ pub fn analyse(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Syn
             }
         })
         .collect();
-    FrameAnalysis::new(scene, frames, settings.clone(), runs, report, None)
+    FrameAnalysis::new(scene, frames, settings.clone(), runs, report, None, heatmaps)
 }
 
 impl FrameAnalysis {
@@ -168,6 +210,7 @@ impl FrameAnalysis {
         runs: Vec<MethodRun>,
         report: EvalReport,
         trace_file: Option<PathBuf>,
+        user_heatmaps: Option<Arc<UserHeatmaps>>,
     ) -> Self {
         let window = &scene.frames[frames.clone()];
         let gauge = scene.camera_from_world.as_ref().and_then(|p| Gauge::from_poses(p).ok());
@@ -183,9 +226,16 @@ impl FrameAnalysis {
             None => Vec::new(),
         };
         let heatmaps = window.first().map_or_else(Vec::new, |f| {
+            let given = user_heatmaps.as_ref().and_then(|h| h.maps.get(frames.start));
             f.views
                 .iter()
-                .map(|v| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
+                .enumerate()
+                .map(|(k, v)| {
+                    // The user's map where given, else rendered, as `Evidence::new` chooses.
+                    given
+                        .and_then(|g| g.get(k).cloned().flatten())
+                        .or_else(|| Heatmaps::render(v, &settings.pt.likelihood.heatmap))
+                })
                 .collect()
         });
         Self {
@@ -196,6 +246,7 @@ impl FrameAnalysis {
             truth,
             truth_joints,
             heatmaps,
+            user_heatmaps,
             trace_file,
         }
     }
@@ -204,7 +255,12 @@ impl FrameAnalysis {
 /// The analysis a trace file recorded, over `scene` (the one it was computed on): its runs'
 /// answers and traces, nothing re-run. `settings` keeps the current run settings but for the
 /// window, which is the traces'.
-pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettings) -> Result<FrameAnalysis, String> {
+pub fn analysis_from_trace_file(
+    scene: &Scene,
+    path: &Path,
+    settings: &RunSettings,
+    heatmaps: Option<Arc<UserHeatmaps>>,
+) -> Result<FrameAnalysis, String> {
     // At least one entry: an empty file is an error of its own.
     let entries = read_trace_file(path).map_err(|e| e.to_string())?;
     let frames_of = |method: Method, trace: &Trace| {
@@ -273,6 +329,10 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
             ..l
         };
     }
+    // Show the maps the traces were scored on: the user's only if the runs used some.
+    let used_users = runs
+        .iter()
+        .any(|r| r.trace.as_ref().is_some_and(|t| t.users_heatmaps > 0));
     Ok(FrameAnalysis::new(
         scene,
         frames,
@@ -280,6 +340,7 @@ pub fn analysis_from_trace_file(scene: &Scene, path: &Path, settings: &RunSettin
         runs,
         report,
         Some(path.to_path_buf()),
+        heatmaps.filter(|_| used_users),
     ))
 }
 
@@ -311,6 +372,7 @@ pub fn export_calibration(
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut options = EvalOptions::new(vec![method], Window::All, analysis.settings.seed);
     options.pt = analysis.settings.pt;
+    options.heatmaps = analysis.window_heatmaps().map(Arc::new);
     let spread = window_spread(
         &window,
         &options,
@@ -344,12 +406,18 @@ pub fn analyse_steps(scene: &Scene) -> usize {
 }
 
 /// Every method on every frame of the clip (the paper's per-frame setting).
-pub fn evaluate_clip(scene: &Scene, settings: &RunSettings, progress: &(dyn Fn() + Sync)) -> EvalReport {
+pub fn evaluate_clip(
+    scene: &Scene,
+    settings: &RunSettings,
+    heatmaps: Option<&UserHeatmaps>,
+    progress: &(dyn Fn() + Sync),
+) -> EvalReport {
     let mut options = EvalOptions::new(default_methods(scene), Window::Frames(1), settings.seed);
     options.pt = PtOptions {
         record_sample_volumes: false,
         ..settings.pt
     };
+    options.heatmaps = heatmaps.map(|h| h.maps.clone());
     evaluate(scene, &options, progress)
 }
 
@@ -414,7 +482,7 @@ pub fn landscape(scene: &Scene, analysis: &FrameAnalysis, request: &LandscapeReq
         rotation_sweep(
             frames,
             &scene.cameras,
-            None,
+            analysis.window_heatmaps(),
             &analysis.settings.pt.likelihood,
             &LANDSCAPE_KINDS,
             poses,

@@ -30,6 +30,18 @@ impl TriscopeApp {
                         DialogAnswer::OpenTrace(rfd::FileDialog::new().add_filter("trace", &["json"]).pick_file())
                     });
                 }
+                if ui.button("Open heatmaps…").clicked() {
+                    self.ask(|| DialogAnswer::OpenHeatmaps(rfd::FileDialog::new().pick_folder()));
+                }
+                if ui
+                    .add_enabled(
+                        self.user_heatmaps.is_some(),
+                        egui::Button::new("Render heatmaps from keypoints"),
+                    )
+                    .clicked()
+                {
+                    self.drop_heatmaps();
+                }
                 ui.separator();
                 if ui.button("Export calibration…").clicked() {
                     self.ask(|| {
@@ -71,6 +83,17 @@ impl TriscopeApp {
                 self.ask(|| DialogAnswer::OpenDataset(rfd::FileDialog::new().pick_folder()));
             }
         });
+        if let Some(h) = &self.user_heatmaps {
+            let name = h
+                .dir
+                .file_name()
+                .map_or_else(|| h.dir.display().to_string(), |n| n.to_string_lossy().into());
+            ui.label(RichText::new(format!("heatmaps: yours, from {name}")).color(Color32::LIGHT_BLUE))
+                .on_hover_text(format!(
+                    "pt scores with the heatmaps of {} (File → Render heatmaps from keypoints goes back)",
+                    h.dir.display()
+                ));
+        }
         egui::CollapsingHeader::new("Synthetic scene").show(ui, |ui| {
             let o = &mut self.draft_source;
             value_enum_combo_ui(ui, "Preset", &mut o.preset);
@@ -333,6 +356,7 @@ impl TriscopeApp {
                 self.scene_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.analysis_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.trace_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
+                self.heatmaps_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.clip_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.landscape_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.export_job.as_ref().map(|j| (j.label.clone(), j.fraction())),

@@ -271,6 +271,10 @@ pub fn run_pt_from(
     // All frames for the readout; at most `likelihood_frames` of them, evenly spaced, score
     // the hypotheses (the cameras are static: a few dozen frames pin them, and the cost of a
     // likelihood grows with every frame).
+    let users_heatmaps = match (&heatmaps, options.likelihood.kind) {
+        (Some(maps), kind) if kind != LikelihoodKind::Points => maps.iter().flatten().flatten().count(),
+        _ => 0,
+    };
     let readout = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
     let subset;
     let evidence: &Evidence = if frames.len() > options.likelihood_frames.max(1) {
@@ -634,6 +638,7 @@ pub fn run_pt_from(
         joints_volume,
         volumes,
         likelihood: Some(options.likelihood),
+        users_heatmaps,
     };
     Ok(PtResult {
         estimate: Estimate {
