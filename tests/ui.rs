@@ -231,23 +231,33 @@ fn exports_round_trip() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The demo, a folder of heatmaps of its first `frames` frames as a user writes them, and
+/// those maps as loaded. They are wider than the app renders its own (σ 2.5 cells), so which
+/// maps a run used shows in its scores.
+#[allow(clippy::type_complexity)]
+fn wide_heatmaps_of_the_demo(
+    tag: &str,
+    frames: usize,
+) -> (triscope::scene::Scene, std::path::PathBuf, Vec<Vec<Option<Heatmaps>>>) {
+    let demo = SceneSource::Demo.load().unwrap();
+    let dir = std::env::temp_dir().join(format!("triscope-ui-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let wide = HeatmapOptions {
+        sigma_cells: 2.5,
+        ..Default::default()
+    };
+    common::export_with(&demo.window(0..frames), &dir, &wide);
+    let loaded = triscope::scene::io::heatmaps::load_heatmaps(&dir, &demo).unwrap();
+    (demo, dir, loaded)
+}
+
 /// A user's heatmaps (`--heatmaps DIR`) are what `pt` scores with and what the Cameras page
 /// shows, and *File → Render heatmaps from keypoints* goes back.
 #[test]
 fn the_users_heatmaps_are_scored_and_shown_until_dropped() {
     use std::sync::Arc;
     use triscope::eval::{run_methods, EvalOptions, Window};
-    use triscope::scene::io::heatmaps::load_heatmaps;
-    let demo = SceneSource::Demo.load().unwrap();
-    let dir = std::env::temp_dir().join(format!("triscope-ui-heatmaps-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    // Wider than the app renders them: which maps a run used shows in its answer.
-    let wide = HeatmapOptions {
-        sigma_cells: 2.5,
-        ..Default::default()
-    };
-    common::export_with(&demo.window(0..2), &dir, &wide);
-    let loaded = load_heatmaps(&dir, &demo).unwrap();
+    let (demo, dir, loaded) = wide_heatmaps_of_the_demo("heatmaps", 2);
     let Some(mut h) = harness(
         AppConfig {
             heatmaps: Some(dir.clone()),
@@ -311,16 +321,7 @@ fn the_users_heatmaps_are_scored_and_shown_until_dropped() {
 fn a_trace_scored_on_a_users_heatmaps_is_shown_over_them_once_opened() {
     use std::sync::Arc;
     use triscope::eval::{evaluate_traced, EvalOptions, Window};
-    use triscope::scene::io::heatmaps::load_heatmaps;
-    let demo = SceneSource::Demo.load().unwrap();
-    let dir = std::env::temp_dir().join(format!("triscope-ui-trace-heatmaps-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let wide = HeatmapOptions {
-        sigma_cells: 2.5,
-        ..Default::default()
-    };
-    common::export_with(&demo.window(0..1), &dir, &wide);
-    let loaded = load_heatmaps(&dir, &demo).unwrap();
+    let (demo, dir, loaded) = wide_heatmaps_of_the_demo("trace-heatmaps", 1);
     // What `triscope eval --frames 0:1 --methods pt --heatmaps DIR --trace FILE` writes.
     let mut options = EvalOptions::new(vec![Method::Pt], Window::All, 0);
     options.trace_window = Some(0);
