@@ -505,6 +505,8 @@ impl TriscopeApp {
                 self.view.eye = None;
                 self.view.selection = None;
                 self.clip_job = None;
+                // Maps being read are for the previous scene.
+                self.heatmaps_job = None;
                 if let Some(old) = self.user_heatmaps.take() {
                     self.notices.push(format!(
                         "the heatmaps of {} were for the previous scene: this one's are rendered from its keypoints",
