@@ -339,7 +339,7 @@ pub fn export_comments(
         ),
         "Intrinsics as given; world z up along the body, origin on the floor under the ankles.".to_string(),
         format!(
-            "Scale: {} → {:.4} m per unit (±{:.1} %, carried by every distance).",
+            "Scale: {}, giving {:.4} m per unit (±{:.1} %, carried by every distance).",
             calibration.scale_description,
             calibration.metres_per_unit,
             100.0 * calibration.relative_scale_sd

@@ -580,6 +580,21 @@ fn the_run_menus_list_every_value_by_its_cli_name() {
         h.get_by_label(menu).click();
         h.run_steps(2);
     }
+    // Each value says on hover what it is, as `--help` does.
+    h.get_by_label("Init").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "uniform-ba")
+        .hover();
+    // egui waits half a second before a tooltip (a step is 1/60 s).
+    h.run_steps(60);
+    h.get_by_label_contains("the broad prior's most likely draws");
+    h.get_by_label("Init").click();
+    h.run_steps(2);
+    // And the table's columns what they measure.
+    assert!(h.query_by_label_contains("angle between the estimated").is_none());
+    h.get_by_label("rot. err °").hover();
+    h.run_steps(60);
+    h.get_by_label_contains("angle between the estimated and true rotation");
 }
 
 #[test]
@@ -725,4 +740,65 @@ fn without_ground_truth_the_plots_show_the_samples_spread() {
         let (first, last) = (series[0][1], series.last().unwrap()[1]);
         assert!(last.is_finite() && last < first, "camera {k}: {first}° then {last}°");
     }
+}
+
+/// Every character the app may show has a glyph in its font (egui's default: a missing one
+/// would be drawn as a box): the string literals of the library (the app's texts, the errors
+/// and notices it shows; not the CLI's `main.rs` and `bench.rs`) and the menus' help.
+#[test]
+fn every_character_the_app_shows_has_a_glyph() {
+    use triscope::app::value_help;
+    let mut texts: Vec<(String, String)> = Vec::new();
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut dirs = vec![src];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if name.ends_with(".rs") && name != "main.rs" && name != "bench.rs" {
+                for line in std::fs::read_to_string(&path).unwrap().lines() {
+                    // String literals only: comments and docs are not shown.
+                    if line.trim_start().starts_with("//") {
+                        continue;
+                    }
+                    for (i, literal) in line.split('"').enumerate() {
+                        if i % 2 == 1 {
+                            texts.push((name.clone(), literal.to_string()));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    fn helps<T: clap::ValueEnum>() -> Vec<(String, String)> {
+        T::value_variants()
+            .iter()
+            .filter_map(|v| value_help(v))
+            .map(|h| ("a menu's help".to_string(), h))
+            .collect()
+    }
+    use triscope::estimate::probtri::likelihood::LikelihoodKind;
+    use triscope::estimate::probtri::sampler::{Init, Output, ProposalKind, Strategy};
+    texts.extend(helps::<Init>());
+    texts.extend(helps::<LikelihoodKind>());
+    texts.extend(helps::<Strategy>());
+    texts.extend(helps::<ProposalKind>());
+    texts.extend(helps::<Output>());
+    texts.extend(helps::<triscope::scene::synthetic::Preset>());
+    let ctx = egui::Context::default();
+    // One pass installs the fonts; nothing is drawn, so its textures are dropped.
+    ctx.run_pass(egui::RawInput::default(), |_| {}).textures_delta.clear();
+    let font = egui::FontId::proportional(14.0);
+    let mut missing: Vec<String> = Vec::new();
+    for (file, text) in &texts {
+        for c in text.chars().filter(|c| !c.is_ascii()) {
+            if !ctx.fonts_mut(|f| f.has_glyph(&font, c)) {
+                missing.push(format!("{c:?} in {file}: {text:?}"));
+            }
+        }
+    }
+    assert!(!texts.is_empty());
+    assert!(missing.is_empty(), "no glyph for:\n{}", missing.join("\n"));
 }

@@ -624,7 +624,7 @@ impl TriscopeApp {
                         .unwrap_or(0);
                     if users > 0 && self.user_heatmaps.is_none() {
                         self.notices.push(format!(
-                            "{} was scored on {users} of your heatmaps: the views show heatmaps rendered from the keypoints until you open those (File → Open heatmaps…)",
+                            "{} was scored on {users} of your heatmaps: the views show heatmaps rendered from the keypoints until you open those (File > Open heatmaps…)",
                             path.display()
                         ));
                     } else if users == 0 && self.user_heatmaps.is_some() {
@@ -850,6 +850,13 @@ pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
     value
         .to_possible_value()
         .map_or_else(String::new, |p| p.get_name().to_string())
+}
+
+/// What a value means, as the CLI's `--help` says it (the variant's doc comment).
+pub fn value_help<T: clap::ValueEnum>(value: &T) -> Option<String> {
+    value
+        .to_possible_value()
+        .and_then(|p| p.get_help().map(ToString::to_string))
 }
 
 /// Opens the app in a window.

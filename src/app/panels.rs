@@ -7,7 +7,7 @@ use egui::{Color32, RichText};
 use super::cameras_view::detection_text;
 use super::model::SceneSource;
 use super::model::WindowChoice;
-use super::{style, value_name, DialogAnswer, Selection, Tab, TriscopeApp};
+use super::{style, value_help, value_name, DialogAnswer, Selection, Tab, TriscopeApp};
 use crate::estimate::probtri::likelihood::LikelihoodOptions;
 use crate::estimate::Method;
 use crate::eval::default_methods;
@@ -90,7 +90,7 @@ impl TriscopeApp {
                 .map_or_else(|| h.dir.display().to_string(), |n| n.to_string_lossy().into());
             ui.label(RichText::new(format!("heatmaps: yours, from {name}")).color(Color32::LIGHT_BLUE))
                 .on_hover_text(format!(
-                    "pt scores with the heatmaps of {} (File → Render heatmaps from keypoints goes back)",
+                    "pt scores with the heatmaps of {} (File > Render heatmaps from keypoints goes back)",
                     h.dir.display()
                 ));
         }
@@ -410,14 +410,21 @@ impl TriscopeApp {
 }
 
 /// A combo box over every value of a CLI option, in the CLI's order and by its names.
+/// A menu of every value by its CLI name, each explained on hover as `--help` explains it.
 fn value_enum_combo_ui<T: clap::ValueEnum + Clone + PartialEq>(ui: &mut egui::Ui, label: &str, value: &mut T) {
-    egui::ComboBox::from_label(label)
+    let combo = egui::ComboBox::from_label(label)
         .selected_text(value_name(value))
         .show_ui(ui, |ui| {
             for v in T::value_variants() {
-                ui.selectable_value(value, v.clone(), value_name(v));
+                let item = ui.selectable_value(value, v.clone(), value_name(v));
+                if let Some(help) = value_help(v) {
+                    item.on_hover_text(help);
+                }
             }
         });
+    if let Some(help) = value_help(value) {
+        combo.response.on_hover_text(help);
+    }
 }
 
 /// The heatmap likelihoods' shape (`triscope eval --heatmap-sigma --heatmap-size

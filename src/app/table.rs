@@ -9,6 +9,8 @@ use crate::eval::{EvalReport, MethodReport};
 
 struct Column {
     title: &'static str,
+    /// What the column measures (BRIEF §3), shown on hover.
+    help: &'static str,
     value: fn(&MethodReport) -> f64,
     digits: usize,
     timing: bool,
@@ -17,54 +19,63 @@ struct Column {
 const COLUMNS: [Column; 9] = [
     Column {
         title: "E_R",
+        help: "Mean over cameras 2…K of the distance between the estimated and true unit quaternions, sign-aligned (the paper's Table 4)",
         value: |m| m.e_r,
         digits: 4,
         timing: false,
     },
     Column {
         title: "rot. err °",
+        help: "Mean over cameras 2…K of the angle between the estimated and true rotation, degrees",
         value: |m| m.rot_err_deg,
         digits: 2,
         timing: false,
     },
     Column {
         title: "worst cam° md",
+        help: "Median over estimates of the worst camera's rotation error, in degrees",
         value: |m| m.worst_rot_err_deg_median,
         digits: 2,
         timing: false,
     },
     Column {
         title: "E_t mm",
+        help: "Mean over cameras 2…K of the distance between the estimated and true translation, mm (camera 0's frame, the ground truth's scale)",
         value: |m| m.e_t_mm,
         digits: 0,
         timing: false,
     },
     Column {
         title: "E_2D px",
+        help: "Reprojection error of the estimated 3D joints through the estimated cameras against the 2D detections, px",
         value: |m| m.e_2d_px,
         digits: 1,
         timing: false,
     },
     Column {
         title: "MPJPE mm",
+        help: "Mean per-joint position error against the reference 3D joints (real data: triangulation with the ground-truth cameras), mm",
         value: |m| m.mpjpe_mm,
         digits: 1,
         timing: false,
     },
     Column {
         title: "PA mm",
+        help: "MPJPE after a per-frame similarity alignment (Procrustes) to the reference: the skeleton's shape alone, mm",
         value: |m| m.pa_mpjpe_mm,
         digits: 1,
         timing: false,
     },
     Column {
         title: "time s",
+        help: "Wall time per estimate, seconds",
         value: |m| m.seconds,
         digits: 3,
         timing: true,
     },
     Column {
         title: "failed",
+        help: "Estimates with no answer or a camera more than 10° off",
         value: |m| m.failures as f64,
         digits: 0,
         timing: false,
@@ -99,7 +110,7 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
     egui::Grid::new(id).striped(true).spacing([14.0, 4.0]).show(ui, |ui| {
         ui.label(RichText::new("method").strong());
         for c in &COLUMNS {
-            ui.label(RichText::new(c.title).strong());
+            ui.label(RichText::new(c.title).strong()).on_hover_text(c.help);
         }
         ui.end_row();
         for (i, m) in report.methods.iter().enumerate() {

@@ -33,11 +33,17 @@ use crate::geometry::Camera;
 use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
 use crate::scene::{Frame, JOINT_COUNT};
 
+/// Which likelihood scores a hypothesis (BRIEF §2 gives the measured reasons). The variants'
+/// docs are the CLI's and the app's help.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum LikelihoodKind {
+    /// The explicit volume in product-of-views form on a small cube at each triangulated joint
     Product,
+    /// The same heatmaps read only at each triangulated joint's reprojection (no cube)
     HeatmapPoints,
+    /// Robust, confidence-weighted reprojection error of the triangulated joints (no heatmaps)
     Points,
+    /// The paper's consistency term as written: shown to fail (the truth is not its maximum)
     Paper,
 }
 

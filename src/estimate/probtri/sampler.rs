@@ -51,16 +51,16 @@ pub enum Init {
     Mixture,
     /// The broad prior alone.
     Uniform,
-    /// Beyond the paper: candidates from a global search that places each camera where it
-    /// sees the person where it is in its image ([`super::search`]) and from eight-point +
-    /// PnP, each refined by robust bundle adjustment; the local components are Gaussians on
-    /// the joint tangent space with the Laplace covariance of the best one (× 1, 3, 10).
+    /// Beyond the paper: a search that places each camera where it sees the person, and
+    /// eight-point + PnP, each refined by bundle adjustment, centre the local components
+    // (`super::search`; the local components are Gaussians on the joint tangent space with the
+    // Laplace covariance of the best candidate, × 1, 3 and 10.)
     Search,
-    /// Beyond the paper: the broad prior's most likely draws (point likelihood), each refined
-    /// by robust bundle adjustment, then as `search`: neither a closed-form estimate nor the
-    /// person search is used. Over the bundled demo's 100 frames bundle adjustment finds the
-    /// cameras from about a third of such starts; the importance sampler alone, started from the
-    /// same prior, did not in any run measured (70–138° off).
+    /// Beyond the paper: the broad prior's most likely draws, refined by bundle adjustment,
+    /// centre the local components (no closed-form estimate, no person search)
+    // Over the bundled demo's 100 frames bundle adjustment finds the cameras from about a third
+    // of such starts; the importance sampler alone, started from the same prior, did not in any
+    // run measured (70–138° off).
     UniformBa,
 }
 
