@@ -111,8 +111,8 @@ struct AppArgs {
     /// instead of running the methods first.
     #[arg(long)]
     trace: Option<PathBuf>,
-    /// A folder of your heatmaps for the scene (camNN/FRAME.npy with a mapping.json, or
-    /// camNN.npz; as `eval --heatmaps`), scored by `pt` and shown instead of rendered ones.
+    /// A folder of your heatmaps for the scene (camNN/FRAME.npy or camNN.npz, with their pixel
+    /// mappings; as `eval --heatmaps`), scored by `pt` and shown instead of rendered ones.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
 }
@@ -306,8 +306,8 @@ struct EvalArgs {
     /// hypothesis (large), not only the first frame's weighted average.
     #[arg(long)]
     record_volumes: bool,
-    /// PT: a folder of the user's heatmaps (camNN/FRAME.npy with a mapping.json; see README)
-    /// instead of heatmaps rendered from the keypoints.
+    /// PT: a folder of the user's heatmaps (camNN/FRAME.npy or camNN.npz, with their pixel
+    /// mappings; see README) instead of heatmaps rendered from the keypoints.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
     /// The window (index) whose trace `--trace` writes.
