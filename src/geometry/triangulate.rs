@@ -199,8 +199,8 @@ pub type LaneObservations = [Option<(Vector2<f64>, f64)>; LANES];
 /// bit-identical to [`triangulate_rays_robust`] on its own rays (in view order): the same
 /// operations in the same order, lane by lane, with unseen views carried as rows of weight 0,
 /// which add exact zeros. Why: one point's re-weighting passes are a chain of dependent
-/// divisions, and side by side the CPU runs several chains at once. More views than
-/// [`INLINE_RAYS`] take the one-point path.
+/// divisions, and side by side the CPU runs several chains at once. Rigs with more views than
+/// the inline working arrays hold (16) take the one-point path.
 pub fn triangulate_lanes(
     projections: &[Matrix3x4<f64>],
     observations: &[LaneObservations],
