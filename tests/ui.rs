@@ -181,7 +181,7 @@ fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
 
 #[test]
 fn exports_round_trip() {
-    let Some(h) = harness(config(Tab::Overview), SIZE) else {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
         return;
     };
     let dir = std::env::temp_dir().join(format!("triscope-ui-export-{}", std::process::id()));
@@ -212,6 +212,19 @@ fn exports_round_trip() {
     assert!(text.contains("(pt, seed 0) on frame 0 of"), "{text}");
     assert!(text.contains("# Uncertainty: not measured"), "{text}");
     let cameras = triscope::scene::io::calibration::read_calibration(&calibration_path).expect("reads back");
+    // The menu's way, as a job: the same file, and the notice when it is written.
+    let from_job = dir.join("Calib_job.toml");
+    h.state_mut().start_export_calibration(from_job.clone());
+    settle(&mut h);
+    assert!(
+        h.state()
+            .notices()
+            .iter()
+            .any(|n| n.contains("Calib_job.toml") && n.contains("calibration of pt written")),
+        "{:?}",
+        h.state().notices()
+    );
+    assert_eq!(std::fs::read_to_string(&from_job).unwrap(), text);
     let estimate = h
         .state()
         .analysis()

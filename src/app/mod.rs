@@ -771,7 +771,9 @@ impl TriscopeApp {
         model::export_calibration(scene, analysis, self.view.trace_method, path)
     }
 
-    fn start_export_calibration(&mut self, path: PathBuf) {
+    /// [`Self::export_calibration`] as a job (the menu's way: the uncertainty takes seconds);
+    /// its notice or error is shown when it ends.
+    pub fn start_export_calibration(&mut self, path: PathBuf) {
         let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
             self.errors.push("nothing to export yet: no analysis".into());
             return;
