@@ -399,6 +399,45 @@ fn a_bad_heatmap_folder_is_named_and_the_app_runs_on() {
     assert!(h.state().analysis().is_some_and(|a| a.run(Method::Pt).is_some()));
 }
 
+/// The export's metric scale is set in the side panel: the subject's height, or a known
+/// distance between two cameras, which the written file then holds exactly.
+#[test]
+fn the_export_scale_is_set_in_the_side_panel() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("triscope-ui-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("Calib.toml");
+    h.get_by_label("Export scale").click();
+    h.run_steps(2);
+    h.get_by_label("the subject's height").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "height m")
+        .set_value_accesskit(1.9);
+    h.run_steps(2);
+    let note = h.state().export_calibration(&path).unwrap();
+    assert!(note.contains("body height 1.900 m ± 0.020 m"), "{note}");
+    assert!(std::fs::read_to_string(&path)
+        .unwrap()
+        .contains("# Scale: body height 1.900 m"));
+
+    h.get_by_label("a camera distance").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "distance m")
+        .set_value_accesskit(3.0);
+    h.run_steps(2);
+    let note = h.state().export_calibration(&path).unwrap();
+    assert!(
+        note.contains("distance 3.000 m between the centres of cameras 1 and 2"),
+        "{note}"
+    );
+    let cameras = triscope::scene::io::calibration::read_calibration(&path).unwrap();
+    let centre = |k: usize| cameras[k].camera_from_world.unwrap().inverse() * nalgebra::Point3::origin();
+    assert!(((centre(0) - centre(1)).norm() - 3.0).abs() < 1e-9);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// A longer window's export carries its uncertainty, measured with the analysis's own seed and
 /// options (as `triscope calibrate` measures it).
 #[test]
@@ -415,7 +454,7 @@ fn a_windows_calibration_export_carries_its_uncertainty() {
     settings.pt.iterations = 3;
     let analysis = analyse(&scene, &settings, None, &|| {});
     let path = std::env::temp_dir().join(format!("triscope-ui-calib-window-{}.toml", std::process::id()));
-    let note = export_calibration(&scene, &analysis, Method::PtPoints, &path).expect("export");
+    let note = export_calibration(&scene, &analysis, Method::PtPoints, &Default::default(), &path).expect("export");
     let text = std::fs::read_to_string(&path).unwrap();
     let cameras = triscope::scene::io::calibration::read_calibration(&path).expect("reads back");
     std::fs::remove_file(&path).ok();

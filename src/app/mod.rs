@@ -142,6 +142,7 @@ struct ViewState {
     landscape: LandscapeRequest,
     embedding: plots::EmbeddingKind,
     selection: Option<Selection>,
+    export_scale: model::ExportScale,
 }
 
 enum DialogAnswer {
@@ -265,6 +266,7 @@ impl TriscopeApp {
                 landscape: LandscapeRequest::default(),
                 embedding: config.embedding,
                 selection: None,
+                export_scale: model::ExportScale::default(),
             },
             errors: Vec::new(),
             notices: Vec::new(),
@@ -768,7 +770,7 @@ impl TriscopeApp {
         let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) else {
             return Err("nothing to export yet: no analysis".into());
         };
-        model::export_calibration(scene, analysis, self.view.trace_method, path)
+        model::export_calibration(scene, analysis, self.view.trace_method, &self.view.export_scale, path)
     }
 
     /// [`Self::export_calibration`] as a job (the menu's way: the uncertainty takes seconds);
@@ -778,9 +780,9 @@ impl TriscopeApp {
             self.errors.push("nothing to export yet: no analysis".into());
             return;
         };
-        let method = self.view.trace_method;
+        let (method, scale) = (self.view.trace_method, self.view.export_scale);
         self.export_job = Some(Job::spawn("exporting the calibration", 1, self.wake(), move |_| {
-            model::export_calibration(&scene, &analysis, method, &path)
+            model::export_calibration(&scene, &analysis, method, &scale, &path)
         }));
     }
 

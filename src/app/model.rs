@@ -344,8 +344,63 @@ pub fn analysis_from_trace_file(
     ))
 }
 
-/// Writes `method`'s cameras of the analysed window to `path` as a Pose2Sim calibration, scaled
-/// by the default body height, with comments saying what made it. A window of ten frames or
+/// Where an exported calibration's metric scale comes from (the side panel's *Export scale*; as
+/// `triscope calibrate`'s `--body-height`, `--camera-distance`, `--scale-from-ground-truth`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExportScale {
+    pub kind: ExportScaleKind,
+    /// The subject's height, metres (head top to floor).
+    pub body_height_m: f64,
+    /// Cameras numbered from 1, and the distance between their centres in metres.
+    pub cameras: (usize, usize),
+    pub distance_m: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportScaleKind {
+    /// The mean adult height, 1.70 ± 0.10 m.
+    AverageAdult,
+    BodyHeight,
+    CameraDistance,
+    GroundTruth,
+}
+
+impl Default for ExportScale {
+    fn default() -> Self {
+        Self {
+            kind: ExportScaleKind::AverageAdult,
+            body_height_m: crate::calibrate::DEFAULT_BODY_HEIGHT_M,
+            cameras: (1, 2),
+            distance_m: 1.0,
+        }
+    }
+}
+
+impl ExportScale {
+    pub fn source(&self) -> crate::calibrate::ScaleSource {
+        use crate::calibrate::{ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M};
+        match self.kind {
+            ExportScaleKind::AverageAdult => ScaleSource::BodyHeight {
+                metres: DEFAULT_BODY_HEIGHT_M,
+                sd: DEFAULT_BODY_HEIGHT_SD_M,
+            },
+            // A measured height: ± 2 cm, as `calibrate --body-height` takes it.
+            ExportScaleKind::BodyHeight => ScaleSource::BodyHeight {
+                metres: self.body_height_m,
+                sd: 0.02,
+            },
+            ExportScaleKind::CameraDistance => ScaleSource::CameraDistance {
+                a: self.cameras.0.saturating_sub(1),
+                b: self.cameras.1.saturating_sub(1),
+                metres: self.distance_m,
+            },
+            ExportScaleKind::GroundTruth => ScaleSource::GroundTruth,
+        }
+    }
+}
+
+/// Writes `method`'s cameras of the analysed window to `path` as a Pose2Sim calibration at the
+/// metric scale of `scale`, with comments saying what made it. A window of ten frames or
 /// more also gets its uncertainty, measured as `triscope calibrate` does
 /// ([`crate::calibrate::window_spread`], with the analysis's seed and PT options): seconds of
 /// work for a whole clip, so this runs off the UI thread. Returns the notice to show.
@@ -353,22 +408,16 @@ pub fn export_calibration(
     scene: &Scene,
     analysis: &FrameAnalysis,
     method: Method,
+    scale: &ExportScale,
     path: &Path,
 ) -> Result<String, String> {
-    use crate::calibrate::{
-        calibration_from_estimate, export_comments, spread_window_frames, window_spread, ScaleSource,
-        DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
-    };
+    use crate::calibrate::{calibration_from_estimate, export_comments, spread_window_frames, window_spread};
     let estimate = analysis
         .run(method)
         .and_then(|r| r.estimate.as_ref().ok())
         .ok_or_else(|| format!("{} has no estimate on this window", method.name()))?;
     let window = scene.window(analysis.frames.clone());
-    let scale = ScaleSource::BodyHeight {
-        metres: DEFAULT_BODY_HEIGHT_M,
-        sd: DEFAULT_BODY_HEIGHT_SD_M,
-    };
-    let calibration = calibration_from_estimate(&window, &estimate.camera_from_cam0, &estimate.joints, &scale)
+    let calibration = calibration_from_estimate(&window, &estimate.camera_from_cam0, &estimate.joints, &scale.source())
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut options = EvalOptions::new(vec![method], Window::All, analysis.settings.seed);
     options.pt = analysis.settings.pt;

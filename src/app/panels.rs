@@ -178,6 +178,7 @@ impl TriscopeApp {
             ui.selectable_value(&mut self.view.trace_method, Method::PtPoints, "pt-points");
         });
         style::color_bar_ui(ui, style::viridis, "w/w_max 1e-4", "1");
+        egui::CollapsingHeader::new("Export scale").show(ui, |ui| self.export_scale_ui(ui));
         ui.separator();
         ui.heading("Selection");
         match &self.view.selection {
@@ -189,6 +190,47 @@ impl TriscopeApp {
                 ui.label(RichText::new(text).monospace());
             }
         }
+    }
+
+    /// Where *File → Export calibration* takes its metric scale from.
+    fn export_scale_ui(&mut self, ui: &mut egui::Ui) {
+        use super::model::ExportScaleKind;
+        let cameras = self.scene.as_ref().map_or(2, |s| s.cameras.len()).max(2);
+        let has_truth = self.scene.as_ref().is_some_and(|s| s.camera_from_world.is_some());
+        let scale = &mut self.view.export_scale;
+        ui.radio_value(
+            &mut scale.kind,
+            ExportScaleKind::AverageAdult,
+            "average adult (1.70 ± 0.10 m)",
+        );
+        ui.radio_value(&mut scale.kind, ExportScaleKind::BodyHeight, "the subject's height");
+        if scale.kind == ExportScaleKind::BodyHeight {
+            ui.add(egui::Slider::new(&mut scale.body_height_m, 0.5..=2.5).text("height m"));
+        }
+        ui.radio_value(&mut scale.kind, ExportScaleKind::CameraDistance, "a camera distance");
+        if scale.kind == ExportScaleKind::CameraDistance {
+            ui.horizontal(|ui| {
+                ui.add(
+                    egui::DragValue::new(&mut scale.cameras.0)
+                        .range(1..=cameras)
+                        .prefix("cam "),
+                );
+                ui.add(
+                    egui::DragValue::new(&mut scale.cameras.1)
+                        .range(1..=cameras)
+                        .prefix("to cam "),
+                );
+            });
+            ui.add(
+                egui::Slider::new(&mut scale.distance_m, 0.1..=30.0)
+                    .logarithmic(true)
+                    .text("distance m"),
+            );
+        }
+        ui.add_enabled_ui(has_truth, |ui| {
+            ui.radio_value(&mut scale.kind, ExportScaleKind::GroundTruth, "the ground truth")
+                .on_disabled_hover_text("this scene has no ground-truth calibration");
+        });
     }
 
     pub(super) fn selection_text(&self, selection: &Selection) -> String {
