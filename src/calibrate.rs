@@ -330,9 +330,14 @@ pub fn export_comments(
         (Some(a), _) => format!("frame {}", a.number),
         _ => "no frames".to_string(),
     };
+    let from = if method.needs_ground_truth() {
+        "Cameras made with the dataset's ground-truth calibration"
+    } else {
+        "Cameras estimated from the person alone"
+    };
     let mut lines = vec![
         format!(
-            "Cameras estimated from the person alone by triscope {} ({}, seed {seed}) on {frames} of {}.",
+            "{from} by triscope {} ({}, seed {seed}) on {frames} of {}.",
             env!("CARGO_PKG_VERSION"),
             method.name(),
             scene.name
