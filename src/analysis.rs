@@ -349,7 +349,7 @@ pub struct SweepCurve {
 pub fn rotation_sweep(
     frames: &[Frame],
     cameras: &[Camera],
-    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     base: &LikelihoodOptions,
     kinds: &[LikelihoodKind],
     poses: &[Isometry3<f64>],
@@ -361,7 +361,7 @@ pub fn rotation_sweep(
         .iter()
         .map(|&kind| {
             let options = LikelihoodOptions { kind, ..*base };
-            let evidence = Evidence::new(frames, cameras, &options, heatmaps.clone());
+            let evidence = Evidence::new(frames, cameras, &options, heatmaps);
             let turned: Vec<Vec<Isometry3<f64>>> = angles
                 .iter()
                 .map(|&angle| {
@@ -395,7 +395,7 @@ pub fn rotation_sweep(
 pub fn sample_volume(
     first_frame: &Frame,
     cameras: &[Camera],
-    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     trace: &Trace,
     iteration: usize,
     sample: usize,

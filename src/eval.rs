@@ -224,7 +224,7 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                                 frames,
                                 &scene.cameras,
                                 gauge_truth.as_deref(),
-                                options.heatmaps.as_ref().map(|h| h[range.clone()].to_vec()),
+                                options.heatmaps.as_ref().map(|h| &h[range.clone()]),
                                 &pt,
                                 &mut rng,
                             ) {

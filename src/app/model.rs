@@ -146,16 +146,16 @@ impl UserHeatmaps {
         })
     }
 
-    /// The maps of `frames`, indexed from the window's first frame (`EvalOptions::heatmaps` of
-    /// a window scene).
-    pub fn window(&self, frames: Range<usize>) -> Vec<Vec<Option<Heatmaps>>> {
-        self.maps.get(frames).map_or_else(Vec::new, <[_]>::to_vec)
+    /// The maps of `frames`, indexed from the window's first frame (as a window scene's
+    /// evidence takes them); empty outside the scene.
+    pub fn window(&self, frames: Range<usize>) -> &[Vec<Option<Heatmaps>>] {
+        self.maps.get(frames).unwrap_or_default()
     }
 }
 
 impl FrameAnalysis {
     /// The user's heatmaps of the analysed window, as the runs scored with them.
-    pub fn window_heatmaps(&self) -> Option<Vec<Vec<Option<Heatmaps>>>> {
+    pub fn window_heatmaps(&self) -> Option<&[Vec<Option<Heatmaps>>]> {
         self.user_heatmaps.as_ref().map(|h| h.window(self.frames.clone()))
     }
 
@@ -182,7 +182,7 @@ pub fn analyse(
     let mut options = EvalOptions::new(methods.clone(), Window::All, settings.seed);
     options.pt = settings.pt;
     options.trace_window = Some(0);
-    options.heatmaps = heatmaps.as_ref().map(|h| Arc::new(h.window(frames.clone())));
+    options.heatmaps = heatmaps.as_ref().map(|h| Arc::new(h.window(frames.clone()).to_vec()));
     let (report, results) = evaluate_runs(&window_scene, &options, progress);
     let runs = methods
         .iter()
@@ -421,7 +421,7 @@ pub fn export_calibration(
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut options = EvalOptions::new(vec![method], Window::All, analysis.settings.seed);
     options.pt = analysis.settings.pt;
-    options.heatmaps = analysis.window_heatmaps().map(Arc::new);
+    options.heatmaps = analysis.window_heatmaps().map(|m| Arc::new(m.to_vec()));
     let spread = window_spread(
         &window,
         &options,

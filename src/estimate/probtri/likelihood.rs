@@ -266,12 +266,13 @@ pub struct Evidence {
 
 impl Evidence {
     /// Prepares a window; heatmaps are rendered from the keypoints unless `heatmaps` is given
-    /// (`heatmaps[f][k]`, from a user's network).
+    /// (`heatmaps[f][k]`, from a user's network; borrowed, so a window's maps are copied once,
+    /// into the evidence).
     pub fn new(
         frames: &[Frame],
         cameras: &[Camera],
         options: &LikelihoodOptions,
-        heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+        heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     ) -> Self {
         let needs_maps = !matches!(options.kind, LikelihoodKind::Points);
         let mean_focal = cameras.iter().map(|c| c.intrinsics.mean_focal()).sum::<f64>() / cameras.len() as f64;

@@ -229,7 +229,7 @@ pub fn run_pt(
     frames: &[Frame],
     cameras: &[Camera],
     truth: Option<&[Isometry3<f64>]>,
-    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     options: &PtOptions,
     rng: &mut (impl Rng + Clone),
 ) -> Result<PtResult, EstimateError> {
@@ -242,7 +242,7 @@ pub fn run_pt_from(
     frames: &[Frame],
     cameras: &[Camera],
     truth: Option<&[Isometry3<f64>]>,
-    heatmaps: Option<Vec<Vec<Option<Heatmaps>>>>,
+    heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     options: &PtOptions,
     start: Option<Hypothesis>,
     rng: &mut (impl Rng + Clone),
