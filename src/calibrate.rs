@@ -169,8 +169,9 @@ pub enum ScaleSource {
 pub enum CalibrateError {
     #[error("no frame shows the head and both ankles triangulated; the body-height scale needs them")]
     NoBodyHeight,
-    #[error("cameras {0} and {1}: no such camera pair (the dataset has {2} cameras)")]
-    BadCameraPair(usize, usize, usize),
+    /// Cameras numbered from 1, as the user gave them.
+    #[error("cameras {a} and {b}: the distance needs two different cameras of the dataset's 1 to {cameras}")]
+    BadCameraPair { a: usize, b: usize, cameras: usize },
     #[error("the dataset has no ground-truth calibration to take the scale from")]
     NoGroundTruth,
     #[error("the scale must be positive and finite, got {0}")]
@@ -222,7 +223,11 @@ pub fn calibration_from_estimate(
         ScaleSource::CameraDistance { a, b, metres } => {
             let k = camera_from_cam0.len();
             if *a >= k || *b >= k || a == b {
-                return Err(CalibrateError::BadCameraPair(*a, *b, k));
+                return Err(CalibrateError::BadCameraPair {
+                    a: a + 1,
+                    b: b + 1,
+                    cameras: k,
+                });
             }
             let d = (camera_center(&camera_from_cam0[*a]) - camera_center(&camera_from_cam0[*b])).norm();
             (

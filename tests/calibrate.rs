@@ -122,3 +122,39 @@ fn the_window_spread_bounds_the_whole_clips_error_and_vanishes_without_noise() {
         }
     }
 }
+
+/// `--camera-distance A:B:METRES` (cameras numbered from 1) sets the scale exactly; a pair that
+/// is not two cameras of the dataset is an error in the user's numbering.
+#[test]
+fn a_camera_distance_sets_the_scale_and_a_bad_pair_is_named_as_given() {
+    let out = std::env::temp_dir().join(format!("triscope-calib-distance-{}.toml", std::process::id()));
+    let calibrate = |distance: &str| {
+        Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args([
+                "calibrate",
+                "--method",
+                "ba-ransac",
+                "--camera-distance",
+                distance,
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let run = calibrate("2:4:3.5");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let cameras = read_calibration(&out).unwrap();
+    let centre = |k: usize| cameras[k].camera_from_world.unwrap().inverse() * nalgebra::Point3::origin();
+    assert!(((centre(1) - centre(3)).norm() - 3.5).abs() < 1e-9);
+    assert!(std::fs::read_to_string(&out)
+        .unwrap()
+        .contains("# Scale: distance 3.500 m between the centres of cameras 2 and 4"));
+    for (pair, says) in [("1:1:2", "cameras 1 and 1"), ("2:9:2", "cameras 2 and 9")] {
+        let run = calibrate(pair);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success());
+        assert!(stderr.contains(says) && stderr.contains("1 to 4"), "{pair}: {stderr}");
+    }
+    let _ = std::fs::remove_file(&out);
+}
