@@ -79,9 +79,11 @@ impl Method {
 pub enum EstimateError {
     #[error("{method} needs ground-truth cameras, and this scene has none")]
     NeedsGroundTruth { method: &'static str },
-    #[error("cameras 0 and 1 share {got} joints in this window; the eight-point algorithm needs 8")]
+    #[error("the first two cameras share {got} joints in this window; the eight-point algorithm needs 8")]
     TooFewCorrespondences { got: usize },
-    #[error("camera {camera}: {source}")]
+    /// `camera` is an index (0 = the first); the message numbers cameras from 1, as the
+    /// datasets' `cam_01` … do.
+    #[error("camera {}: {source}", .camera + 1)]
     Camera { camera: usize, source: GeometryError },
     #[error("too little evidence: at most {got} joints are seen in two views in any frame, {needed} needed")]
     TooLittleEvidence { got: usize, needed: usize },
@@ -89,4 +91,18 @@ pub enum EstimateError {
     NoValidHypothesis,
     #[error("{0}")]
     Geometry(#[from] GeometryError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cameras_error_numbers_it_from_one_as_the_datasets_do() {
+        let e = EstimateError::Camera {
+            camera: 2,
+            source: GeometryError::TooFewPoints { needed: 6, got: 4 },
+        };
+        assert_eq!(e.to_string(), "camera 3: too few points: 4, at least 6 needed");
+    }
 }

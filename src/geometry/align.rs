@@ -78,7 +78,7 @@ impl Gauge {
         let scale = cam1_from_cam0.translation.vector.norm();
         if scale.is_nan() || scale <= 1e-12 {
             return Err(GeometryError::Degenerate(
-                "cameras 0 and 1 share a centre: the gauge has no scale",
+                "the first two cameras share a centre: the gauge has no scale",
             ));
         }
         Ok(Self { cam0_from_world, scale })
