@@ -198,6 +198,8 @@ impl TriscopeApp {
         let cameras = self.scene.as_ref().map_or(2, |s| s.cameras.len()).max(2);
         let has_truth = self.scene.as_ref().is_some_and(|s| s.camera_from_world.is_some());
         let scale = &mut self.view.export_scale;
+        // Narrow sliders, so that their labels fit the side panel.
+        ui.spacing_mut().slider_width = 90.0;
         ui.radio_value(
             &mut scale.kind,
             ExportScaleKind::AverageAdult,
