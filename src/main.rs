@@ -12,7 +12,7 @@ use triscope::estimate::probtri::search::SearchOptions;
 use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
 use triscope::estimate::{BaselineOptions, Method};
 use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
-use triscope::scene::heatmap::HeatmapOptions;
+use triscope::scene::heatmap::{HeatmapOptions, Heatmaps};
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 use triscope::scene::Scene;
@@ -255,6 +255,23 @@ struct EvalArgs {
     robust: Robust,
     #[arg(long, value_enum, default_value_t = Format::Table)]
     format: Format,
+    #[command(flatten)]
+    pt: PtArgs,
+    /// Write the trace of one window of each PT method as JSON.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Record in the trace the 3D heatmap volumes of every frame and of each iteration's best
+    /// hypothesis (large), not only the first frame's weighted average.
+    #[arg(long)]
+    record_volumes: bool,
+    /// The window (index) whose trace `--trace` writes.
+    #[arg(long, default_value_t = 0)]
+    trace_window: usize,
+}
+
+/// Probabilistic Triangulation's options, shared by `eval` and `calibrate`.
+#[derive(Args)]
+struct PtArgs {
     /// PT: hypotheses per iteration.
     #[arg(long, default_value_t = 256)]
     samples: usize,
@@ -299,20 +316,75 @@ struct EvalArgs {
     /// PT: proposal family after the first iteration.
     #[arg(long, value_enum, default_value_t = ProposalKind::Coupled)]
     proposal: ProposalKind,
-    /// Write the trace of one window of each PT method as JSON.
-    #[arg(long)]
-    trace: Option<PathBuf>,
-    /// Record in the trace the 3D heatmap volumes of every frame and of each iteration's best
-    /// hypothesis (large), not only the first frame's weighted average.
-    #[arg(long)]
-    record_volumes: bool,
     /// PT: a folder of the user's heatmaps (camNN/FRAME.npy or camNN.npz, with their pixel
     /// mappings; see README) instead of heatmaps rendered from the keypoints.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
-    /// The window (index) whose trace `--trace` writes.
-    #[arg(long, default_value_t = 0)]
-    trace_window: usize,
+}
+
+impl PtArgs {
+    /// The options these arguments give, checked.
+    fn options(&self, record_volumes: bool) -> Result<PtOptions, String> {
+        if self.samples < 8 || self.iterations < 1 {
+            return Err(format!(
+                "--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})",
+                self.samples, self.iterations
+            ));
+        }
+        if self.search_draws < 16 || self.likelihood_frames < 1 {
+            return Err(format!(
+                "--likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
+                self.likelihood_frames, self.search_draws
+            ));
+        }
+        let mut pt = PtOptions {
+            samples: self.samples,
+            iterations: self.iterations,
+            init: self.init,
+            strategy: self.strategy,
+            proposal: self.proposal,
+            output: self.output,
+            record_all_volumes: record_volumes,
+            record_sample_volumes: record_volumes,
+            likelihood_frames: self.likelihood_frames,
+            search: SearchOptions {
+                per_camera: self.search_draws,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        pt.likelihood.kind = self.likelihood;
+        pt.likelihood.cube_points = self.cube_points;
+        pt.likelihood.cube_fraction = self.cube_fraction;
+        pt.likelihood.epsilon = self.epsilon;
+        pt.likelihood.heatmap.size = self.heatmap_size;
+        pt.likelihood.heatmap.sigma_cells = self.heatmap_sigma;
+        if let Some((field, range, value)) = pt.likelihood.out_of_range() {
+            let option = match field {
+                "epsilon" => "--epsilon",
+                "cube_points" => "--cube-points",
+                "cube_fraction" => "--cube-fraction",
+                "heatmap.size" => "--heatmap-size",
+                "heatmap.sigma_cells" => "--heatmap-sigma",
+                other => other,
+            };
+            return Err(format!("{option} must be {range} (got {value})"));
+        }
+        Ok(pt)
+    }
+
+    /// The user's heatmaps for `scene`, when `--heatmaps` names a folder.
+    fn heatmaps(
+        &self,
+        scene: &triscope::scene::Scene,
+    ) -> Result<Option<std::sync::Arc<Vec<Vec<Option<Heatmaps>>>>>, String> {
+        match &self.heatmaps {
+            Some(dir) => Ok(Some(std::sync::Arc::new(
+                triscope::scene::io::heatmaps::load_heatmaps(dir, scene).map_err(|e| e.to_string())?,
+            ))),
+            None => Ok(None),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -335,6 +407,8 @@ struct CalibrateArgs {
     /// Metric scale from the dataset's ground-truth calibration.
     #[arg(long)]
     scale_from_ground_truth: bool,
+    #[command(flatten)]
+    pt: PtArgs,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -420,51 +494,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     } else {
         args.methods.clone()
     };
-    if args.samples < 8 || args.iterations < 1 {
-        return Err(format!(
-            "--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})",
-            args.samples, args.iterations
-        ));
-    }
-    if args.search_draws < 16 || args.likelihood_frames < 1 {
-        return Err(format!(
-            "--likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
-            args.likelihood_frames, args.search_draws
-        ));
-    }
-    let mut pt = PtOptions {
-        samples: args.samples,
-        iterations: args.iterations,
-        init: args.init,
-        strategy: args.strategy,
-        proposal: args.proposal,
-        output: args.output,
-        record_all_volumes: args.record_volumes,
-        record_sample_volumes: args.record_volumes,
-        likelihood_frames: args.likelihood_frames,
-        search: SearchOptions {
-            per_camera: args.search_draws,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    pt.likelihood.kind = args.likelihood;
-    pt.likelihood.cube_points = args.cube_points;
-    pt.likelihood.cube_fraction = args.cube_fraction;
-    pt.likelihood.epsilon = args.epsilon;
-    pt.likelihood.heatmap.size = args.heatmap_size;
-    pt.likelihood.heatmap.sigma_cells = args.heatmap_sigma;
-    if let Some((field, range, value)) = pt.likelihood.out_of_range() {
-        let option = match field {
-            "epsilon" => "--epsilon",
-            "cube_points" => "--cube-points",
-            "cube_fraction" => "--cube-fraction",
-            "heatmap.size" => "--heatmap-size",
-            "heatmap.sigma_cells" => "--heatmap-sigma",
-            other => other,
-        };
-        return Err(format!("{option} must be {range} (got {value})"));
-    }
+    let pt = args.pt.options(args.record_volumes)?;
     let options = EvalOptions {
         methods,
         window: args.window,
@@ -475,12 +505,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         },
         pt,
         trace_window: args.trace.as_ref().map(|_| args.trace_window),
-        heatmaps: match &args.heatmaps {
-            Some(dir) => Some(std::sync::Arc::new(
-                triscope::scene::io::heatmaps::load_heatmaps(dir, &scene).map_err(|e| e.to_string())?,
-            )),
-            None => None,
-        },
+        heatmaps: args.pt.heatmaps(&scene)?,
     };
     let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
     bar.set_style(
@@ -542,7 +567,9 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
             },
         }
     };
-    let options = EvalOptions::new(vec![args.method], Window::All, args.scene.seed);
+    let mut options = EvalOptions::new(vec![args.method], Window::All, args.scene.seed);
+    options.pt = args.pt.options(false)?;
+    options.heatmaps = args.pt.heatmaps(&scene)?;
     let results = triscope::eval::run_methods(&scene, &options, &|| {});
     let estimate = match results
         .into_iter()

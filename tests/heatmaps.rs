@@ -339,3 +339,48 @@ fn an_archive_can_map_each_frame_on_its_own() {
     assert!(err.contains("frames.0001.scale") && err.contains("positive"), "{err}");
     fs::remove_dir_all(&dir).ok();
 }
+
+/// `calibrate` takes the same PT options and heatmaps as `eval`: on noise-free synthetic frames
+/// and the user's maps, `pt` writes cameras at the truth.
+#[test]
+fn calibrate_runs_pt_on_a_users_heatmaps() {
+    let scene = generate(&SyntheticOptions {
+        frames: 10,
+        ..Default::default()
+    })
+    .unwrap();
+    let dir = temp_dir("calibrate");
+    export(&scene, &dir);
+    let out = dir.join("Calib.toml");
+    let run = Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args([
+            "calibrate",
+            "--synthetic",
+            "h36m",
+            "--frames",
+            "0:10",
+            "--method",
+            "pt",
+            "--samples",
+            "128",
+            "--scale-from-ground-truth",
+            "--heatmaps",
+        ])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let errors: Vec<f64> = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("rotation error against the ground truth: "))
+        .expect("the rotation errors are printed")
+        .split(", ")
+        .map(|cell| cell.rsplit(' ').next().unwrap().trim_end_matches('°').parse().unwrap())
+        .collect();
+    assert_eq!(errors.len(), 3, "{stdout}");
+    assert!(errors.iter().all(|&e| e < 0.1), "{stdout}");
+    assert!(std::fs::read_to_string(&out).unwrap().contains("(pt, seed 0) on frames 0–9 (10)"));
+}
