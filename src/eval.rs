@@ -59,7 +59,7 @@ pub struct EvalOptions {
     /// Keep the trace of this window (index) of each PT method.
     pub trace_window: Option<usize>,
     /// A user's heatmaps, `[frame][camera]`, for the PT methods.
-    pub heatmaps: Option<std::sync::Arc<Vec<Vec<Option<crate::scene::heatmap::Heatmaps>>>>>,
+    pub heatmaps: Option<std::sync::Arc<crate::scene::heatmap::FrameHeatmaps>>,
 }
 
 impl EvalOptions {

@@ -12,7 +12,7 @@ use triscope::estimate::probtri::search::SearchOptions;
 use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
 use triscope::estimate::{BaselineOptions, Method};
 use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
-use triscope::scene::heatmap::{HeatmapOptions, Heatmaps};
+use triscope::scene::heatmap::{FrameHeatmaps, HeatmapOptions};
 use triscope::scene::io::dataset::load_pose2sim;
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 use triscope::scene::Scene;
@@ -374,10 +374,7 @@ impl PtArgs {
     }
 
     /// The user's heatmaps for `scene`, when `--heatmaps` names a folder.
-    fn heatmaps(
-        &self,
-        scene: &triscope::scene::Scene,
-    ) -> Result<Option<std::sync::Arc<Vec<Vec<Option<Heatmaps>>>>>, String> {
+    fn heatmaps(&self, scene: &triscope::scene::Scene) -> Result<Option<std::sync::Arc<FrameHeatmaps>>, String> {
         match &self.heatmaps {
             Some(dir) => Ok(Some(std::sync::Arc::new(
                 triscope::scene::io::heatmaps::load_heatmaps(dir, scene).map_err(|e| e.to_string())?,

@@ -382,5 +382,7 @@ fn calibrate_runs_pt_on_a_users_heatmaps() {
         .collect();
     assert_eq!(errors.len(), 3, "{stdout}");
     assert!(errors.iter().all(|&e| e < 0.1), "{stdout}");
-    assert!(std::fs::read_to_string(&out).unwrap().contains("(pt, seed 0) on frames 0–9 (10)"));
+    assert!(std::fs::read_to_string(&out)
+        .unwrap()
+        .contains("(pt, seed 0) on frames 0–9 (10)"));
 }

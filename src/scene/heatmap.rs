@@ -68,6 +68,10 @@ impl PixelMapping {
     }
 }
 
+/// Heatmaps of several frames, `[frame][camera]`; `None` where none is given (a user's
+/// network output, `io::heatmaps::load_heatmaps`).
+pub type FrameHeatmaps = Vec<Vec<Option<Heatmaps>>>;
+
 /// One view's heatmaps: `values[(j · height + row) · width + col]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Heatmaps {
