@@ -165,6 +165,35 @@ pub enum ScaleSource {
     GroundTruth,
 }
 
+/// The standard deviation taken for a body height the user measured.
+pub const MEASURED_BODY_HEIGHT_SD_M: f64 = 0.02;
+
+impl ScaleSource {
+    /// The default: the mean adult height, with its spread.
+    pub fn average_adult() -> Self {
+        Self::BodyHeight {
+            metres: DEFAULT_BODY_HEIGHT_M,
+            sd: DEFAULT_BODY_HEIGHT_SD_M,
+        }
+    }
+
+    /// The subject's measured height.
+    pub fn measured_height(metres: f64) -> Self {
+        Self::BodyHeight {
+            metres,
+            sd: MEASURED_BODY_HEIGHT_SD_M,
+        }
+    }
+}
+
+/// Why a clip has no uncertainty (a line for the CLI and the file's comments).
+pub fn spread_not_measured(frames: usize) -> String {
+    format!(
+        "not measured (fewer than two windows of {} frames gave an estimate)",
+        spread_window_frames(frames)
+    )
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrateError {
     #[error("no frame shows the head and both ankles triangulated; the body-height scale needs them")]
@@ -365,10 +394,7 @@ pub fn export_comments(
                     .map(|cell| format!("  {cell}")),
             );
         }
-        None => lines.push(format!(
-            "Uncertainty: not measured (fewer than two windows of {} frames gave an estimate).",
-            spread_window_frames(scene.frames.len())
-        )),
+        None => lines.push(format!("Uncertainty: {}.", spread_not_measured(scene.frames.len()))),
     }
     lines
 }

@@ -529,9 +529,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
 }
 
 fn calibrate(args: CalibrateArgs) -> Result<(), String> {
-    use triscope::calibrate::{
-        calibration_from_estimate, ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M,
-    };
+    use triscope::calibrate::{calibration_from_estimate, spread_not_measured, ScaleSource};
     let scene = load_scene(&args.scene)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -552,16 +550,13 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
             .ok_or_else(|| format!("--camera-distance must be A:B:METRES with cameras numbered from 1, got {text:?}"))?
     } else {
         match args.body_height {
-            Some(h) if h.is_finite() && h > 0.3 && h < 3.0 => ScaleSource::BodyHeight { metres: h, sd: 0.02 },
+            Some(h) if h.is_finite() && h > 0.3 && h < 3.0 => ScaleSource::measured_height(h),
             Some(h) => {
                 return Err(format!(
                     "--body-height {h}: expected a height in metres between 0.3 and 3"
                 ))
             }
-            None => ScaleSource::BodyHeight {
-                metres: DEFAULT_BODY_HEIGHT_M,
-                sd: DEFAULT_BODY_HEIGHT_SD_M,
-            },
+            None => ScaleSource::average_adult(),
         }
     };
     let mut options = EvalOptions::new(vec![args.method], Window::All, args.scene.seed);
@@ -635,10 +630,7 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
                 .camera_cells(&scene.cameras, calibration.metres_per_unit)
                 .join(", ")
         ),
-        None => println!(
-            "uncertainty: not measured (fewer than two windows of {} frames gave an estimate)",
-            triscope::calibrate::spread_window_frames(scene.frames.len())
-        ),
+        None => println!("uncertainty: {}", spread_not_measured(scene.frames.len())),
     }
     Ok(())
 }

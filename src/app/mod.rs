@@ -429,7 +429,6 @@ impl TriscopeApp {
     fn restart_after_heatmaps(&mut self) {
         self.clip = None;
         self.clip_job = None;
-        self.landscape = None;
         self.start_analysis();
     }
 
@@ -577,10 +576,7 @@ impl TriscopeApp {
                     // A shown trace file is shown again over the new maps, not re-run.
                     let shown_trace = self.analysis.as_ref().and_then(|a| a.trace_file.clone());
                     match self.pending_trace.take().or(shown_trace) {
-                        Some(path) => {
-                            self.landscape = None;
-                            self.open_trace(path);
-                        }
+                        Some(path) => self.open_trace(path),
                         None => self.restart_after_heatmaps(),
                     }
                 }

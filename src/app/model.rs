@@ -378,17 +378,10 @@ impl Default for ExportScale {
 
 impl ExportScale {
     pub fn source(&self) -> crate::calibrate::ScaleSource {
-        use crate::calibrate::{ScaleSource, DEFAULT_BODY_HEIGHT_M, DEFAULT_BODY_HEIGHT_SD_M};
+        use crate::calibrate::ScaleSource;
         match self.kind {
-            ExportScaleKind::AverageAdult => ScaleSource::BodyHeight {
-                metres: DEFAULT_BODY_HEIGHT_M,
-                sd: DEFAULT_BODY_HEIGHT_SD_M,
-            },
-            // A measured height: ± 2 cm, as `calibrate --body-height` takes it.
-            ExportScaleKind::BodyHeight => ScaleSource::BodyHeight {
-                metres: self.body_height_m,
-                sd: 0.02,
-            },
+            ExportScaleKind::AverageAdult => ScaleSource::average_adult(),
+            ExportScaleKind::BodyHeight => ScaleSource::measured_height(self.body_height_m),
             ExportScaleKind::CameraDistance => ScaleSource::CameraDistance {
                 a: self.cameras.0.saturating_sub(1),
                 b: self.cameras.1.saturating_sub(1),

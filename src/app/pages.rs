@@ -119,12 +119,9 @@ impl TriscopeApp {
         let key = (self.analysis_key, self.view.trace_method, iteration, sample);
         if self.sample_volume_cache.as_ref().map(|(k, _)| *k) != Some(key) {
             let scene = self.scene.as_ref()?;
-            // The first frame's maps the run scored with (the user's, when given).
-            let heatmaps = analysis
-                .user_heatmaps
-                .as_ref()
-                .map(|h| h.window(analysis.frames.start..analysis.frames.start + 1));
+            // The maps the run scored with (the user's, when given); the first frame's are read.
             let volume = scene.frames.get(analysis.frames.start).and_then(|first| {
+                let heatmaps = analysis.window_heatmaps();
                 crate::analysis::sample_volume(first, &scene.cameras, heatmaps, trace, iteration, sample).map(Arc::new)
             });
             self.sample_volume_cache = Some((key, volume));
