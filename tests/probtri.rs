@@ -86,8 +86,9 @@ fn product_likelihood_is_best_at_the_truth_and_falls_monotonically() {
 
 #[test]
 fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact() {
-    // The person search keeps its best candidates by scoring the rest against a floor: exact
-    // only if a stopped evaluation is always below the floor and an unstopped one unchanged.
+    // The person search's coordinate ascent takes only better trials, scoring them against the
+    // best so far as a floor: exact only if a stopped evaluation is always below the floor and
+    // an unstopped one unchanged.
     let (scene, truth) = scene_with(&SyntheticOptions {
         frames: 3,
         seed: 11,
@@ -336,7 +337,11 @@ fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
     for f in (0..100).step_by(10) {
         let frames = &scene.frames[f..f + 1];
         let mut rng = ChaCha8Rng::seed_from_u64(f as u64);
-        let found = person_search(frames, &scene.cameras, &SearchOptions::default(), 1, &mut rng);
+        let options = SearchOptions {
+            candidates: 1,
+            ..Default::default()
+        };
+        let found = person_search(frames, &scene.cameras, &options, &mut rng);
         search.push(found.first().map_or(180.0, |y| worst(y)));
         eight
             .push(ransac8(frames, &focal, &Default::default(), &mut rng).map_or(180.0, |e| worst(&e.camera_from_cam0)));

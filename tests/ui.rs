@@ -594,7 +594,7 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
     settle(&mut h);
     h.get_by_label("|< Initialisation").click();
     h.run_steps(2);
-    h.get_by_label_contains("start: best of 7 search / eight-point candidates");
+    h.get_by_label_contains("start: best of 4 search / eight-point candidates");
     // The menu shows the CLI's names.
     h.get_by_label("Init").click();
     h.run_steps(2);

@@ -367,7 +367,7 @@ const MIN_IN_FRONT: f64 = 0.8;
 /// Whether a frame masks the hypothesis: fewer than [`MIN_IN_FRONT`] of its triangulated joints
 /// in front of every camera. One rule for both likelihood paths (the point one counts as it
 /// goes, to stop early; the heatmap ones triangulate the frame first).
-fn masked(in_front: usize, triangulated: usize) -> bool {
+pub(super) fn masked(in_front: usize, triangulated: usize) -> bool {
     triangulated > 0 && (in_front as f64) < MIN_IN_FRONT * triangulated as f64
 }
 
@@ -811,7 +811,7 @@ pub fn log_likelihood_above(
 
 /// The floor of a joint behind a camera, per view that sees it (the error of a point at 100×
 /// the Cauchy scale).
-fn behind_camera_point_term() -> f64 {
+pub(super) fn behind_camera_point_term() -> f64 {
     -(1.0 + 1e4f64).ln()
 }
 

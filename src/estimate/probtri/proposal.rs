@@ -46,6 +46,9 @@ pub struct Coupled {
     eigenvalues: Vec<f64>,
 }
 
+/// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
+type Tangent = (DVector<f64>, f64);
+
 #[derive(Clone, Debug)]
 pub enum Proposal {
     Independent(Vec<CameraProposal>),
@@ -109,10 +112,14 @@ impl Coupled {
     }
 
     fn new(center: Hypothesis, mean: DVector<f64>, covariance: DMatrix<f64>) -> Self {
-        let d = mean.len();
         let sym = (&covariance + covariance.transpose()) * 0.5;
-        let eig = sym.clone().symmetric_eigen();
-        let eigenvalues: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+        let eigenvalues: Vec<f64> = sym.clone().symmetric_eigen().eigenvalues.iter().copied().collect();
+        Self::with_eigenvalues(center, mean, sym, eigenvalues)
+    }
+
+    /// [`Self::new`] for a symmetric covariance whose eigenvalues are known.
+    fn with_eigenvalues(center: Hypothesis, mean: DVector<f64>, sym: DMatrix<f64>, eigenvalues: Vec<f64>) -> Self {
+        let d = mean.len();
         let chol = Cholesky::new(sym.clone())
             .map(|c| c.l())
             .unwrap_or_else(|| DMatrix::identity(d, d) * 1e-3);
@@ -128,6 +135,21 @@ impl Coupled {
             inverse,
             log_norm,
             eigenvalues,
+        }
+    }
+
+    /// Only the chart at `center` (tangent coordinates and back): no density.
+    fn chart(center: Hypothesis) -> Self {
+        let d = Self::dimension(center.len());
+        let basis = tangent_basis(&center[1].translation.vector);
+        Self {
+            center,
+            basis,
+            mean: DVector::zeros(d),
+            chol: DMatrix::identity(d, d),
+            inverse: DMatrix::identity(d, d),
+            log_norm: 0.0,
+            eigenvalues: vec![1.0; d],
         }
     }
 
@@ -155,7 +177,7 @@ impl Coupled {
 
     /// Tangent coordinates of `y` at the centre and the log Jacobian to the base measure;
     /// `None` where `y` has no preimage.
-    fn local(&self, y: &Hypothesis) -> Option<(DVector<f64>, f64)> {
+    fn local(&self, y: &Hypothesis) -> Option<Tangent> {
         let mut delta = DVector::zeros(self.mean.len());
         let mut log_jacobian = 0.0;
         let mut o = 0;
@@ -193,11 +215,19 @@ impl Coupled {
     }
 
     fn log_density(&self, y: &Hypothesis) -> f64 {
-        let Some((delta, log_jacobian)) = self.local(y) else {
+        self.log_density_at(self.local(y).as_ref())
+    }
+
+    /// The log-density from `y`'s tangent coordinates ([`Self::local`]), which Gaussians with
+    /// one centre share.
+    fn log_density_at(&self, local: Option<&Tangent>) -> f64 {
+        let Some((delta, log_jacobian)) = local else {
             return f64::NEG_INFINITY;
         };
+        // (δ − μ)ᵀ Σ⁻¹ (δ − μ), by columns of the symmetric Σ⁻¹ (contiguous).
         let d = delta - &self.mean;
-        self.log_norm - 0.5 * (d.transpose() * &self.inverse * &d)[0] + log_jacobian
+        let quadratic: f64 = (0..d.len()).map(|i| d[i] * self.inverse.column(i).dot(&d)).sum();
+        self.log_norm - 0.5 * quadratic + log_jacobian
     }
 
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
@@ -209,7 +239,7 @@ impl Coupled {
     pub fn fit(center: &Hypothesis, samples: &[Hypothesis], weights: &[f64], floor: f64) -> Self {
         let cameras = center.len();
         let d = Self::dimension(cameras);
-        let at = Self::new(center.clone(), DVector::zeros(d), DMatrix::identity(d, d));
+        let at = Self::chart(center.clone());
         let local: Vec<(DVector<f64>, f64)> = samples
             .iter()
             .zip(weights)
@@ -235,7 +265,8 @@ impl Coupled {
         let eig = cov.symmetric_eigen();
         let values = eig.eigenvalues.map(|v| v.max(floor * floor));
         let cov = &eig.eigenvectors * DMatrix::from_diagonal(&values) * eig.eigenvectors.transpose();
-        Self::new(new_center, DVector::zeros(d), cov)
+        let sym = (&cov + cov.transpose()) * 0.5;
+        Self::with_eigenvalues(new_center, DVector::zeros(d), sym, values.iter().copied().collect())
     }
 }
 
@@ -282,8 +313,22 @@ impl Proposal {
                 } else {
                     f64::NEG_INFINITY
                 };
+                // The local components often share a centre (the Laplace Gaussians of
+                // `--init search` are one covariance at several scales): tangent coordinates
+                // are computed once per centre.
+                let mut shared: Option<(&Hypothesis, Option<Tangent>)> = None;
                 for c in local {
-                    total = log_sum_exp(total, share + c.log_density(y));
+                    let log_q = match c {
+                        Self::Coupled(g) => {
+                            if !matches!(&shared, Some((centre, _)) if *centre == &g.center) {
+                                shared = Some((&g.center, g.local(y)));
+                            }
+                            let at = shared.as_ref().and_then(|(_, l)| l.as_ref());
+                            g.log_density_at(at)
+                        }
+                        _ => c.log_density(y),
+                    };
+                    total = log_sum_exp(total, share + log_q);
                 }
                 total
             }

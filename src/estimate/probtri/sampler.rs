@@ -26,7 +26,7 @@
 //! identical for any number of threads.
 
 use nalgebra::{Isometry3, Point3};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -326,8 +326,17 @@ pub fn run_pt_from(
             (Some(s), Some("local component centred on a given start".to_string()))
         }
         (Init::Search, None) => {
-            let mut candidates = super::search::person_search(frames, cameras, &options.search, 6, rng);
-            if let Ok(e) = ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+            // The search and the eight-point estimate side by side, each on its own stream
+            // drawn from `rng` (so neither depends on how the other's work is scheduled).
+            let (mut search_rng, mut eight_rng) = (
+                rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
+                rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
+            );
+            let (mut candidates, eight) = rayon::join(
+                || super::search::person_search(frames, cameras, &options.search, &mut search_rng),
+                || ransac8(frames, &focal, &BaselineOptions::quick(), &mut eight_rng),
+            );
+            if let Ok(e) = eight {
                 candidates.push(e.camera_from_cam0);
             }
             refined_start(

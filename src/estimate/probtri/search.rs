@@ -8,11 +8,19 @@
 //! `U = cos τ ê₀ + sin τ r̂₀` (tilt `τ`). A camera `k` centred at `Cₖ = P + ρ s(φ, ε)` (azimuth
 //! `φ` around the axis, elevation `ε`, distance `ρ`) then has one rotation that puts `P` on
 //! its ray `rₖ` and `U` along `eₖ` (TRIAD). So per camera only `(φ, ε, ρ)` and the shared
-//! `τ` are searched, each camera against camera 0 alone (two-view robust reprojection
-//! likelihood); the best candidates are then combined by coordinate ascent on the all-view
-//! likelihood.
+//! `τ` are searched, each camera against camera 0 alone; the best candidates are then combined
+//! by coordinate ascent on the all-view point likelihood.
+//!
+//! The two-view score is the point likelihood's, `−Σ cᵢ ln(1 + eᵢ²/s²)`, but with each joint
+//! triangulated in closed form (the two rays' closest points, and between them the point that
+//! balances the views' weighted errors, or either ray's point where the robust cost prefers
+//! one view to carry all the error) and in `f32`, eight placements per AVX2 register: about a
+//! fifth of the cost of the robust DLT's three reweighted passes. Of the ~9 200 placements a
+//! single frame's search scores, that was the difference between 10 ms and 2 ms.
 //!
 //! # Pitfalls
+//! - The two-view score ranks placements; it is not the likelihood (whose robust DLT may put a
+//!   joint elsewhere): the kept candidates are scored again by [`log_likelihood`].
 //! - The image "axis" of a person seen from above or below is short and noisy; views where it
 //!   cannot be measured fall back to the image's vertical.
 //! - The search returns hypotheses, not a density: they centre the initial mixture's local
@@ -35,6 +43,15 @@ pub struct SearchOptions {
     pub keep: usize,
     /// Frames of the window used by the search (evenly spaced).
     pub frames: usize,
+    /// Distinct hypotheses returned (each is then refined by bundle adjustment).
+    #[serde(default = "default_candidates")]
+    pub candidates: usize,
+}
+
+fn default_candidates() -> usize {
+    // Three: six (before 2026-12-15) cost a bundle adjustment each and changed little
+    // (README, "Speed").
+    3
 }
 
 impl Default for SearchOptions {
@@ -43,12 +60,10 @@ impl Default for SearchOptions {
             per_camera: 2048,
             keep: 8,
             frames: 8,
+            candidates: default_candidates(),
         }
     }
 }
-
-/// Draws scored between two updates of the search's floor.
-const SEARCH_CHUNK: usize = 128;
 
 /// Image centroid ray and body-axis direction (both in the camera's frame) of a view.
 fn person_in_view(frames: &[&Frame], k: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
@@ -87,12 +102,12 @@ fn person_in_view(frames: &[&Frame], k: usize) -> Option<(Vector3<f64>, Vector3<
 
 /// The rotation taking world directions `(v, w)` to camera directions `(r, e)` (TRIAD;
 /// `w ⊥ v` and `e ⊥ r` after orthogonalisation).
-fn triad(v: &Vector3<f64>, w: &Vector3<f64>, r: &Vector3<f64>, e: &Vector3<f64>) -> UnitQuaternion<f64> {
+fn triad(v: &Vector3<f64>, w: &Vector3<f64>, r: &Vector3<f64>, e: &Vector3<f64>) -> Rotation3<f64> {
     let w = (w - v * w.dot(v)).normalize();
     let e = (e - r * e.dot(r)).normalize();
     let world = Matrix3::from_columns(&[*v, w, v.cross(&w)]);
     let camera = Matrix3::from_columns(&[*r, e, r.cross(&e)]);
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(camera * world.transpose()))
+    Rotation3::from_matrix_unchecked(camera * world.transpose())
 }
 
 #[derive(Clone, Copy)]
@@ -108,31 +123,256 @@ fn geometry(ray0: &Vector3<f64>, e0: &Vector3<f64>, tilt: f64) -> Geometry {
     }
 }
 
-/// Camera pose (camera_from_cam0) from its placement around the person.
+/// Camera pose (camera_from_cam0) from its placement around the person: the rotation and
+/// the translation `t = −R·C`.
 fn place(
     g: &Geometry,
     view: &(Vector3<f64>, Vector3<f64>),
     azimuth: f64,
     elevation: f64,
     distance: f64,
-) -> Isometry3<f64> {
+) -> (Rotation3<f64>, Vector3<f64>) {
     let to_cam0 = -g.person.coords.normalize();
     let h1 = (to_cam0 - g.axis * to_cam0.dot(&g.axis)).normalize();
     let h2 = g.axis.cross(&h1);
     let s = (h1 * azimuth.cos() + h2 * azimuth.sin()) * elevation.cos() + g.axis * elevation.sin();
+    // The camera looks along −s (a unit vector) at the person, whatever its distance.
     let centre = g.person + s * distance;
-    let v = (g.person - centre).normalize();
-    let rotation = triad(&v, &g.axis, &view.0, &view.1);
-    Isometry3::from_parts(Translation3::from(-(rotation * centre.coords)), rotation)
+    let rotation = triad(&-s, &g.axis, &view.0, &view.1);
+    (rotation, -(rotation * centre.coords))
 }
 
-/// Returns up to `count` distinct hypotheses (normalised gauge), best first; empty when a view
-/// shows no person.
+/// (tilt, azimuth, elevation, distance)
+type Placement = (f64, f64, f64, f64);
+
+fn pose_of(views: &[(Vector3<f64>, Vector3<f64>)], k: usize, p: &Placement) -> Isometry3<f64> {
+    let g = geometry(&views[0].0, &views[0].1, p.0);
+    let (rotation, translation) = place(&g, &views[k], p.1, p.2, p.3);
+    Isometry3::from_parts(
+        Translation3::from(translation),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    )
+}
+
+/// Placements scored side by side, one per `f32` lane.
+const LANES: usize = 8;
+
+/// What views 0 and `k` both saw of the search's frames.
+struct PairObservations {
+    /// `[x₀, y₀, xₖ, yₖ, c₀, cₖ]` (normalised points, confidences) of each joint seen in both
+    /// views, frame after frame.
+    joints: Vec<[f32; 6]>,
+    /// End of each frame's joints in `joints`.
+    frame_ends: Vec<usize>,
+}
+
+impl PairObservations {
+    fn new(frames: &[&Frame], k: usize) -> Self {
+        let mut joints = Vec::new();
+        let mut frame_ends = Vec::new();
+        for f in frames {
+            for (a, b) in f.views[0].iter().zip(&f.views[k]) {
+                if let (Some(a), Some(b)) = (a, b) {
+                    joints.push(
+                        [
+                            a.normalized.x,
+                            a.normalized.y,
+                            b.normalized.x,
+                            b.normalized.y,
+                            a.confidence,
+                            b.confidence,
+                        ]
+                        .map(|v| v as f32),
+                    );
+                }
+            }
+            frame_ends.push(joints.len());
+        }
+        Self { joints, frame_ends }
+    }
+}
+
+/// `ln x` for `x ≥ 1` (finite): exponent and mantissa, `ln m = 2 atanh((m−1)/(m+1))` to the
+/// 7th power (error < 2·10⁻⁵), branch-free so that eight lanes compute it at once (libm's `ln`
+/// is a call per value).
+#[inline(always)]
+fn ln_at_least_one(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let exponent = ((bits >> 23) as i32 - 127) as f32;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let u = (m - 1.0) / (m + 1.0);
+    let u2 = u * u;
+    exponent * std::f32::consts::LN_2 + 2.0 * u * (1.0 + u2 * (1.0 / 3.0 + u2 * (0.2 + u2 * (1.0 / 7.0))))
+}
+
+/// Two-view scores of `LANES` placements of one camera (`rotation[i][lane]` row-major,
+/// `translation[i][lane]`; camera_from_cam0).
+fn pair_scores(
+    pair: &PairObservations,
+    rotation: &[[f32; LANES]; 9],
+    translation: &[[f32; LANES]; 3],
+    s2: f32,
+) -> [f64; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        return unsafe { pair_scores_avx2(pair, rotation, translation, s2) };
+    }
+    pair_scores_lanes(pair, rotation, translation, s2)
+}
+
+/// [`pair_scores_lanes`] compiled for AVX2; no fused multiply-adds (Rust never contracts
+/// `a * b + c`), so the scores are the portable build's bit for bit.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_scores_avx2(
+    pair: &PairObservations,
+    rotation: &[[f32; LANES]; 9],
+    translation: &[[f32; LANES]; 3],
+    s2: f32,
+) -> [f64; LANES] {
+    pair_scores_lanes(pair, rotation, translation, s2)
+}
+
+/// For each joint seen in both views: a closed-form two-view triangulation (the point between
+/// the rays' closest points that balances the views' weighted reprojection errors), in front
+/// of both cameras or not; the score is the point likelihood's, `−Σ cₖ ln(1 + eₖ²/s²)` over the
+/// two views, with its penalty for a joint behind a camera and its mask for a frame with too
+/// few joints in front. The point is not the robust DLT's, nor is `f32` arithmetic the
+/// likelihood's, which is why this only ranks placements: the kept ones are scored again in
+/// full.
+#[inline(always)]
+fn pair_scores_lanes(pair: &PairObservations, r: &[[f32; LANES]; 9], t: &[[f32; LANES]; 3], s2: f32) -> [f64; LANES] {
+    let behind = 2.0 * super::likelihood::behind_camera_point_term() as f32;
+    let inv_s2 = 1.0 / s2;
+    let mut total = [0.0f64; LANES];
+    let mut masked = [false; LANES];
+    let mut first = 0;
+    for &end in &pair.frame_ends {
+        let mut score = [0.0f32; LANES];
+        let mut in_front = [0u32; LANES];
+        for &[x0, y0, xk, yk, c0, ck] in &pair.joints[first..end] {
+            for l in 0..LANES {
+                // a = R·(x₀, y₀, 1): ray 0 in camera k's frame; v = (xₖ, yₖ, 1): ray k.
+                let ax = r[0][l] * x0 + r[1][l] * y0 + r[2][l];
+                let ay = r[3][l] * x0 + r[4][l] * y0 + r[5][l];
+                let az = r[6][l] * x0 + r[7][l] * y0 + r[8][l];
+                let (tx, ty, tz) = (t[0][l], t[1][l], t[2][l]);
+                let aa = ax * ax + ay * ay + az * az;
+                let av = ax * xk + ay * yk + az;
+                let vv = xk * xk + yk * yk + 1.0;
+                let at = ax * tx + ay * ty + az * tz;
+                let vt = xk * tx + yk * ty + tz;
+                // min ‖λ₀a + t − λₖv‖²; det ≥ 0, near 0 for parallel rays.
+                let det = aa * vv - av * av;
+                let inv_det = 1.0 / det;
+                let l0 = (av * vt - at * vv) * inv_det;
+                let lk = (aa * vt - av * at) * inv_det;
+                // The rays' closest points, λ₀a + t and λₖv in camera k's frame, and the point
+                // between them that balances the two views' confidence-weighted reprojection
+                // errors to first order (an offset of δ from ray i costs cᵢ(δ/λᵢ)²).
+                let w = ck * l0 * l0 / (c0 * lk * lk + ck * l0 * l0);
+                let (qx, qy, qz) = (l0 * ax + tx, l0 * ay + ty, l0 * az + tz);
+                let mx = qx + w * (lk * xk - qx);
+                let my = qy + w * (lk * yk - qy);
+                let mz = qz + w * (lk - qz);
+                let (dx, dy, dz) = (mx - tx, my - ty, mz - tz);
+                let px = r[0][l] * dx + r[3][l] * dy + r[6][l] * dz;
+                let py = r[1][l] * dx + r[4][l] * dy + r[7][l] * dz;
+                let pz = r[2][l] * dx + r[5][l] * dy + r[8][l] * dz;
+                let front = det > 1e-9 * aa * vv && l0 > 0.0 && lk > 0.0 && pz > 0.0 && mz > 0.0;
+                let squared = |x: f32, y: f32, z: f32, ox: f32, oy: f32| {
+                    let inv_z = 1.0 / z;
+                    let (ex, ey) = (x * inv_z - ox, y * inv_z - oy);
+                    (ex * ex + ey * ey) * inv_s2
+                };
+                let e0 = squared(px, py, pz, x0, y0);
+                let ek = squared(mx, my, mz, xk, yk);
+                // (`min` also maps a NaN of a lane behind a camera to a number.)
+                let balanced = -(c0 * ln_at_least_one(1.0 + e0.min(1e12)) + ck * ln_at_least_one(1.0 + ek.min(1e12)));
+                // The robust cost is concave far out, so for a joint the views disagree on
+                // (an outlier) it is lower with all the error in one view: as the robust DLT
+                // does, take the point on either ray where that scores better.
+                let on_ray0 = squared(qx, qy, qz, xk, yk);
+                let (rx, ry, rz) = (lk * xk - tx, lk * yk - ty, lk - tz);
+                let (ux, uy, uz) = (
+                    r[0][l] * rx + r[3][l] * ry + r[6][l] * rz,
+                    r[1][l] * rx + r[4][l] * ry + r[7][l] * rz,
+                    r[2][l] * rx + r[5][l] * ry + r[8][l] * rz,
+                );
+                let on_rayk = squared(ux, uy, uz, x0, y0);
+                let on_ray0 = if qz > 0.0 {
+                    -ck * ln_at_least_one(1.0 + on_ray0.min(1e12))
+                } else {
+                    behind
+                };
+                let on_rayk = if uz > 0.0 {
+                    -c0 * ln_at_least_one(1.0 + on_rayk.min(1e12))
+                } else {
+                    behind
+                };
+                let term = balanced.max(on_ray0).max(on_rayk);
+                score[l] += if front { term } else { behind };
+                in_front[l] += front as u32;
+            }
+        }
+        let triangulated = end - first;
+        for l in 0..LANES {
+            total[l] += score[l] as f64;
+            masked[l] |= super::likelihood::masked(in_front[l] as usize, triangulated);
+        }
+        first = end;
+    }
+    std::array::from_fn(|l| if masked[l] { f64::NEG_INFINITY } else { total[l] })
+}
+
+/// `LANES` poses (rotation, translation) side by side: `rotation[i][lane]` row-major.
+#[allow(clippy::type_complexity)]
+fn lanes_of(pose: impl Fn(usize) -> (Rotation3<f64>, Vector3<f64>)) -> ([[f32; LANES]; 9], [[f32; LANES]; 3]) {
+    let mut rotation = [[0.0f32; LANES]; 9];
+    let mut translation = [[0.0f32; LANES]; 3];
+    for l in 0..LANES {
+        let (r, t) = pose(l);
+        for (i, row) in rotation.iter_mut().enumerate() {
+            row[l] = r.matrix()[(i / 3, i % 3)] as f32;
+        }
+        for (row, v) in translation.iter_mut().zip(t.iter()) {
+            row[l] = *v as f32;
+        }
+    }
+    (rotation, translation)
+}
+
+/// Scores of `placements` of camera `k`, in their order: `LANES` at a time, in parallel (a
+/// placement's score does not depend on its neighbours, nor on the thread count).
+fn score_placements(
+    views: &[(Vector3<f64>, Vector3<f64>)],
+    k: usize,
+    pair: &PairObservations,
+    s2: f32,
+    placements: &[Placement],
+) -> Vec<f64> {
+    placements
+        .par_chunks(LANES)
+        .flat_map_iter(|chunk| {
+            // A short last chunk repeats its first placement in the spare lanes.
+            let (rotation, translation) = lanes_of(|l| {
+                let p = chunk.get(l).unwrap_or(&chunk[0]);
+                let g = geometry(&views[0].0, &views[0].1, p.0);
+                place(&g, &views[k], p.1, p.2, p.3)
+            });
+            let scores = pair_scores(pair, &rotation, &translation, s2);
+            scores.into_iter().take(chunk.len())
+        })
+        .collect()
+}
+
+/// Returns up to `options.candidates` distinct hypotheses (normalised gauge), best first; empty
+/// when a view shows no person.
 pub fn person_search(
     frames: &[Frame],
     cameras: &[crate::geometry::Camera],
     options: &SearchOptions,
-    count: usize,
     rng: &mut impl Rng,
 ) -> Vec<Hypothesis> {
     let k_count = cameras.len();
@@ -151,31 +391,13 @@ pub fn person_search(
         kind: LikelihoodKind::Points,
         ..Default::default()
     };
-    let pair_evidence: Vec<Evidence> = (1..k_count)
-        .map(|k| {
-            // Only views 0 and k: the others' observations removed.
-            let pair: Vec<Frame> = owned
-                .iter()
-                .map(|f| {
-                    let mut f = f.clone();
-                    for (i, v) in f.views.iter_mut().enumerate() {
-                        if i != 0 && i != k {
-                            *v = [None; crate::scene::JOINT_COUNT];
-                        }
-                    }
-                    f
-                })
-                .collect();
-            Evidence::new(&pair, cameras, &likelihood, None)
-        })
-        .collect();
     let full = Evidence::new(&owned, cameras, &likelihood, None);
-    // Per camera: (tilt, azimuth, elevation, distance) candidates, drawn sequentially.
+    let s2 = (full.robust_scale * full.robust_scale) as f32;
+    // Per camera: the kept candidates' (score, tilt, pose).
     let mut kept: Vec<Vec<(f64, f64, Isometry3<f64>)>> = Vec::new();
-    // (tilt, azimuth, elevation, distance)
-    type Placement = (f64, f64, f64, f64);
     for k in 1..k_count {
-        let draws: Vec<Placement> = (0..options.per_camera)
+        let pair = PairObservations::new(&chosen, k);
+        let coarse: Vec<Placement> = (0..options.per_camera)
             .map(|_| {
                 (
                     rng.random_range(-0.7..0.7),
@@ -185,42 +407,30 @@ pub fn person_search(
                 )
             })
             .collect();
-        // Scores every draw and keeps the best `keep`, in chunks of fixed size: the `keep`-th
-        // best score so far is a floor below which a draw cannot be kept, so its likelihood may
-        // stop early. The chunks do not depend on the thread count, nor does the result, which
-        // equals scoring every draw in full.
-        let keep_best = |best: &mut Vec<(f64, Placement, Isometry3<f64>)>, draws: &[Placement]| {
-            for chunk in draws.chunks(SEARCH_CHUNK) {
-                let floor = match options.keep {
-                    keep if keep > 0 && best.len() >= keep => best[keep - 1].0,
-                    _ => f64::NEG_INFINITY,
-                };
-                let scored: Vec<(f64, Placement, Isometry3<f64>)> = chunk
-                    .par_iter()
-                    .map(|&(tilt, azimuth, elevation, distance)| {
-                        let g = geometry(&views[0].0, &views[0].1, tilt);
-                        let pose = place(&g, &views[k], azimuth, elevation, distance);
-                        // The pair evidence holds views 0 and k only: the other poses do not matter.
-                        let mut y = vec![Isometry3::identity(); k_count];
-                        y[k] = pose;
-                        (
-                            log_likelihood_above(&pair_evidence[k - 1], &y, &likelihood, floor),
-                            (tilt, azimuth, elevation, distance),
-                            pose,
-                        )
-                    })
-                    .collect();
-                best.extend(scored.into_iter().filter(|s| s.0.total_cmp(&floor).is_ge()));
-                best.sort_by(|a, b| b.0.total_cmp(&a.0));
-                best.truncate(options.keep);
+        // The best `keep` of `scored` and `draws` together, best first (a stable sort of
+        // scores computed alone: the same whatever the thread count).
+        let keep_best = |scored: Vec<(f64, Placement)>, draws: Vec<Placement>| -> Vec<(f64, Placement)> {
+            let scores = score_placements(&views, k, &pair, s2, &draws);
+            let all: Vec<(f64, Placement)> = scored
+                .into_iter()
+                .chain(scores.into_iter().zip(draws).filter(|(l, _)| l.is_finite()))
+                .collect();
+            // Best first, ties in order: the best `keep` selected, then sorted.
+            let mut order: Vec<usize> = (0..all.len()).collect();
+            let by_score = |a: &usize, b: &usize| all[*b].0.total_cmp(&all[*a].0).then(a.cmp(b));
+            if options.keep > 0 && order.len() > options.keep {
+                order.select_nth_unstable_by(options.keep - 1, by_score);
+                order.truncate(options.keep);
             }
+            order.sort_by(by_score);
+            order.truncate(options.keep);
+            order.into_iter().map(|i| all[i]).collect()
         };
-        let mut scored = Vec::new();
-        keep_best(&mut scored, &draws);
+        let scored = keep_best(Vec::new(), coarse);
         // Second stage: a finer search around each survivor.
         let fine: Vec<Placement> = scored
             .iter()
-            .flat_map(|(_, p, _)| {
+            .flat_map(|(_, p)| {
                 (0..options.per_camera / (2 * options.keep.max(1)))
                     .map(|_| {
                         (
@@ -233,14 +443,19 @@ pub fn person_search(
                     .collect::<Vec<_>>()
             })
             .collect();
-        keep_best(&mut scored, &fine);
-        kept.push(scored.into_iter().map(|(l, p, pose)| (l, p.0, pose)).collect());
+        let scored = keep_best(scored, fine);
+        kept.push(
+            scored
+                .into_iter()
+                .map(|(l, p)| (l, p.0, pose_of(&views, k, &p)))
+                .collect(),
+        );
     }
     if kept.iter().any(|c| c.is_empty()) {
         return Vec::new();
     }
-    // Coordinate ascent over the kept candidates, from each of camera 1's candidates.
-    let mut results: Vec<(f64, Hypothesis)> = Vec::new();
+    // Coordinate ascent over the kept candidates, from each of camera 1's candidates (the
+    // starts in parallel, collected in order).
     let assemble = |pick: &[usize]| -> Hypothesis {
         let mut y = vec![Isometry3::identity()];
         for (c, &i) in pick.iter().enumerate() {
@@ -252,28 +467,29 @@ pub fn person_search(
         }
         y
     };
-    for start in 0..kept[0].len() {
-        let mut pick = vec![0; k_count - 1];
-        pick[0] = start;
-        let mut best = log_likelihood(&full, &assemble(&pick), &likelihood);
-        for _ in 0..2 {
-            for c in 1..k_count - 1 {
-                for i in 0..kept[c].len() {
-                    let mut trial = pick.clone();
-                    trial[c] = i;
-                    // Only a better trial is taken: one below `best` may stop early.
-                    let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
-                    if l > best {
-                        best = l;
-                        pick = trial;
+    let mut results: Vec<(f64, Hypothesis)> = (0..kept[0].len())
+        .into_par_iter()
+        .filter_map(|start| {
+            let mut pick = vec![0; k_count - 1];
+            pick[0] = start;
+            let mut best = log_likelihood(&full, &assemble(&pick), &likelihood);
+            for _ in 0..2 {
+                for c in 1..k_count - 1 {
+                    for i in 0..kept[c].len() {
+                        let mut trial = pick.clone();
+                        trial[c] = i;
+                        // Only a better trial is taken: one below `best` may stop early.
+                        let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
+                        if l > best {
+                            best = l;
+                            pick = trial;
+                        }
                     }
                 }
             }
-        }
-        if best.is_finite() {
-            results.push((best, assemble(&pick)));
-        }
-    }
+            best.is_finite().then(|| (best, assemble(&pick)))
+        })
+        .collect();
     results.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut out: Vec<Hypothesis> = Vec::new();
     for (_, y) in results {
@@ -286,9 +502,149 @@ pub fn person_search(
         if distinct {
             out.push(y);
         }
-        if out.len() >= count {
+        if out.len() >= options.candidates {
             break;
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::align::normalize_poses;
+    use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_lane_logarithm_is_within_its_stated_error() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            // 1 … 10¹², dense near 1 where the robust terms live.
+            let x = (1.0f64 + 1e-6 * i as f64) * 10f64.powf(12.0 * (i % 97) as f64 / 96.0);
+            let x = x as f32;
+            let error = (ln_at_least_one(x) as f64 - (x as f64).ln()).abs();
+            worst = worst.max(error - 1e-7 * (x as f64).ln());
+        }
+        assert!(worst < 2e-5, "{worst}");
+    }
+
+    /// Scores of `poses` of camera `k` by the search's two-view score and by the point
+    /// likelihood of views 0 and k alone.
+    fn both_scores(
+        frames: &[Frame],
+        cameras: &[crate::geometry::Camera],
+        k: usize,
+        poses: &[Isometry3<f64>],
+    ) -> Vec<(f64, f64)> {
+        let likelihood = LikelihoodOptions {
+            kind: LikelihoodKind::Points,
+            ..Default::default()
+        };
+        let pair_frames: Vec<Frame> = frames
+            .iter()
+            .map(|f| {
+                let mut f = f.clone();
+                for (i, v) in f.views.iter_mut().enumerate() {
+                    if i != 0 && i != k {
+                        *v = [None; crate::scene::JOINT_COUNT];
+                    }
+                }
+                f
+            })
+            .collect();
+        let evidence = Evidence::new(&pair_frames, cameras, &likelihood, None);
+        let s2 = (evidence.robust_scale * evidence.robust_scale) as f32;
+        let chosen: Vec<&Frame> = frames.iter().collect();
+        let pair = PairObservations::new(&chosen, k);
+        poses
+            .chunks(LANES)
+            .flat_map(|chunk| {
+                let (rotation, translation) = lanes_of(|l| {
+                    let p = chunk.get(l).unwrap_or(&chunk[0]);
+                    (p.rotation.to_rotation_matrix(), p.translation.vector)
+                });
+                let fast = pair_scores(&pair, &rotation, &translation, s2);
+                chunk
+                    .iter()
+                    .zip(fast)
+                    .map(|(p, fast)| {
+                        let mut y = vec![Isometry3::identity(); cameras.len()];
+                        y[k] = *p;
+                        (fast, log_likelihood(&evidence, &y, &likelihood))
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    fn ranks(values: &[f64]) -> Vec<f64> {
+        let mut order: Vec<usize> = (0..values.len()).collect();
+        order.sort_by(|a, b| values[*a].total_cmp(&values[*b]));
+        let mut r = vec![0.0; values.len()];
+        for (rank, i) in order.into_iter().enumerate() {
+            r[i] = rank as f64;
+        }
+        r
+    }
+
+    #[test]
+    fn the_two_view_score_ranks_poses_as_the_point_likelihood_does() {
+        let scene = generate(&SyntheticOptions {
+            frames: 2,
+            seed: 3,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.05,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for (k, true_pose) in truth.iter().enumerate().skip(1) {
+            // Poses from the truth out to ~20°, and depth-reversed ones (t → −t) among them.
+            let poses: Vec<Isometry3<f64>> = (0..400)
+                .map(|i| {
+                    let spread = 0.35 * rng.random::<f64>();
+                    let axis = Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5);
+                    let rotation = UnitQuaternion::from_scaled_axis(axis.normalize() * spread) * true_pose.rotation;
+                    let shift =
+                        (Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5)) * spread;
+                    let mut t = true_pose.translation.vector + shift;
+                    if i % 10 == 0 {
+                        t = -t;
+                    }
+                    Isometry3::from_parts(Translation3::from(t), rotation)
+                })
+                .collect();
+            let scores = both_scores(&scene.frames, &scene.cameras, k, &poses);
+            // Both mask the same poses (behind a camera).
+            let disagree = scores.iter().filter(|(f, e)| f.is_finite() != e.is_finite()).count();
+            assert!(disagree <= 4, "camera {k}: {disagree} of 400 masked by one score only");
+            let finite: Vec<(f64, f64)> = scores
+                .iter()
+                .copied()
+                .filter(|(f, e)| f.is_finite() && e.is_finite())
+                .collect();
+            assert!(finite.len() > 300, "camera {k}: {} finite", finite.len());
+            let (fast, exact): (Vec<f64>, Vec<f64>) = finite.iter().copied().unzip();
+            let (rf, re) = (ranks(&fast), ranks(&exact));
+            let n = rf.len() as f64;
+            let d2: f64 = rf.iter().zip(&re).map(|(a, b)| (a - b) * (a - b)).sum();
+            let spearman = 1.0 - 6.0 * d2 / (n * (n * n - 1.0));
+            assert!(spearman > 0.95, "camera {k}: rank correlation {spearman}");
+            // The search keeps the best few: the pose the two-view score ranks first is among
+            // the point likelihood's best.
+            let best_fast = (0..rf.len()).max_by(|a, b| rf[*a].total_cmp(&rf[*b])).expect("poses");
+            let place_exact = n - 1.0 - re[best_fast];
+            assert!(
+                place_exact < 8.0,
+                "camera {k}: the two-view score's best is the likelihood's {place_exact}th"
+            );
+            eprintln!("camera {k}: rank correlation {spearman:.4}, {disagree} masked by one only, {} finite, best {place_exact}", finite.len());
+        }
+    }
 }
