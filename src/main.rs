@@ -310,6 +310,10 @@ struct PtArgs {
     /// PT (`--init search`): placements drawn per camera by the person search.
     #[arg(long, default_value_t = SearchOptions::default().per_camera)]
     search_draws: usize,
+    /// PT (`--init search`): the search's best distinct hypotheses that bundle adjustment
+    /// refines (beside the eight-point estimate).
+    #[arg(long, default_value_t = SearchOptions::default().candidates)]
+    search_candidates: usize,
     /// PT: answer with the posterior mean or the most likely hypothesis.
     #[arg(long, value_enum, default_value_t = Output::Map)]
     output: Output,
@@ -325,17 +329,16 @@ struct PtArgs {
 impl PtArgs {
     /// The options these arguments give, checked.
     fn options(&self, record_volumes: bool) -> Result<PtOptions, String> {
-        if self.samples < 8 || self.iterations < 1 {
-            return Err(format!(
-                "--samples must be ≥ 8 and --iterations ≥ 1 (got {} and {})",
-                self.samples, self.iterations
-            ));
-        }
-        if self.search_draws < 16 || self.likelihood_frames < 1 {
-            return Err(format!(
-                "--likelihood-frames must be ≥ 1 and --search-draws ≥ 16 (got {} and {})",
-                self.likelihood_frames, self.search_draws
-            ));
+        for (option, value, least) in [
+            ("--samples", self.samples, 8),
+            ("--iterations", self.iterations, 1),
+            ("--likelihood-frames", self.likelihood_frames, 1),
+            ("--search-draws", self.search_draws, 16),
+            ("--search-candidates", self.search_candidates, 1),
+        ] {
+            if value < least {
+                return Err(format!("{option} must be ≥ {least} (got {value})"));
+            }
         }
         let mut pt = PtOptions {
             samples: self.samples,
@@ -349,6 +352,7 @@ impl PtArgs {
             likelihood_frames: self.likelihood_frames,
             search: SearchOptions {
                 per_camera: self.search_draws,
+                candidates: self.search_candidates,
                 ..Default::default()
             },
             ..Default::default()

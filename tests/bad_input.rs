@@ -176,8 +176,13 @@ fn the_cli_reports_the_error_and_exits_nonzero() {
 }
 
 #[test]
-fn the_likelihood_shape_options_are_checked_and_named() {
+fn the_pt_options_are_checked_and_named() {
     for (option, value) in [
+        ("--samples", "4"),
+        ("--iterations", "0"),
+        ("--likelihood-frames", "0"),
+        ("--search-draws", "8"),
+        ("--search-candidates", "0"),
         ("--heatmap-sigma", "0"),
         ("--cube-fraction", "-0.1"),
         ("--epsilon", "1"),
