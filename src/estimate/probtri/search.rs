@@ -328,7 +328,7 @@ fn pair_scores_lanes(pair: &PairObservations, r: &[[f32; LANES]; 9], t: &[[f32; 
 
 /// `LANES` poses (rotation, translation) side by side: `rotation[i][lane]` row-major.
 #[allow(clippy::type_complexity)]
-fn lanes_of(pose: impl Fn(usize) -> (Rotation3<f64>, Vector3<f64>)) -> ([[f32; LANES]; 9], [[f32; LANES]; 3]) {
+fn lanes_of(mut pose: impl FnMut(usize) -> (Rotation3<f64>, Vector3<f64>)) -> ([[f32; LANES]; 9], [[f32; LANES]; 3]) {
     let mut rotation = [[0.0f32; LANES]; 9];
     let mut translation = [[0.0f32; LANES]; 3];
     for l in 0..LANES {
@@ -577,6 +577,39 @@ mod tests {
                     .collect::<Vec<_>>()
             })
             .collect()
+    }
+
+    #[test]
+    fn the_avx2_build_of_the_two_view_score_equals_the_portable_one() {
+        let scene = generate(&SyntheticOptions {
+            frames: 3,
+            seed: 5,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.1,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let chosen: Vec<&Frame> = scene.frames.iter().collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for k in 1..scene.cameras.len() {
+            let pair = PairObservations::new(&chosen, k);
+            for _ in 0..50 {
+                // Any rotation and translation, behind the cameras too.
+                let (rotation, translation) = lanes_of(|_| {
+                    let axis = Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5);
+                    let t = (Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5)) * 4.0;
+                    (Rotation3::from_scaled_axis(axis * 6.0), t)
+                });
+                let dispatched = pair_scores(&pair, &rotation, &translation, 1e-4);
+                let portable = pair_scores_lanes(&pair, &rotation, &translation, 1e-4);
+                for (a, b) in dispatched.iter().zip(&portable) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "camera {k}: {a} against {b}");
+                }
+            }
+        }
     }
 
     fn ranks(values: &[f64]) -> Vec<f64> {
