@@ -235,8 +235,9 @@ fn pair_scores_avx2(
 }
 
 /// For each joint seen in both views: a closed-form two-view triangulation (the point between
-/// the rays' closest points that balances the views' weighted reprojection errors), in front
-/// of both cameras or not; the score is the point likelihood's, `−Σ cₖ ln(1 + eₖ²/s²)` over the
+/// the rays' closest points that balances the views' weighted reprojection errors, or either
+/// ray's own point where the robust cost prefers one view to carry all the error), in front of
+/// both cameras or not; the score is the point likelihood's, `−Σ cₖ ln(1 + eₖ²/s²)` over the
 /// two views, with its penalty for a joint behind a camera and its mask for a frame with too
 /// few joints in front. The point is not the robust DLT's, nor is `f32` arithmetic the
 /// likelihood's, which is why this only ranks placements: the kept ones are scored again in
