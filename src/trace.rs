@@ -186,6 +186,23 @@ pub struct Trace {
     /// (`--heatmaps`); 0 when all were rendered from the keypoints or the likelihood reads none.
     #[serde(default)]
     pub users_heatmaps: usize,
+    /// The starts the initial proposal's centre was chosen from (`--init search`: the person
+    /// search's and the eight-point estimate; `--init uniform-ba`: the prior's best draws),
+    /// each after bundle adjustment, in the order they were found; empty for the other
+    /// initialisations and in files written before they were recorded.
+    #[serde(default)]
+    pub start_candidates: Vec<StartCandidate>,
+}
+
+/// A start of the initial proposal, after bundle adjustment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StartCandidate {
+    /// Where it came from: `search`, `eight-point` or `uniform prior`.
+    pub source: String,
+    pub poses: Vec<Isometry3<f64>>,
+    /// Under the run's likelihood (`−∞` where every joint was masked).
+    #[serde(with = "non_finite")]
+    pub log_likelihood: f64,
 }
 
 /// One entry of a trace file.

@@ -514,3 +514,61 @@ fn a_sample_volume_computed_from_the_trace_is_the_one_the_run_recorded() {
     .trace;
     assert!(triscope::analysis::sample_volume(&scene.frames[0], &scene.cameras, None, &points, 0, 0).is_none());
 }
+
+#[test]
+fn the_trace_records_the_start_candidates_and_the_centre_is_their_best() {
+    use triscope::estimate::probtri::Init;
+    let (scene, _) = scene_with(&SyntheticOptions {
+        frames: 1,
+        seed: 4,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.05,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    for init in [Init::Search, Init::UniformBa, Init::Mixture] {
+        let options = PtOptions {
+            init,
+            ..PtOptions::default().with_point_likelihood()
+        };
+        let trace = run_pt(
+            &scene.frames,
+            &scene.cameras,
+            None,
+            None,
+            &options,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap()
+        .trace;
+        let candidates = &trace.start_candidates;
+        let sources: Vec<&str> = candidates.iter().map(|c| c.source.as_str()).collect();
+        match init {
+            Init::Search => {
+                assert_eq!(sources, ["search", "search", "search", "eight-point"], "{init:?}");
+            }
+            Init::UniformBa => assert!(!sources.is_empty() && sources.iter().all(|s| *s == "uniform prior")),
+            _ => {
+                assert!(candidates.is_empty(), "{init:?}: {sources:?}");
+                continue;
+            }
+        }
+        // The initial proposal is centred on the best of them, and each score is the run's
+        // likelihood of those poses.
+        let evidence = Evidence::new(&scene.frames, &scene.cameras, &options.likelihood, None);
+        for c in candidates {
+            assert_eq!(
+                c.log_likelihood,
+                log_likelihood(&evidence, &c.poses, &options.likelihood)
+            );
+        }
+        let best = candidates
+            .iter()
+            .filter(|c| c.log_likelihood.is_finite())
+            .max_by(|a, b| a.log_likelihood.total_cmp(&b.log_likelihood))
+            .unwrap();
+        assert_eq!(trace.closed_form.as_ref(), Some(&best.poses), "{init:?}");
+    }
+}

@@ -595,6 +595,9 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
     h.get_by_label("|< Initialisation").click();
     h.run_steps(2);
     h.get_by_label_contains("start: best of 4 search / eight-point candidates");
+    // With how each candidate scored after refinement, as the trace recorded them.
+    h.get_by_label_contains("(log L: search ");
+    h.get_by_label_contains(", eight-point ");
     // The menu shows the CLI's names.
     h.get_by_label("Init").click();
     h.run_steps(2);

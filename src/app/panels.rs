@@ -367,6 +367,15 @@ impl TriscopeApp {
                 // Where the initial proposal came from (the search, eight-point, the prior).
                 if let Some(note) = trace.and_then(|t| t.closed_form_note.as_ref()).filter(|_| current == 0) {
                     status += &format!(" · start: {note}");
+                    // And how the candidates scored after refinement (did they agree?).
+                    let candidates = trace.map_or(&[][..], |t| &t.start_candidates[..]);
+                    if !candidates.is_empty() {
+                        let scores: Vec<String> = candidates
+                            .iter()
+                            .map(|c| format!("{} {:.1}", c.source, c.log_likelihood))
+                            .collect();
+                        status += &format!(" (log L: {})", scores.join(", "));
+                    }
                 }
                 ui.add(egui::Label::new(status).truncate());
             } else {

@@ -42,7 +42,7 @@ use crate::geometry::metrics::{camera_errors, CameraError};
 use crate::geometry::Camera;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
-use crate::trace::{IterationRecord, SampleRecord, Trace, VolumeRecord};
+use crate::trace::{IterationRecord, SampleRecord, StartCandidate, Trace, VolumeRecord};
 use nalgebra::DMatrix;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -298,24 +298,23 @@ pub fn run_pt_from(
     let mut laplace: Option<DMatrix<f64>> = None;
     // The best candidate after bundle adjustment (its Laplace covariance into `laplace`) and
     // the note that says where it came from.
-    let mut refined_start = |candidates: &[Hypothesis], source: &str, nothing: &str| match refine_candidates(
-        frames,
-        &focal,
-        candidates,
-        evidence,
-        &options.likelihood,
-    ) {
-        Some((best, information)) => {
-            laplace = information;
-            (
-                Some(best),
-                Some(format!(
-                    "best of {} {source} candidates, refined by bundle adjustment",
-                    candidates.len()
-                )),
-            )
+    let mut start_candidates: Vec<StartCandidate> = Vec::new();
+    let mut refined_start = |candidates: &[(&str, Hypothesis)], source: &str, nothing: &str| {
+        let (best, recorded) = refine_candidates(frames, &focal, candidates, evidence, &options.likelihood);
+        start_candidates = recorded;
+        match best {
+            Some((best, information)) => {
+                laplace = information;
+                (
+                    Some(best),
+                    Some(format!(
+                        "best of {} {source} candidates, refined by bundle adjustment",
+                        candidates.len()
+                    )),
+                )
+            }
+            None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
         }
-        None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
     };
     let (closed_form, closed_form_note) = match (options.init, start) {
         (Init::Uniform, _) => (
@@ -332,12 +331,13 @@ pub fn run_pt_from(
                 rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
                 rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
             );
-            let (mut candidates, eight) = rayon::join(
+            let (found, eight) = rayon::join(
                 || super::search::person_search(frames, cameras, &options.search, &mut search_rng),
                 || ransac8(frames, &focal, &BaselineOptions::quick(), &mut eight_rng),
             );
+            let mut candidates: Vec<(&str, Hypothesis)> = found.into_iter().map(|y| ("search", y)).collect();
             if let Ok(e) = eight {
-                candidates.push(e.camera_from_cam0);
+                candidates.push(("eight-point", e.camera_from_cam0));
             }
             refined_start(
                 &candidates,
@@ -346,7 +346,10 @@ pub fn run_pt_from(
             )
         }
         (Init::UniformBa, None) => refined_start(
-            &uniform_starts(evidence, options, rng),
+            &uniform_starts(evidence, options, rng)
+                .into_iter()
+                .map(|y| ("uniform prior", y))
+                .collect::<Vec<_>>(),
             "uniform-prior",
             "no draw of the uniform prior put the person in front of the cameras",
         ),
@@ -648,6 +651,7 @@ pub fn run_pt_from(
         volumes,
         likelihood: Some(options.likelihood),
         users_heatmaps,
+        start_candidates,
     };
     Ok(PtResult {
         estimate: Estimate {
@@ -688,16 +692,20 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
     survivors.into_iter().take(UNIFORM_STARTS).map(|(_, y)| y).collect()
 }
 
+/// The best refined start and its Laplace covariance (where the information was invertible).
+type RefinedStart = (Hypothesis, Option<DMatrix<f64>>);
+
 /// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
 /// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
-/// of the robust point cost, which is `−log L_points` up to the factor 1/s²).
+/// of the robust point cost, which is `−log L_points` up to the factor 1/s²), and every
+/// refined candidate with its source and likelihood, in order, for the trace.
 fn refine_candidates(
     frames: &[Frame],
     focal: &[f64],
-    candidates: &[Hypothesis],
+    candidates: &[(&str, Hypothesis)],
     evidence: &Evidence,
     likelihood: &LikelihoodOptions,
-) -> Option<(Hypothesis, Option<DMatrix<f64>>)> {
+) -> (Option<RefinedStart>, Vec<StartCandidate>) {
     let mean_focal = focal.iter().sum::<f64>() / focal.len() as f64;
     let baseline = BaselineOptions::default();
     let bundle_options = BundleOptions {
@@ -707,7 +715,7 @@ fn refine_candidates(
     };
     let refined: Vec<(f64, Hypothesis, Option<DMatrix<f64>>)> = candidates
         .par_iter()
-        .map(|c| {
+        .map(|(_, c)| {
             let joints = triangulate_frames(frames, c);
             let r = bundle_adjust(frames, c, &joints, &bundle_options);
             let s2 = bundle_options.robust_scale * bundle_options.robust_scale;
@@ -724,11 +732,21 @@ fn refine_candidates(
             )
         })
         .collect();
-    refined
+    let recorded = candidates
+        .iter()
+        .zip(&refined)
+        .map(|((source, _), (l, y, _))| StartCandidate {
+            source: source.to_string(),
+            poses: y.clone(),
+            log_likelihood: *l,
+        })
+        .collect();
+    let best = refined
         .into_iter()
         .filter(|(l, _, _)| l.is_finite())
         .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, y, c)| (y, c))
+        .map(|(_, y, c)| (y, c));
+    (best, recorded)
 }
 
 /// Soft-argmax of a volume: the centroid of the values above their minimum.
