@@ -200,7 +200,8 @@ pub struct StartCandidate {
     /// Where it came from: `search`, `eight-point` or `uniform prior`.
     pub source: String,
     pub poses: Vec<Isometry3<f64>>,
-    /// Under the run's likelihood (`−∞` where every joint was masked).
+    /// Under the run's likelihood (`−∞` where the hypothesis is masked: joints behind a
+    /// camera).
     #[serde(with = "non_finite")]
     pub log_likelihood: f64,
 }

@@ -365,12 +365,14 @@ impl TriscopeApp {
                     it.best_log_likelihood
                 );
                 // Where the initial proposal came from (the search, eight-point, the prior).
-                if let Some(note) = trace.and_then(|t| t.closed_form_note.as_ref()).filter(|_| current == 0) {
-                    status += &format!(" · start: {note}");
+                if let Some(t) = trace.filter(|_| current == 0) {
+                    if let Some(note) = &t.closed_form_note {
+                        status += &format!(" · start: {note}");
+                    }
                     // And how the candidates scored after refinement (did they agree?).
-                    let candidates = trace.map_or(&[][..], |t| &t.start_candidates[..]);
-                    if !candidates.is_empty() {
-                        let scores: Vec<String> = candidates
+                    if !t.start_candidates.is_empty() {
+                        let scores: Vec<String> = t
+                            .start_candidates
                             .iter()
                             .map(|c| format!("{} {:.1}", c.source, c.log_likelihood))
                             .collect();

@@ -394,8 +394,8 @@ pub fn person_search(
     };
     let full = Evidence::new(&owned, cameras, &likelihood, None);
     let s2 = (full.robust_scale * full.robust_scale) as f32;
-    // Per camera: the kept candidates' (score, tilt, pose).
-    let mut kept: Vec<Vec<(f64, f64, Isometry3<f64>)>> = Vec::new();
+    // Per camera: the kept candidates' poses, best first.
+    let mut kept: Vec<Vec<Isometry3<f64>>> = Vec::new();
     for k in 1..k_count {
         let pair = PairObservations::new(&chosen, k);
         let coarse: Vec<Placement> = (0..options.per_camera)
@@ -408,23 +408,22 @@ pub fn person_search(
                 )
             })
             .collect();
-        // The best `keep` of `scored` and `draws` together, best first (a stable sort of
-        // scores computed alone: the same whatever the thread count).
+        // The best `keep` of `scored` and `draws` together, best first, ties in order (scores
+        // computed alone: the same whatever the thread count).
         let keep_best = |scored: Vec<(f64, Placement)>, draws: Vec<Placement>| -> Vec<(f64, Placement)> {
             let scores = score_placements(&views, k, &pair, s2, &draws);
             let all: Vec<(f64, Placement)> = scored
                 .into_iter()
                 .chain(scores.into_iter().zip(draws).filter(|(l, _)| l.is_finite()))
                 .collect();
-            // Best first, ties in order: the best `keep` selected, then sorted.
+            // The best `keep` selected, then sorted.
             let mut order: Vec<usize> = (0..all.len()).collect();
             let by_score = |a: &usize, b: &usize| all[*b].0.total_cmp(&all[*a].0).then(a.cmp(b));
             if options.keep > 0 && order.len() > options.keep {
                 order.select_nth_unstable_by(options.keep - 1, by_score);
-                order.truncate(options.keep);
             }
-            order.sort_by(by_score);
             order.truncate(options.keep);
+            order.sort_by(by_score);
             order.into_iter().map(|i| all[i]).collect()
         };
         let scored = keep_best(Vec::new(), coarse);
@@ -445,12 +444,7 @@ pub fn person_search(
             })
             .collect();
         let scored = keep_best(scored, fine);
-        kept.push(
-            scored
-                .into_iter()
-                .map(|(l, p)| (l, p.0, pose_of(&views, k, &p)))
-                .collect(),
-        );
+        kept.push(scored.iter().map(|(_, p)| pose_of(&views, k, p)).collect());
     }
     if kept.iter().any(|c| c.is_empty()) {
         return Vec::new();
@@ -460,7 +454,7 @@ pub fn person_search(
     let assemble = |pick: &[usize]| -> Hypothesis {
         let mut y = vec![Isometry3::identity()];
         for (c, &i) in pick.iter().enumerate() {
-            y.push(kept[c][i].2);
+            y.push(kept[c][i]);
         }
         let scale = y[1].translation.vector.norm();
         for p in y.iter_mut() {
@@ -517,6 +511,21 @@ mod tests {
     use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    /// A synthetic h36m scene with 4 px of noise and the given fraction of outliers.
+    fn noisy_scene(frames: usize, seed: u64, outliers: f64) -> crate::scene::Scene {
+        generate(&SyntheticOptions {
+            frames,
+            seed,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .expect("the test scene's parameters are valid")
+    }
 
     #[test]
     fn the_lane_logarithm_is_within_its_stated_error() {
@@ -582,17 +591,7 @@ mod tests {
 
     #[test]
     fn the_avx2_build_of_the_two_view_score_equals_the_portable_one() {
-        let scene = generate(&SyntheticOptions {
-            frames: 3,
-            seed: 5,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.1,
-                ..Default::default()
-            },
-            ..Default::default()
-        })
-        .unwrap();
+        let scene = noisy_scene(3, 5, 0.1);
         let chosen: Vec<&Frame> = scene.frames.iter().collect();
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         for k in 1..scene.cameras.len() {
@@ -625,17 +624,7 @@ mod tests {
 
     #[test]
     fn the_two_view_score_ranks_poses_as_the_point_likelihood_does() {
-        let scene = generate(&SyntheticOptions {
-            frames: 2,
-            seed: 3,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.05,
-                ..Default::default()
-            },
-            ..Default::default()
-        })
-        .unwrap();
+        let scene = noisy_scene(2, 3, 0.05);
         let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for (k, true_pose) in truth.iter().enumerate().skip(1) {
