@@ -234,7 +234,7 @@ impl TriscopeApp {
         });
         ui.label(
             RichText::new(
-                "log-likelihood along a turn of one camera about its own axis (centre kept) or of its translation direction, through the estimate and through the ground truth; each curve's maximum is 0",
+                "log-likelihood along a turn of one camera about its own axis (centre kept) or of its translation direction, through the estimate and through the ground truth; each curve's maximum is 0; a gap is a turn that puts a joint behind a camera (masked)",
             )
             .weak(),
         );

@@ -3,7 +3,7 @@
 //! by plain functions; the `_ui` functions only plot them.
 
 use egui::Color32;
-use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, Points, VLine};
+use egui_plot::{AxisHints, Bar, BarChart, GridInput, Legend, Line, Plot, PlotPoints, Points, VLine};
 
 use super::model::Landscape;
 use super::style::{method_color, viridis};
@@ -374,18 +374,8 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
     ui.columns(kinds, |columns| {
         for (i, column) in columns.iter_mut().enumerate() {
             let curve = |set: &Option<Vec<crate::analysis::SweepCurve>>| {
-                set.as_ref().map(|c| {
-                    (
-                        c[i].kind,
-                        landscape
-                            .angles_deg
-                            .iter()
-                            .zip(&c[i].log_likelihood)
-                            .filter(|(_, v)| v.is_finite())
-                            .map(|(a, v)| [*a, v.max(-400.0)])
-                            .collect::<Vec<_>>(),
-                    )
-                })
+                set.as_ref()
+                    .map(|c| (c[i].kind, finite_segments(&landscape.angles_deg, &c[i].log_likelihood)))
             };
             let estimate = curve(&landscape.through_estimate);
             let truth = curve(&landscape.through_truth);
@@ -398,20 +388,68 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
             Plot::new(format!("landscape-{i}"))
                 .height(height)
                 .legend(Legend::default())
-                .x_axis_label("turn (°)")
+                .x_grid_spacer(egui_plot::uniform_grid_spacer(degree_steps))
+                // The whole requested sweep, masked ends included (they show as gaps).
+                .include_x(landscape.angles_deg.first().copied().unwrap_or(-1.0))
+                .include_x(landscape.angles_deg.last().copied().unwrap_or(1.0))
+                // Narrow columns: egui_plot's default 60–80 pt spacing would hide all but 0.
+                .custom_x_axes(vec![AxisHints::new_x().label("turn (°)").label_spacing(28.0..=36.0)])
                 .y_axis_label("log L - max")
                 .allow_scroll(false)
                 .show(column, |p| {
-                    if let Some((_, points)) = estimate {
-                        p.line(Line::new("through the estimate", PlotPoints::from(points)).color(estimate_color));
+                    // Same name, one legend entry: a curve broken where its hypotheses are masked.
+                    for segment in estimate.into_iter().flat_map(|(_, s)| s) {
+                        p.line(Line::new("through the estimate", PlotPoints::from(segment)).color(estimate_color));
                     }
-                    if let Some((_, points)) = truth {
-                        p.line(Line::new("through the truth", PlotPoints::from(points)).color(Color32::LIGHT_GRAY));
+                    for segment in truth.into_iter().flat_map(|(_, s)| s) {
+                        p.line(Line::new("through the truth", PlotPoints::from(segment)).color(Color32::LIGHT_GRAY));
                     }
                     p.vline(VLine::new("", 0.0).color(Color32::from_white_alpha(60)));
                 });
         }
     });
+}
+
+/// The curve's runs of finite values (a masked hypothesis, `-inf`, breaks it), floored at -400
+/// so that one steep end does not flatten the rest.
+fn finite_segments(angles_deg: &[f64], log_likelihood: &[f64]) -> Vec<Vec<[f64; 2]>> {
+    let mut segments: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut open = false;
+    for (a, v) in angles_deg.iter().zip(log_likelihood) {
+        if v.is_finite() {
+            if !open {
+                segments.push(Vec::new());
+                open = true;
+            }
+            segments
+                .last_mut()
+                .expect("a segment was just opened")
+                .push([*a, v.max(-400.0)]);
+        } else {
+            open = false;
+        }
+    }
+    segments
+}
+
+/// Grid steps in degrees (15, 45, 90 for a ±180° sweep): about four labelled marks, at
+/// multiples a reader of angles expects rather than egui_plot's powers of ten.
+fn degree_steps(input: GridInput) -> [f64; 3] {
+    const STEPS: [[f64; 3]; 8] = [
+        [0.5, 1.0, 2.0],
+        [1.0, 2.5, 5.0],
+        [1.0, 5.0, 10.0],
+        [2.5, 5.0, 15.0],
+        [5.0, 15.0, 30.0],
+        [5.0, 15.0, 45.0],
+        [15.0, 45.0, 90.0],
+        [30.0, 90.0, 180.0],
+    ];
+    let width = (input.bounds.1 - input.bounds.0).abs();
+    *STEPS
+        .iter()
+        .find(|s| width / s[2] <= 4.5)
+        .unwrap_or(&STEPS[STEPS.len() - 1])
 }
 
 /// Legend of the methods' colours.
@@ -424,4 +462,40 @@ pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], 
             ui.label(egui::RichText::new(m.name()).color(method_color(*m)));
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_masked_turn_breaks_the_landscape_curve() {
+        let angles = [-2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
+        let values = [
+            -1.0,
+            f64::NEG_INFINITY,
+            0.0,
+            -900.0,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        assert_eq!(
+            finite_segments(&angles, &values),
+            vec![vec![[-2.0, -1.0]], vec![[0.0, 0.0], [1.0, -400.0]]]
+        );
+        assert!(finite_segments(&angles, &[f64::NEG_INFINITY; 6]).is_empty());
+    }
+
+    #[test]
+    fn the_degree_grid_labels_each_sweep_at_a_few_round_angles() {
+        // The app's three sweeps, with egui_plot's margin of a few per cent.
+        for (half, large) in [(10.0, 5.0), (45.0, 30.0), (180.0, 90.0)] {
+            let steps = degree_steps(GridInput {
+                bounds: (-1.05 * half, 1.05 * half),
+                base_step_size: 0.1,
+            });
+            assert_eq!(steps[2], large, "±{half}°");
+            assert!(steps[0] < steps[1] && steps[1] < steps[2]);
+        }
+    }
 }
