@@ -195,3 +195,97 @@ fn a_methods_result_does_not_depend_on_the_others_listed() {
     assert_eq!(a.rot_err_deg.to_bits(), b.rot_err_deg.to_bits());
     assert_eq!(a.mpjpe_mm.to_bits(), b.mpjpe_mm.to_bits());
 }
+
+/// Bundle adjustment's `camera_information` (the Laplace covariance of `pt`'s initial
+/// proposal, and the Cramér–Rao bound of `examples/cramer_rao.rs`) is the Fisher information
+/// of the cameras: over seeded draws of Gaussian pixel noise, each camera's rotation error `ω`
+/// from bundle adjustment has `ωᵀ Σ⁻¹ ω` distributed as χ² with 3 degrees of freedom (mean 3),
+/// `Σ` the rotation block of the information's inverse at the truth.
+#[test]
+fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
+    use nalgebra::{Matrix3, Vector2};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    use triscope::estimate::bundle::{bundle_adjust, BundleOptions, Robust};
+    use triscope::geometry::align::normalize_poses;
+    use triscope::scene::{Observation, Skeleton3};
+
+    let scene = generate(&SyntheticOptions {
+        frames: 10,
+        seed: 3,
+        ..Default::default()
+    })
+    .unwrap();
+    let world = scene.camera_from_world.as_ref().expect("synthetic scenes have cameras");
+    let (truth, gauge) = normalize_poses(world).unwrap();
+    let joints: Vec<Skeleton3> = scene
+        .frames
+        .iter()
+        .map(|f| {
+            f.joints_world
+                .expect("synthetic frames have joints")
+                .map(|p| p.map(|p| gauge.normalize_point(&p)))
+        })
+        .collect();
+    let sigma_px = 2.0;
+    // Weights f²: in pixels every observation counts alike (maximum likelihood).
+    let weighted = |frames: &mut [triscope::scene::Frame], scale: f64| {
+        for frame in frames {
+            for (c, view) in frame.views.iter_mut().enumerate() {
+                let f = scene.cameras[c].intrinsics.mean_focal();
+                for o in view.iter_mut().flatten() {
+                    o.confidence = f * f * scale;
+                }
+            }
+        }
+    };
+    let fixed = |iterations| BundleOptions {
+        max_iterations: iterations,
+        robust: Robust::None,
+        robust_scale: 1.0,
+    };
+    let mut at_truth = scene.frames.clone();
+    weighted(&mut at_truth, 1.0 / (sigma_px * sigma_px));
+    let covariance = bundle_adjust(&at_truth, &truth, &joints, &fixed(0))
+        .camera_information
+        .expect("the scene's cameras are observed")
+        .try_inverse()
+        .expect("ten frames determine the cameras");
+    let blocks: Vec<Matrix3<f64>> = (1..truth.len())
+        .map(|k| {
+            // The module's parametrisation: camera 1's (ω, δ₁, δ₂), then (ω, δ) per camera.
+            let offset = if k == 1 { 0 } else { 5 + 6 * (k - 2) };
+            covariance
+                .fixed_view::<3, 3>(offset, offset)
+                .into_owned()
+                .try_inverse()
+                .expect("a covariance block is invertible")
+        })
+        .collect();
+
+    let draws = 200;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut statistic = vec![0.0; truth.len()];
+    for _ in 0..draws {
+        let mut frames = scene.frames.clone();
+        for frame in &mut frames {
+            for (c, view) in frame.views.iter_mut().enumerate() {
+                for o in view.iter_mut() {
+                    let Some(clean) = *o else { continue };
+                    let noise = Vector2::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+                    *o = Observation::from_pixel(&scene.cameras[c], clean.pixel + noise * sigma_px, 1.0);
+                }
+            }
+        }
+        weighted(&mut frames, 1.0);
+        let estimate = bundle_adjust(&frames, &truth, &joints, &fixed(50)).camera_from_cam0;
+        for k in 1..truth.len() {
+            let omega = (estimate[k].rotation * truth[k].rotation.inverse()).scaled_axis();
+            statistic[k] += (omega.transpose() * blocks[k - 1] * omega)[0] / draws as f64;
+        }
+    }
+    // χ²₃ has mean 3 and variance 6: over 200 draws the mean's standard deviation is 0.17.
+    for (k, s) in statistic.iter().enumerate().skip(1) {
+        assert!((2.4..3.6).contains(s), "camera {k}: mean ωᵀΣ⁻¹ω = {s:.2}, expected 3");
+    }
+}
