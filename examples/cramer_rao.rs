@@ -16,7 +16,14 @@
 //! generator moves an outlier 60–250 px, and Gaussian noise of σ ≤ 1.5 × 4 px reaches 30 px
 //! with probability ~10⁻⁵).
 //!
+//! With `--dataset DIR` (a Pose2Sim folder with its calibration) the same is done at the
+//! calibration's cameras and the reference joints (triangulated with them), each camera's σ
+//! taken from its detections' median distance to the reference's projection and outliers
+//! beyond 3σ. Real detection errors are neither independent nor Gaussian, so there the bound
+//! says only how much of an estimator's distance from the calibration chance alone explains.
+//!
 //! `cargo run --release --example cramer_rao [-- --frames 50 --window 20 --noise-px 4 --outliers 0.05]`
+//! `cargo run --release --example cramer_rao -- --dataset assets/pose2sim-balancing --frames 100 --window 100`
 
 use clap::Parser;
 use nalgebra::{Matrix3, Vector3};
@@ -48,6 +55,10 @@ struct Args {
     /// Also run `pt` and `pt-points` (slower) beside `ba-gt`.
     #[arg(long)]
     with_pt: bool,
+    /// A Pose2Sim dataset with its calibration instead of a synthetic scene (the bundled demo:
+    /// `assets/pose2sim-balancing`); `--frames` then caps its frames.
+    #[arg(long)]
+    dataset: Option<std::path::PathBuf>,
 }
 
 /// Mean length of `ω ~ N(0, Σ)` in degrees, from `draws` seeded draws.
@@ -67,26 +78,59 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.window == 0 || args.frames == 0 {
         return Err("--frames and --window must be at least 1".into());
     }
-    let scene = generate(&SyntheticOptions {
-        preset: args.preset,
-        cameras: None,
-        frames: args.frames,
-        seed: args.seed,
-        noise: NoiseModel {
-            noise_px: args.noise_px,
-            outliers: args.outliers,
-            missing: 0.0,
-            swaps: 0.0,
-        },
-        motion: Motion::Walk,
-    })?;
+    let mut scene = match &args.dataset {
+        Some(dir) => triscope::scene::io::dataset::load_pose2sim(dir)?,
+        None => generate(&SyntheticOptions {
+            preset: args.preset,
+            cameras: None,
+            frames: args.frames,
+            seed: args.seed,
+            noise: NoiseModel {
+                noise_px: args.noise_px,
+                outliers: args.outliers,
+                missing: 0.0,
+                swaps: 0.0,
+            },
+            motion: Motion::Walk,
+        })?,
+    };
+    if scene.frames.len() > args.frames {
+        scene.select_frames(0..args.frames);
+    }
+    let frame_count = scene.frames.len();
     let world = scene
         .camera_from_world
         .as_ref()
-        .ok_or("a synthetic scene has its cameras")?;
-    let (truth, gauge) = normalize_poses(world)?;
-    // 1/σ² averaged over the generator's σ = noise · U(0.5, 1.5): (4/3) / noise².
-    let information_per_px2 = 4.0 / 3.0 / (args.noise_px * args.noise_px);
+        .ok_or("the scene has no ground-truth calibration")?
+        .clone();
+    let (truth, gauge) = normalize_poses(&world)?;
+    // Per camera: 1/σ² (px⁻²) and the distance from the reference's projection beyond which
+    // an observation counts as an outlier.
+    let noise: Vec<(f64, f64)> = match &args.dataset {
+        // The generator's σ = noise · U(0.5, 1.5): 1/σ² averages (4/3) / noise².
+        None => vec![(4.0 / 3.0 / (args.noise_px * args.noise_px), 30.0); scene.cameras.len()],
+        // Real detections: σ from the median distance to the reference's projection (for 2D
+        // Gaussian noise the median is 1.177 σ), outliers beyond 3 σ.
+        Some(_) => (0..scene.cameras.len())
+            .map(|c| {
+                let (camera, pose) = (&scene.cameras[c], &world[c]);
+                let mut distances: Vec<f64> = scene
+                    .frames
+                    .iter()
+                    .filter_map(|f| Some((f.joints_world?, &f.views[c])))
+                    .flat_map(|(joints, view)| {
+                        (0..JOINT_COUNT).filter_map(move |j| {
+                            let pixel = camera.project_to_pixel(pose, &joints[j]?)?;
+                            Some((pixel - view[j]?.pixel).norm())
+                        })
+                    })
+                    .collect();
+                distances.sort_by(f64::total_cmp);
+                let sigma = distances.get(distances.len() / 2).copied().unwrap_or(f64::NAN) / 1.1774;
+                (1.0 / (sigma * sigma), 3.0 * sigma)
+            })
+            .collect(),
+    };
 
     let mut methods = vec![Method::BaGt];
     if args.with_pt {
@@ -97,31 +141,47 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let k = scene.cameras.len();
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    println!(
-        "{:?}, {} frames in windows of {}, {} px noise, {} outliers: rotation error (°) per camera 2..{k}\n",
-        args.preset, args.frames, args.window, args.noise_px, args.outliers
-    );
+    match &args.dataset {
+        None => println!(
+            "{:?}, {frame_count} frames in windows of {}, {} px noise, {} outliers: rotation error (°) per camera 2..{k}\n",
+            args.preset, args.window, args.noise_px, args.outliers
+        ),
+        Some(dir) => println!(
+            "{}, {frame_count} frames in windows of {}, noise σ per camera {} px (from the median distance to the reference): rotation error (°) per camera 2..{k}\n",
+            dir.display(),
+            args.window,
+            noise
+                .iter()
+                .map(|(information, _)| format!("{:.1}", information.sqrt().recip()))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        ),
+    }
     let mut bound_sum = vec![0.0; k];
     let mut measured_sum = vec![vec![0.0; k]; methods.len()];
-    let starts: Vec<usize> = (0..args.frames).step_by(args.window).collect();
+    let starts: Vec<usize> = (0..frame_count).step_by(args.window).collect();
     for (w, &start) in starts.iter().enumerate() {
-        let end = (start + args.window).min(args.frames);
+        let end = (start + args.window).min(frame_count);
         // Inliers only, each weighted by its Fisher information in normalised units (f²/σ²).
         let mut frames = scene.frames[start..end].to_vec();
         let mut joints: Vec<Skeleton3> = Vec::with_capacity(frames.len());
         let mut inliers = 0usize;
         for frame in &mut frames {
-            let world_joints = frame.joints_world.ok_or("a synthetic frame has its joints")?;
+            let Some(world_joints) = frame.joints_world else {
+                joints.push([None; JOINT_COUNT]);
+                continue;
+            };
             for (c, view) in frame.views.iter_mut().enumerate() {
                 let camera = &scene.cameras[c];
                 let focal = camera.intrinsics.mean_focal();
+                let (information_per_px2, outlier_px) = noise[c];
                 for j in 0..JOINT_COUNT {
                     let (Some(o), Some(p)) = (view[j].as_mut(), world_joints[j]) else {
                         continue;
                     };
                     let keep = camera
                         .project_to_pixel(&world[c], &p)
-                        .is_some_and(|pixel| (pixel - o.pixel).norm() <= 30.0);
+                        .is_some_and(|pixel| (pixel - o.pixel).norm() <= outlier_px);
                     if keep {
                         o.confidence = focal * focal * information_per_px2;
                         inliers += 1;
