@@ -66,26 +66,49 @@ impl Default for SearchOptions {
 }
 
 /// Image centroid ray and body-axis direction (both in the camera's frame) of a view.
+///
+/// Weighted means of the joints, all of them and the upper and lower body's, with one weight
+/// per joint shared by every view: the square of the product of its confidences in all views
+/// (zero where a view misses it). Shared weights keep each view's centroid (nearly) the
+/// projection of one 3D point, which the placement assumes; a joint doubtful in any view (an
+/// outlier) then counts little in all of them. On synthetic `h36m` with 5 % outliers the
+/// per-frame failures of `pt-points` fell from 119 to 74 (seeds 0–7) and from 103 to 57
+/// (seeds 8–15) against plain means of each view's joints; with the product unsquared 80 and 73.
 fn person_in_view(frames: &[&Frame], k: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let shared = centroid_and_axis(frames, k, |f, j| {
+        let product: f64 = f.views.iter().map(|v| v[j].map_or(0.0, |o| o.confidence)).product();
+        product * product
+    });
+    // No joint seen by every view: each view's own joints, equally weighted.
+    shared.or_else(|| centroid_and_axis(frames, k, |_, _| 1.0))
+}
+
+/// [`person_in_view`] with joint weights `weight(frame, joint)`; `None` when they sum to 0.
+fn centroid_and_axis(
+    frames: &[&Frame],
+    k: usize,
+    weight: impl Fn(&Frame, usize) -> f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let (mut sum, mut n) = (Vector2::zeros(), 0.0);
     let (mut upper, mut nu, mut lower, mut nl) = (Vector2::zeros(), 0.0, Vector2::zeros(), 0.0);
     for f in frames {
         for (j, o) in f.views[k].iter().enumerate() {
             let Some(o) = o else { continue };
-            sum += o.normalized;
-            n += 1.0;
+            let w = weight(f, j);
+            sum += o.normalized * w;
+            n += w;
             // Head, neck/nose and shoulders above; knees and ankles below.
             if matches!(j, 8 | 9 | 10 | 11 | 14) {
-                upper += o.normalized;
-                nu += 1.0;
+                upper += o.normalized * w;
+                nu += w;
             }
             if matches!(j, 2 | 3 | 5 | 6) {
-                lower += o.normalized;
-                nl += 1.0;
+                lower += o.normalized * w;
+                nl += w;
             }
         }
     }
-    if n == 0.0 {
+    if n <= 0.0 {
         return None;
     }
     let c = sum / n;
@@ -525,6 +548,67 @@ mod tests {
             ..Default::default()
         })
         .expect("the test scene's parameters are valid")
+    }
+
+    /// The largest angle (°) between a view's centroid ray and the direction from its camera to
+    /// the point closest to all the rays: how far the views' centroids are from being
+    /// projections of one 3D point.
+    fn ray_inconsistency_deg(rays: &[Vector3<f64>], camera_from_cam0: &[Isometry3<f64>]) -> f64 {
+        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        let lines: Vec<(Point3<f64>, Vector3<f64>)> = rays
+            .iter()
+            .zip(camera_from_cam0)
+            .map(|(r, pose)| {
+                let inverse = pose.inverse();
+                (inverse * Point3::origin(), inverse.rotation * r)
+            })
+            .collect();
+        for (c, d) in &lines {
+            let p = Matrix3::identity() - d * d.transpose();
+            a += p;
+            b += p * c.coords;
+        }
+        let x = a.try_inverse().expect("the rays are not parallel") * b;
+        lines
+            .iter()
+            .map(|(c, d)| d.angle(&(x - c.coords)).to_degrees())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn an_outlier_in_one_view_keeps_the_views_centroids_on_one_point() {
+        let mut scene = noisy_scene(1, 4, 0.0);
+        let world = scene.camera_from_world.clone().expect("synthetic scenes have cameras");
+        let (poses, _) = normalize_poses(&world).expect("the rig has a baseline");
+        let inconsistency = |scene: &crate::scene::Scene, plain: bool| {
+            let frames = [&scene.frames[0]];
+            let rays: Vec<Vector3<f64>> = (0..4)
+                .map(|k| {
+                    let seen = if plain {
+                        centroid_and_axis(&frames, k, |_, _| 1.0)
+                    } else {
+                        person_in_view(&frames, k)
+                    };
+                    seen.expect("every view sees the person").0
+                })
+                .collect();
+            ray_inconsistency_deg(&rays, &poses)
+        };
+        let (clean_shared, clean_plain) = (inconsistency(&scene, false), inconsistency(&scene, true));
+        // The head of view 2, 200 px off with a low confidence: an OpenPose-like outlier.
+        let focal = scene.cameras[2].intrinsics.mean_focal();
+        let head = scene.frames[0].views[2][10].as_mut().expect("the head is seen");
+        head.normalized.x += 200.0 / focal;
+        head.confidence = 0.2;
+        let (shared, plain) = (inconsistency(&scene, false), inconsistency(&scene, true));
+        assert!(
+            shared < clean_shared + 0.02,
+            "shared weights: {shared:.3}° with the outlier, {clean_shared:.3}° without"
+        );
+        assert!(
+            plain > clean_plain + 0.1,
+            "plain means: {plain:.3}° with the outlier, {clean_plain:.3}° without"
+        );
     }
 
     #[test]
