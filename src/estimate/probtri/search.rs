@@ -58,7 +58,10 @@ impl Default for SearchOptions {
     fn default() -> Self {
         Self {
             per_camera: 2048,
-            keep: 8,
+            // 12 kept with one pass of the combination costs what 8 with two did, and on
+            // synthetic h36m per frame (5 % outliers) `pt-points` failed on 58 of 400 frames
+            // against 74 (seeds 0–7), 51 against 57 (seeds 8–15), 30 against 40 without outliers.
+            keep: 12,
             frames: 8,
             candidates: default_candidates(),
         }
@@ -472,8 +475,9 @@ pub fn person_search(
     if kept.iter().any(|c| c.is_empty()) {
         return Vec::new();
     }
-    // Coordinate ascent over the kept candidates, from each of camera 1's candidates (the
-    // starts in parallel, collected in order).
+    // Coordinate ascent over the kept candidates, one pass over cameras 2… from each of camera
+    // 1's candidates (the starts in parallel, collected in order): a second pass changed little
+    // beside keeping more candidates per camera (`SearchOptions::keep`).
     let assemble = |pick: &[usize]| -> Hypothesis {
         let mut y = vec![Isometry3::identity()];
         for (c, &i) in pick.iter().enumerate() {
@@ -491,17 +495,15 @@ pub fn person_search(
             let mut pick = vec![0; k_count - 1];
             pick[0] = start;
             let mut best = log_likelihood(&full, &assemble(&pick), &likelihood);
-            for _ in 0..2 {
-                for c in 1..k_count - 1 {
-                    for i in 0..kept[c].len() {
-                        let mut trial = pick.clone();
-                        trial[c] = i;
-                        // Only a better trial is taken: one below `best` may stop early.
-                        let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
-                        if l > best {
-                            best = l;
-                            pick = trial;
-                        }
+            for c in 1..k_count - 1 {
+                for i in 0..kept[c].len() {
+                    let mut trial = pick.clone();
+                    trial[c] = i;
+                    // Only a better trial is taken: one below `best` may stop early.
+                    let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
+                    if l > best {
+                        best = l;
+                        pick = trial;
                     }
                 }
             }
