@@ -6,7 +6,7 @@
 //! information `Σ JᵀJ / σ²` of every inlier observation (joints marginalised by the Schur
 //! complement, `bundle_adjust` at the truth with zero iterations), where `σ` is the noise of
 //! the scene's generator (`--noise-px` times a factor uniform on 0.5…1.5, so `1/σ²` averages
-//! `(4/3) / noise²`) in each camera's normalised units. Its inverse bounds the covariance of
+//! `(4/3) / noise²`, `NoiseModel::mean_precision_px2`) in each camera's normalised units. Its inverse bounds the covariance of
 //! any unbiased estimator that also knew which observations are outliers and how noisy each
 //! one is. The expected rotation error of each camera under that Gaussian (the mean length of
 //! its rotation vector, by seeded Monte Carlo) is printed beside `ba-gt`'s, `pt`'s and
@@ -30,7 +30,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use triscope::estimate::bundle::{bundle_adjust, BundleOptions, Robust};
+use triscope::estimate::bundle::{bundle_adjust, camera_block, BundleOptions, Robust};
 use triscope::estimate::Method;
 use triscope::eval::{run_methods, EvalOptions, Window};
 use triscope::geometry::align::normalize_poses;
@@ -78,6 +78,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.window == 0 || args.frames == 0 {
         return Err("--frames and --window must be at least 1".into());
     }
+    let noise_model = NoiseModel {
+        noise_px: args.noise_px,
+        outliers: args.outliers,
+        missing: 0.0,
+        swaps: 0.0,
+    };
     let mut scene = match &args.dataset {
         Some(dir) => triscope::scene::io::dataset::load_pose2sim(dir)?,
         None => generate(&SyntheticOptions {
@@ -85,12 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cameras: None,
             frames: args.frames,
             seed: args.seed,
-            noise: NoiseModel {
-                noise_px: args.noise_px,
-                outliers: args.outliers,
-                missing: 0.0,
-                swaps: 0.0,
-            },
+            noise: noise_model,
             motion: Motion::Walk,
         })?,
     };
@@ -107,8 +108,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Per camera: 1/σ² (px⁻²) and the distance from the reference's projection beyond which
     // an observation counts as an outlier.
     let noise: Vec<(f64, f64)> = match &args.dataset {
-        // The generator's σ = noise · U(0.5, 1.5): 1/σ² averages (4/3) / noise².
-        None => vec![(4.0 / 3.0 / (args.noise_px * args.noise_px), 30.0); scene.cameras.len()],
+        // The generator's σ varies about `noise_px`: 1/σ² on average.
+        None => vec![(noise_model.mean_precision_px2(), 30.0); scene.cameras.len()],
         // Real detections: σ from the median distance to the reference's projection (for 2D
         // Gaussian noise the median is 1.177 σ), outliers beyond 3 σ.
         Some(_) => (0..scene.cameras.len())
@@ -208,8 +209,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .ok_or("the window's information is singular")?;
         print!("frames {start}:{end} ({inliers} inlier observations)\n  bound    ");
         for (c, sum) in bound_sum.iter_mut().enumerate().skip(1) {
-            // bundle_adjust's parametrisation: camera 1's (ω, δ₁, δ₂), then (ω, δ) per camera.
-            let offset = if c == 1 { 0 } else { 5 + 6 * (c - 2) };
+            // Each block starts with the camera's rotation ω.
+            let (offset, _) = camera_block(c);
             let block: Matrix3<f64> = covariance.fixed_view::<3, 3>(offset, offset).into_owned();
             let angle =
                 expected_angle_deg(&block, 4000, &mut rng).ok_or("a rotation block is not positive definite")?;

@@ -206,7 +206,7 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
     use nalgebra::{Matrix3, Vector2};
     use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
-    use triscope::estimate::bundle::{bundle_adjust, BundleOptions, Robust};
+    use triscope::estimate::bundle::{bundle_adjust, camera_block, BundleOptions, Robust};
     use triscope::geometry::align::normalize_poses;
     use triscope::scene::{Observation, Skeleton3};
 
@@ -253,8 +253,8 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
         .expect("ten frames determine the cameras");
     let blocks: Vec<Matrix3<f64>> = (1..truth.len())
         .map(|k| {
-            // The module's parametrisation: camera 1's (ω, δ₁, δ₂), then (ω, δ) per camera.
-            let offset = if k == 1 { 0 } else { 5 + 6 * (k - 2) };
+            // Each camera's block starts with its rotation ω.
+            let (offset, _) = camera_block(k);
             covariance
                 .fixed_view::<3, 3>(offset, offset)
                 .into_owned()

@@ -96,8 +96,9 @@ fn rho(robust: Robust, c2: f64, e2: f64) -> (f64, f64) {
     }
 }
 
-/// Offset and size of camera `k`'s parameters in the reduced system (`k ≥ 1`).
-fn camera_block(k: usize) -> (usize, usize) {
+/// Offset and size of camera `k`'s parameters in the reduced system (`k ≥ 1`): the rows and
+/// columns of [`BundleResult::camera_information`] that are camera `k`'s.
+pub fn camera_block(k: usize) -> (usize, usize) {
     if k == 1 {
         (0, 5)
     } else {

@@ -50,6 +50,20 @@ pub struct NoiseModel {
     pub swaps: f64,
 }
 
+/// Each observation's Gaussian pixel noise is `noise_px` times a factor drawn uniformly from
+/// this range (so confidence has noise to track).
+const NOISE_SPREAD: std::ops::Range<f64> = 0.5..1.5;
+
+impl NoiseModel {
+    /// The mean of `1/σ²` (px⁻²) over the observations' noise levels: the Fisher information
+    /// of a coordinate of an inlier, on average (infinite without noise).
+    pub fn mean_precision_px2(&self) -> f64 {
+        let (a, b) = (NOISE_SPREAD.start, NOISE_SPREAD.end);
+        // E[1/u²] for u uniform on [a, b].
+        (1.0 / a - 1.0 / b) / (b - a) / (self.noise_px * self.noise_px)
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SyntheticOptions {
     pub preset: Preset,
@@ -277,7 +291,7 @@ fn observe(
         // shift the others' noise.
         let u_missing: f64 = rng.random();
         let u_outlier: f64 = rng.random();
-        let sigma = noise.noise_px * rng.random_range(0.5..1.5);
+        let sigma = noise.noise_px * rng.random_range(NOISE_SPREAD);
         let gauss = Vector2::new(
             rng.sample::<f64, _>(StandardNormal),
             rng.sample::<f64, _>(StandardNormal),

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use super::likelihood::{log_likelihood, log_likelihood_above, Evidence, LikelihoodKind, LikelihoodOptions};
 use super::proposal::Hypothesis;
-use crate::scene::Frame;
+use crate::scene::{Frame, JOINT_COUNT};
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SearchOptions {
@@ -68,36 +68,48 @@ impl Default for SearchOptions {
     }
 }
 
-/// Image centroid ray and body-axis direction (both in the camera's frame) of a view.
+/// Image centroid ray and body-axis direction (both in the camera's frame) of every view.
 ///
 /// Weighted means of the joints, all of them and the upper and lower body's, with one weight
 /// per joint shared by every view: the square of the product of its confidences in all views
 /// (zero where a view misses it). Shared weights keep each view's centroid (nearly) the
 /// projection of one 3D point, which the placement assumes; a joint doubtful in any view (an
-/// outlier) then counts little in all of them. On synthetic `h36m` with 5 % outliers the
-/// per-frame failures of `pt-points` fell from 119 to 74 (seeds 0–7) and from 103 to 57
-/// (seeds 8–15) against plain means of each view's joints; with the product unsquared 80 and 73.
-fn person_in_view(frames: &[&Frame], k: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
-    let shared = centroid_and_axis(frames, k, |f, j| {
-        let product: f64 = f.views.iter().map(|v| v[j].map_or(0.0, |o| o.confidence)).product();
-        product * product
-    });
-    // No joint seen by every view: each view's own joints, equally weighted.
-    shared.or_else(|| centroid_and_axis(frames, k, |_, _| 1.0))
+/// outlier) then counts little in all of them. On synthetic `h36m` with 5 % outliers (8
+/// placements kept per camera, as then) the per-frame failures of `pt-points` fell from 119 to
+/// 74 (seeds 0–7) and from 103 to 57 (seeds 8–15) against plain means of each view's joints;
+/// with the product unsquared 80 and 73. `None` when a view shows no joint.
+fn people_in_views(frames: &[&Frame], views: usize) -> Option<Vec<(Vector3<f64>, Vector3<f64>)>> {
+    let weights: Vec<[f64; JOINT_COUNT]> = frames
+        .iter()
+        .map(|f| {
+            std::array::from_fn(|j| {
+                let product: f64 = f.views.iter().map(|v| v[j].map_or(0.0, |o| o.confidence)).product();
+                product * product
+            })
+        })
+        .collect();
+    (0..views)
+        .map(|k| {
+            centroid_and_axis(frames, k, |f, j| weights[f][j])
+                // No joint seen by every view: each view's own joints, equally weighted.
+                .or_else(|| centroid_and_axis(frames, k, |_, _| 1.0))
+        })
+        .collect()
 }
 
-/// [`person_in_view`] with joint weights `weight(frame, joint)`; `None` when they sum to 0.
+/// One view's centroid ray and axis with joint weights `weight(frame index, joint)`; `None`
+/// when they sum to 0.
 fn centroid_and_axis(
     frames: &[&Frame],
     k: usize,
-    weight: impl Fn(&Frame, usize) -> f64,
+    weight: impl Fn(usize, usize) -> f64,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let (mut sum, mut n) = (Vector2::zeros(), 0.0);
     let (mut upper, mut nu, mut lower, mut nl) = (Vector2::zeros(), 0.0, Vector2::zeros(), 0.0);
-    for f in frames {
+    for (i, f) in frames.iter().enumerate() {
         for (j, o) in f.views[k].iter().enumerate() {
             let Some(o) = o else { continue };
-            let w = weight(f, j);
+            let w = weight(i, j);
             sum += o.normalized * w;
             n += w;
             // Head, neck/nose and shoulders above; knees and ankles below.
@@ -407,10 +419,7 @@ pub fn person_search(
     let chosen: Vec<&Frame> = (0..frames.len().min(options.frames.max(1)))
         .map(|i| &frames[((i as f64 * step) as usize).min(frames.len() - 1)])
         .collect();
-    let Some(views) = (0..k_count)
-        .map(|k| person_in_view(&chosen, k))
-        .collect::<Option<Vec<_>>>()
-    else {
+    let Some(views) = people_in_views(&chosen, k_count) else {
         return Vec::new();
     };
     let owned: Vec<Frame> = chosen.iter().map(|f| (*f).clone()).collect();
@@ -584,16 +593,21 @@ mod tests {
         let (poses, _) = normalize_poses(&world).expect("the rig has a baseline");
         let inconsistency = |scene: &crate::scene::Scene, plain: bool| {
             let frames = [&scene.frames[0]];
-            let rays: Vec<Vector3<f64>> = (0..4)
-                .map(|k| {
-                    let seen = if plain {
+            let rays: Vec<Vector3<f64>> = if plain {
+                (0..4)
+                    .map(|k| {
                         centroid_and_axis(&frames, k, |_, _| 1.0)
-                    } else {
-                        person_in_view(&frames, k)
-                    };
-                    seen.expect("every view sees the person").0
-                })
-                .collect();
+                            .expect("every view sees the person")
+                            .0
+                    })
+                    .collect()
+            } else {
+                people_in_views(&frames, 4)
+                    .expect("every view sees the person")
+                    .into_iter()
+                    .map(|(ray, _)| ray)
+                    .collect()
+            };
             ray_inconsistency_deg(&rays, &poses)
         };
         let (clean_shared, clean_plain) = (inconsistency(&scene, false), inconsistency(&scene, true));
