@@ -197,7 +197,8 @@ pub struct Trace {
 /// A start of the initial proposal, after bundle adjustment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StartCandidate {
-    /// Where it came from: `search`, `eight-point` or `uniform prior`.
+    /// Where it came from: `search`, `eight-point` or `uniform prior`, or an alternative to the
+    /// best of those (`mirror`, `camera k resected`; `estimate::probtri::ambiguity`).
     pub source: String,
     pub poses: Vec<Isometry3<f64>>,
     /// Under the run's likelihood (`−∞` where the hypothesis is masked: joints behind a

@@ -545,11 +545,22 @@ fn the_trace_records_the_start_candidates_and_the_centre_is_their_best() {
         .trace;
         let candidates = &trace.start_candidates;
         let sources: Vec<&str> = candidates.iter().map(|c| c.source.as_str()).collect();
+        // The starts, then the alternatives to the best of them: its mirror, then resected cameras.
+        let alternatives_follow = |starts: usize| {
+            sources[starts] == "mirror"
+                && sources[starts + 1..]
+                    .iter()
+                    .all(|s| (1..4).any(|k| *s == format!("camera {k} resected")))
+        };
         match init {
             Init::Search => {
-                assert_eq!(sources, ["search", "search", "search", "eight-point"], "{init:?}");
+                assert_eq!(sources[..2], ["search", "eight-point"], "{init:?}");
+                assert!(alternatives_follow(2), "{init:?}: {sources:?}");
             }
-            Init::UniformBa => assert!(!sources.is_empty() && sources.iter().all(|s| *s == "uniform prior")),
+            Init::UniformBa => {
+                let starts = sources.iter().take_while(|s| **s == "uniform prior").count();
+                assert!(starts > 0 && alternatives_follow(starts), "{init:?}: {sources:?}");
+            }
             _ => {
                 assert!(candidates.is_empty(), "{init:?}: {sources:?}");
                 continue;

@@ -594,10 +594,11 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
     settle(&mut h);
     h.get_by_label("|< Initialisation").click();
     h.run_steps(2);
-    h.get_by_label_contains("start: best of 4 search / eight-point candidates");
+    h.get_by_label_contains("start: best of 2 search / eight-point candidates and ");
     // With how each candidate scored after refinement, as the trace recorded them.
     h.get_by_label_contains("(log L: search ");
     h.get_by_label_contains(", eight-point ");
+    h.get_by_label_contains(", mirror ");
     // The menu shows the CLI's names.
     h.get_by_label("Init").click();
     h.run_steps(2);
@@ -608,7 +609,8 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
     h.get_by_label("|< Initialisation").click();
     h.run_steps(2);
-    h.get_by_label_contains("start: best of 16 uniform-prior candidates, refined by bundle adjustment");
+    h.get_by_label_contains("start: best of 16 uniform-prior candidates and ");
+    h.get_by_label_contains(" to the best, refined by bundle adjustment");
 }
 
 #[test]

@@ -301,6 +301,7 @@ pub fn run_pt_from(
     let mut start_candidates: Vec<StartCandidate> = Vec::new();
     let mut refined_start = |candidates: &[(&str, Hypothesis)], source: &str, nothing: &str| {
         let (best, recorded) = refine_candidates(frames, &focal, candidates, evidence, &options.likelihood);
+        let offered = recorded.len() - candidates.len();
         start_candidates = recorded;
         match best {
             Some((best, information)) => {
@@ -308,8 +309,10 @@ pub fn run_pt_from(
                 (
                     Some(best),
                     Some(format!(
-                        "best of {} {source} candidates, refined by bundle adjustment",
-                        candidates.len()
+                        "best of {} {source} candidates and {offered} alternative{} to the best, \
+                         refined by bundle adjustment",
+                        candidates.len(),
+                        if offered == 1 { "" } else { "s" }
                     )),
                 )
             }
@@ -695,10 +698,12 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
 /// The best refined start and its Laplace covariance (where the information was invertible).
 type RefinedStart = (Hypothesis, Option<DMatrix<f64>>);
 
-/// Refines candidate hypotheses by robust bundle adjustment and returns the one of highest
-/// likelihood, with the Laplace covariance of its cameras (inverse Gauss–Newton information
-/// of the robust point cost, which is `−log L_points` up to the factor 1/s²), and every
-/// refined candidate with its source and likelihood, in order, for the trace.
+/// Refines candidate hypotheses by robust bundle adjustment, then the alternatives to the best
+/// of them ([`super::ambiguity`]: its depth-reversed mirror, and each camera resected from the
+/// others), and returns the one of highest likelihood, with the Laplace covariance of its
+/// cameras (inverse Gauss–Newton information of the robust point cost, which is `−log L_points`
+/// up to the factor 1/s²), and every refined candidate with its source and likelihood, in
+/// order, for the trace.
 fn refine_candidates(
     frames: &[Frame],
     focal: &[f64],
@@ -713,39 +718,51 @@ fn refine_candidates(
         robust: baseline.robust,
         robust_scale: baseline.robust_scale_px / mean_focal,
     };
-    let refined: Vec<(f64, Hypothesis, Option<DMatrix<f64>>)> = candidates
-        .par_iter()
-        .map(|(_, c)| {
-            let joints = triangulate_frames(frames, c);
-            let r = bundle_adjust(frames, c, &joints, &bundle_options);
-            let s2 = bundle_options.robust_scale * bundle_options.robust_scale;
-            // −log L ≈ cost / s²: information 2·JᵀWJ / s².
-            let covariance = r
-                .camera_information
-                .as_ref()
-                .and_then(|info| (info * (2.0 / s2)).try_inverse())
-                .filter(|c| c.iter().all(|v| v.is_finite()) && (0..c.nrows()).all(|i| c[(i, i)] > 0.0));
-            (
-                log_likelihood(evidence, &r.camera_from_cam0, likelihood),
-                r.camera_from_cam0,
-                covariance,
-            )
-        })
-        .collect();
-    let recorded = candidates
-        .iter()
+    let refine = |c: &Hypothesis| -> (f64, Hypothesis, Option<DMatrix<f64>>) {
+        let joints = triangulate_frames(frames, c);
+        let r = bundle_adjust(frames, c, &joints, &bundle_options);
+        let s2 = bundle_options.robust_scale * bundle_options.robust_scale;
+        // −log L ≈ cost / s²: information 2·JᵀWJ / s².
+        let covariance = r
+            .camera_information
+            .as_ref()
+            .and_then(|info| (info * (2.0 / s2)).try_inverse())
+            .filter(|c| c.iter().all(|v| v.is_finite()) && (0..c.nrows()).all(|i| c[(i, i)] > 0.0));
+        (
+            log_likelihood(evidence, &r.camera_from_cam0, likelihood),
+            r.camera_from_cam0,
+            covariance,
+        )
+    };
+    let best_of = |refined: &[(f64, Hypothesis, Option<DMatrix<f64>>)]| {
+        refined
+            .iter()
+            .enumerate()
+            .filter(|(_, (l, _, _))| l.is_finite())
+            .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(b.0.cmp(&a.0)))
+            .map(|(i, _)| i)
+    };
+    let mut sources: Vec<String> = candidates.iter().map(|(s, _)| s.to_string()).collect();
+    let mut refined: Vec<(f64, Hypothesis, Option<DMatrix<f64>>)> =
+        candidates.par_iter().map(|(_, c)| refine(c)).collect();
+    if let Some(first) = best_of(&refined) {
+        let offered = super::ambiguity::alternatives(frames, &refined[first].1, bundle_options.robust_scale);
+        refined.extend(offered.par_iter().map(|a| refine(&a.poses)).collect::<Vec<_>>());
+        sources.extend(offered.into_iter().map(|a| a.source));
+    }
+    let recorded = sources
+        .into_iter()
         .zip(&refined)
-        .map(|((source, _), (l, y, _))| StartCandidate {
-            source: source.to_string(),
+        .map(|(source, (l, y, _))| StartCandidate {
+            source,
             poses: y.clone(),
             log_likelihood: *l,
         })
         .collect();
-    let best = refined
-        .into_iter()
-        .filter(|(l, _, _)| l.is_finite())
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, y, c)| (y, c));
+    let best = best_of(&refined).map(|i| {
+        let (_, y, c) = refined.swap_remove(i);
+        (y, c)
+    });
     (best, recorded)
 }
 

@@ -49,9 +49,11 @@ pub struct SearchOptions {
 }
 
 fn default_candidates() -> usize {
-    // Three: six (before 2026-12-15) cost a bundle adjustment each and changed little
-    // (README, "Speed").
-    3
+    // One: the alternatives to the best refined start (`ambiguity`) find what the second and
+    // third search candidates found and more; with them, one candidate and three fail on 32 and
+    // 34 of 400 synthetic frames (`pt-points`, seeds 0–7), and two more bundle adjustments cost
+    // their time.
+    1
 }
 
 impl Default for SearchOptions {
