@@ -614,6 +614,41 @@ fn the_init_menu_runs_from_the_uniform_prior_and_the_timeline_says_where_it_star
 }
 
 #[test]
+fn the_start_candidates_list_what_the_trace_recorded() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let recorded = h
+        .state()
+        .analysis()
+        .unwrap()
+        .trace(Method::Pt)
+        .unwrap()
+        .start_candidates
+        .clone();
+    let sources: Vec<&str> = recorded.iter().map(|c| c.source.as_str()).collect();
+    assert_eq!(&sources[..3], ["search", "eight-point", "mirror"]);
+    assert!(h.query_by_label("mirror").is_none(), "collapsed until opened");
+    h.get_by_label("Start candidates").click();
+    h.run_steps(2);
+    h.get_by_label("mirror");
+    h.get_by_label("eight-point");
+    // The demo has ground truth: the worst camera's error is a column.
+    h.get_by_label("worst°");
+    for c in &recorded {
+        if c.log_likelihood.is_finite() {
+            let shown = format!("{:.2}", c.log_likelihood);
+            assert!(h.query_all_by_label(&shown).count() >= 1, "{} {shown} shown", c.source);
+        }
+    }
+    assert_eq!(
+        h.query_all_by_label("masked").count(),
+        recorded.iter().filter(|c| !c.log_likelihood.is_finite()).count()
+    );
+}
+
+#[test]
 fn the_run_menus_list_every_value_by_its_cli_name() {
     let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
         return;

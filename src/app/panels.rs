@@ -178,6 +178,9 @@ impl TriscopeApp {
             ui.selectable_value(&mut self.view.trace_method, Method::PtPoints, "pt-points");
         });
         style::color_bar_ui(ui, style::viridis, "w/w_max 1e-4", "1");
+        if self.trace().is_some_and(|t| !t.start_candidates.is_empty()) {
+            egui::CollapsingHeader::new("Start candidates").show(ui, |ui| self.start_candidates_ui(ui));
+        }
         egui::CollapsingHeader::new("Export scale").show(ui, |ui| self.export_scale_ui(ui));
         ui.separator();
         ui.heading("Selection");
@@ -189,6 +192,61 @@ impl TriscopeApp {
                 let text = self.selection_text(s);
                 ui.label(RichText::new(text).monospace());
             }
+        }
+    }
+
+    /// The starts the shown trace's initial proposal was chosen from, as it recorded them: source,
+    /// log-likelihood after bundle adjustment, and with ground truth the worst camera's rotation
+    /// error; the chosen one (the most likely, the first of equals) marked.
+    fn start_candidates_ui(&self, ui: &mut egui::Ui) {
+        let Some(trace) = self.trace() else { return };
+        let truth = self.analysis.as_ref().and_then(|a| a.truth.as_ref());
+        let chosen = trace
+            .start_candidates
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.log_likelihood.is_finite())
+            .max_by(|a, b| a.1.log_likelihood.total_cmp(&b.1.log_likelihood).then(b.0.cmp(&a.0)))
+            .map(|(i, _)| i);
+        egui::Grid::new("start candidates").striped(true).show(ui, |ui| {
+            ui.label(RichText::new("source").strong());
+            ui.label(RichText::new("log L").strong())
+                .on_hover_text("log-likelihood of the run's likelihood, after bundle adjustment");
+            if truth.is_some() {
+                ui.label(RichText::new("worst°").strong())
+                    .on_hover_text("the worst camera's rotation error against the ground truth");
+            }
+            ui.end_row();
+            for (i, c) in trace.start_candidates.iter().enumerate() {
+                let text = |t: String| {
+                    if chosen == Some(i) {
+                        RichText::new(t).strong().color(Color32::from_rgb(120, 230, 140))
+                    } else {
+                        RichText::new(t)
+                    }
+                };
+                ui.label(text(c.source.clone()));
+                if c.log_likelihood.is_finite() {
+                    ui.label(text(format!("{:.2}", c.log_likelihood)));
+                } else {
+                    ui.label(text("masked".to_string()))
+                        .on_hover_text("joints behind a camera: the likelihood masks it");
+                }
+                if let Some(t) = truth {
+                    let worst = c
+                        .poses
+                        .iter()
+                        .zip(t)
+                        .skip(1)
+                        .map(|(p, tp)| camera_error(p, tp).rot_err_deg)
+                        .fold(0.0, f64::max);
+                    ui.label(text(format!("{worst:.2}")));
+                }
+                ui.end_row();
+            }
+        });
+        if chosen.is_some() {
+            ui.label(RichText::new("green: the chosen start, the initial proposal's centre").weak());
         }
     }
 
