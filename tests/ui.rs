@@ -646,6 +646,17 @@ fn the_start_candidates_list_what_the_trace_recorded() {
         h.query_all_by_label("masked").count(),
         recorded.iter().filter(|c| !c.log_likelihood.is_finite()).count()
     );
+
+    // Clicking a source draws its cameras (3 frusta of 9 segments) in the 3D view; again, not.
+    let (_, segments) = h.state().drawn();
+    h.get_by_label("mirror").click();
+    h.run_steps(2);
+    h.get_by_label("start candidate shown: mirror");
+    assert_eq!(h.state().drawn().1, segments + 27);
+    h.get_by_label("mirror").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("start candidate shown: mirror").is_none());
+    assert_eq!(h.state().drawn().1, segments);
 }
 
 #[test]

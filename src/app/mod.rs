@@ -142,6 +142,8 @@ struct ViewState {
     landscape: LandscapeRequest,
     embedding: plots::EmbeddingKind,
     selection: Option<Selection>,
+    /// A start candidate drawn in the 3D view: the traced method and its index.
+    shown_start: Option<(Method, usize)>,
     export_scale: model::ExportScale,
 }
 
@@ -266,6 +268,7 @@ impl TriscopeApp {
                 landscape: LandscapeRequest::default(),
                 embedding: config.embedding,
                 selection: None,
+                shown_start: None,
                 export_scale: model::ExportScale::default(),
             },
             errors: Vec::new(),
@@ -545,6 +548,8 @@ impl TriscopeApp {
             }
         }
         self.analysis = Some(Arc::new(analysis));
+        // Its start candidates are another trace's: the drawn one is not among them.
+        self.view.shown_start = None;
         self.analysis_key += 1;
         self.landscape = None;
         // The clip's table comes after the first screen is ready.
@@ -699,6 +704,14 @@ impl TriscopeApp {
 
     fn trace(&self) -> Option<&crate::trace::Trace> {
         self.analysis.as_ref()?.trace(self.view.trace_method)
+    }
+
+    /// The source of the start candidate drawn in the 3D view, if one is.
+    fn shown_start_source(&self) -> Option<&str> {
+        let (method, i) = self.view.shown_start?;
+        (method == self.view.trace_method)
+            .then(|| self.trace()?.start_candidates.get(i).map(|c| c.source.as_str()))
+            .flatten()
     }
 
     fn iteration_count(&self) -> usize {

@@ -28,6 +28,11 @@ impl TriscopeApp {
             show_hypotheses: self.view.show_hypotheses,
             show_voxels: self.view.show_voxels,
             show_skeletons: self.view.show_skeletons,
+            shown_start: self
+                .view
+                .shown_start
+                .filter(|(method, _)| *method == self.view.trace_method)
+                .map(|(_, i)| i),
         };
         if let Some((key, o, s)) = &self.scene3d_cache {
             if *key == self.analysis_key && *o == options {
@@ -44,9 +49,13 @@ impl TriscopeApp {
             waiting_ui(ui);
             return;
         };
+        let shown_start = self.shown_start_source().map(str::to_string);
         let eye = self.view.eye.get_or_insert_with(|| Eye::fit(&scene3d.extent));
         let truth = self.analysis.as_ref().is_some_and(|a| a.truth.is_some());
         plots::method_legend_ui(ui, &self.view.methods, truth);
+        if let Some(source) = shown_start {
+            ui.label(RichText::new(format!("start candidate shown: {source}")).color(super::style::START));
+        }
         if let Some(s) = view3d_ui(
             ui,
             egui::Id::unique("view3d"),

@@ -197,17 +197,33 @@ impl TriscopeApp {
 
     /// The starts the shown trace's initial proposal was chosen from, as it recorded them: source,
     /// log-likelihood after bundle adjustment, and with ground truth the worst camera's rotation
-    /// error; the chosen one (the most likely, the first of equals) marked.
-    fn start_candidates_ui(&self, ui: &mut egui::Ui) {
+    /// error; the chosen one (the most likely, the first of equals) marked. Clicking a source
+    /// draws its cameras in the 3D view.
+    fn start_candidates_ui(&mut self, ui: &mut egui::Ui) {
         let Some(trace) = self.trace() else { return };
         let truth = self.analysis.as_ref().and_then(|a| a.truth.as_ref());
-        let chosen = trace
+        let rows: Vec<(String, f64, Option<f64>)> = trace
             .start_candidates
             .iter()
+            .map(|c| {
+                let worst = truth.map(|t| {
+                    c.poses
+                        .iter()
+                        .zip(t)
+                        .skip(1)
+                        .map(|(p, tp)| camera_error(p, tp).rot_err_deg)
+                        .fold(0.0, f64::max)
+                });
+                (c.source.clone(), c.log_likelihood, worst)
+            })
+            .collect();
+        let chosen = rows
+            .iter()
             .enumerate()
-            .filter(|(_, c)| c.log_likelihood.is_finite())
-            .max_by(|a, b| a.1.log_likelihood.total_cmp(&b.1.log_likelihood).then(b.0.cmp(&a.0)))
+            .filter(|(_, (_, l, _))| l.is_finite())
+            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1).then(b.0.cmp(&a.0)))
             .map(|(i, _)| i);
+        let method = self.view.trace_method;
         egui::Grid::new("start candidates").striped(true).show(ui, |ui| {
             ui.label(RichText::new("source").strong());
             ui.label(RichText::new("log L").strong())
@@ -217,7 +233,7 @@ impl TriscopeApp {
                     .on_hover_text("the worst camera's rotation error against the ground truth");
             }
             ui.end_row();
-            for (i, c) in trace.start_candidates.iter().enumerate() {
+            for (i, (source, log_likelihood, worst)) in rows.iter().enumerate() {
                 let text = |t: String| {
                     if chosen == Some(i) {
                         RichText::new(t).strong().color(Color32::from_rgb(120, 230, 140))
@@ -225,21 +241,21 @@ impl TriscopeApp {
                         RichText::new(t)
                     }
                 };
-                ui.label(text(c.source.clone()));
-                if c.log_likelihood.is_finite() {
-                    ui.label(text(format!("{:.2}", c.log_likelihood)));
+                let shown = self.view.shown_start == Some((method, i));
+                if ui
+                    .selectable_label(shown, text(source.clone()))
+                    .on_hover_text("draw its cameras in the 3D view")
+                    .clicked()
+                {
+                    self.view.shown_start = (!shown).then_some((method, i));
+                }
+                if log_likelihood.is_finite() {
+                    ui.label(text(format!("{log_likelihood:.2}")));
                 } else {
                     ui.label(text("masked".to_string()))
                         .on_hover_text("joints behind a camera: the likelihood masks it");
                 }
-                if let Some(t) = truth {
-                    let worst = c
-                        .poses
-                        .iter()
-                        .zip(t)
-                        .skip(1)
-                        .map(|(p, tp)| camera_error(p, tp).rot_err_deg)
-                        .fold(0.0, f64::max);
+                if let Some(worst) = worst {
                     ui.label(text(format!("{worst:.2}")));
                 }
                 ui.end_row();

@@ -6,6 +6,9 @@ use crate::estimate::Method;
 
 pub const TRUTH: Color32 = Color32::from_rgb(160, 160, 160);
 
+/// A start candidate shown in the 3D view (unlike every method's colour and viridis).
+pub const START: Color32 = Color32::from_rgb(255, 100, 190);
+
 pub fn method_color(method: Method) -> Color32 {
     match method {
         Method::Calibrated => Color32::from_rgb(230, 230, 230),

@@ -1,5 +1,6 @@
 //! The 3D view: ground-truth and estimated frusta, skeletons, the chosen iteration's sampled
-//! hypotheses coloured by weight, and the volume's high-probability voxels. Everything is in
+//! hypotheses coloured by weight, the volume's high-probability voxels, and a chosen start
+//! candidate's cameras. Everything is in
 //! camera 0's frame in normalised units (the estimates' gauge).
 //!
 //! [`build_scene3d`] turns an analysis into draw data (segments, dots, labels, pickable
@@ -13,7 +14,7 @@ use nalgebra::{Isometry3, Point3};
 
 use super::model::FrameAnalysis;
 use super::renderer::{paint_callback, LineVertex, LinesCallback};
-use super::style::{inferno, method_color, viridis, weight_scale, TRUTH};
+use super::style::{inferno, method_color, viridis, weight_scale, START, TRUTH};
 use super::Selection;
 use crate::estimate::Method;
 use crate::geometry::{camera_center, Camera};
@@ -104,6 +105,8 @@ pub struct Scene3dOptions {
     pub show_hypotheses: bool,
     pub show_voxels: bool,
     pub show_skeletons: bool,
+    /// A start candidate of the traced method's trace (an index into `start_candidates`).
+    pub shown_start: Option<usize>,
 }
 
 /// What can be clicked in the 3D view.
@@ -265,6 +268,15 @@ pub fn build_scene3d(analysis: &FrameAnalysis, cameras: &[Camera], options: &Sce
         }
         if options.show_voxels {
             voxels(&mut lines, trace, size * 0.04);
+        }
+        if let Some(start) = options.shown_start.and_then(|i| trace.start_candidates.get(i)) {
+            // Camera 0 is the gauge: the same for every candidate.
+            for (pose, camera) in start.poses.iter().zip(cameras).skip(1) {
+                frustum(&mut lines, pose, camera, size, START);
+                let c = v3(&camera_center(pose));
+                out.labels
+                    .push((c, format!("{}: {}", start.source, camera.name), START));
+            }
         }
     }
     if out.extent.is_empty() {
