@@ -115,6 +115,10 @@ struct AppArgs {
     /// mappings; as `eval --heatmaps`), scored by `pt` and shown instead of rendered ones.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
+    /// Draw this start candidate of the traced method (0-based, in the order of the trace's
+    /// `start_candidates` and the *Start candidates* list) in the 3D views.
+    #[arg(long)]
+    start_candidate: Option<usize>,
 }
 
 #[cfg(feature = "gui")]
@@ -148,6 +152,7 @@ impl AppArgs {
             evaluate_clip: !self.no_clip,
             trace: self.trace.clone(),
             heatmaps: self.heatmaps.clone(),
+            start_candidate: self.start_candidate,
             ..Default::default()
         }
     }

@@ -660,6 +660,38 @@ fn the_start_candidates_list_what_the_trace_recorded() {
 }
 
 #[test]
+fn a_start_candidate_asked_for_at_launch_is_drawn_and_an_absent_one_is_named() {
+    let Some(mut h) = harness(
+        AppConfig {
+            start_candidate: Some(2),
+            ..config(Tab::View3d)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    h.get_by_label("start candidate shown: mirror");
+    drop(h);
+    let Some(mut h) = harness(
+        AppConfig {
+            start_candidate: Some(99),
+            ..config(Tab::View3d)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    assert!(h.query_by_label_contains("start candidate shown").is_none());
+    let notices = h.state().notices().join("\n");
+    assert!(
+        notices.contains("start candidate 99: the pt trace has 3 (0 to 2)"),
+        "{notices}"
+    );
+}
+
+#[test]
 fn the_run_menus_list_every_value_by_its_cli_name() {
     let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
         return;

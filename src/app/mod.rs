@@ -105,6 +105,9 @@ pub struct AppConfig {
     pub trace: Option<PathBuf>,
     /// A folder of the user's heatmaps for the scene (`--heatmaps`, as `triscope eval` reads).
     pub heatmaps: Option<PathBuf>,
+    /// A start candidate of the first analysis' trace to draw in the 3D views (an index into
+    /// its `start_candidates`).
+    pub start_candidate: Option<usize>,
 }
 
 impl Default for AppConfig {
@@ -120,6 +123,7 @@ impl Default for AppConfig {
             hide_timings: false,
             trace: None,
             heatmaps: None,
+            start_candidate: None,
         }
     }
 }
@@ -548,8 +552,19 @@ impl TriscopeApp {
             }
         }
         self.analysis = Some(Arc::new(analysis));
-        // Its start candidates are another trace's: the drawn one is not among them.
-        self.view.shown_start = None;
+        // Its start candidates are another trace's: the drawn one is not among them (but the
+        // first analysis draws the one the command line asked for).
+        self.view.shown_start = self.config.start_candidate.take().map(|i| (self.view.trace_method, i));
+        if let Some(i) = self.view.shown_start.map(|(_, i)| i) {
+            let count = self.trace().map_or(0, |t| t.start_candidates.len());
+            if i >= count {
+                self.notices.push(format!(
+                    "start candidate {i}: the {} trace has {count} (0 to {})",
+                    self.view.trace_method.name(),
+                    count.saturating_sub(1)
+                ));
+            }
+        }
         self.analysis_key += 1;
         self.landscape = None;
         // The clip's table comes after the first screen is ready.
