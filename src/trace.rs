@@ -189,8 +189,8 @@ pub struct Trace {
     /// The starts the initial proposal's centre was chosen from (`--init search`: the person
     /// search's and the eight-point estimate; `--init uniform-ba`: the prior's best draws; then
     /// the alternatives to the best of those), each after bundle adjustment, in the order they
-    /// were found; empty for the other
-    /// initialisations and in files written before they were recorded.
+    /// were found; empty for the other initialisations and in files written before they were
+    /// recorded.
     #[serde(default)]
     pub start_candidates: Vec<StartCandidate>,
 }

@@ -721,12 +721,18 @@ impl TriscopeApp {
         self.analysis.as_ref()?.trace(self.view.trace_method)
     }
 
+    /// The start candidate of the shown trace drawn in the 3D view (its index), if one is.
+    fn shown_start(&self) -> Option<usize> {
+        self.view
+            .shown_start
+            .filter(|(method, _)| *method == self.view.trace_method)
+            .map(|(_, i)| i)
+    }
+
     /// The source of the start candidate drawn in the 3D view, if one is.
     fn shown_start_source(&self) -> Option<&str> {
-        let (method, i) = self.view.shown_start?;
-        (method == self.view.trace_method)
-            .then(|| self.trace()?.start_candidates.get(i).map(|c| c.source.as_str()))
-            .flatten()
+        let i = self.shown_start()?;
+        self.trace()?.start_candidates.get(i).map(|c| c.source.as_str())
     }
 
     fn iteration_count(&self) -> usize {

@@ -28,11 +28,7 @@ impl TriscopeApp {
             show_hypotheses: self.view.show_hypotheses,
             show_voxels: self.view.show_voxels,
             show_skeletons: self.view.show_skeletons,
-            shown_start: self
-                .view
-                .shown_start
-                .filter(|(method, _)| *method == self.view.trace_method)
-                .map(|(_, i)| i),
+            shown_start: self.shown_start(),
         };
         if let Some((key, o, s)) = &self.scene3d_cache {
             if *key == self.analysis_key && *o == options {

@@ -12,7 +12,7 @@ use crate::estimate::probtri::likelihood::LikelihoodOptions;
 use crate::estimate::Method;
 use crate::eval::default_methods;
 use crate::geometry::camera_center;
-use crate::geometry::metrics::camera_error;
+use crate::geometry::metrics::{camera_error, worst_rotation_deg};
 use crate::scene::skeleton::JOINT_NAMES;
 
 impl TriscopeApp {
@@ -197,8 +197,8 @@ impl TriscopeApp {
 
     /// The starts the shown trace's initial proposal was chosen from, as it recorded them: source,
     /// log-likelihood after bundle adjustment, and with ground truth the worst camera's rotation
-    /// error; the chosen one (the most likely, the first of equals) marked. Clicking a source
-    /// draws its cameras in the 3D view.
+    /// error; the chosen one (the trace's `closed_form`, the initial proposal's centre) marked.
+    /// Clicking a source draws its cameras in the 3D view.
     fn start_candidates_ui(&mut self, ui: &mut egui::Ui) {
         let Some(trace) = self.trace() else { return };
         let truth = self.analysis.as_ref().and_then(|a| a.truth.as_ref());
@@ -206,23 +206,14 @@ impl TriscopeApp {
             .start_candidates
             .iter()
             .map(|c| {
-                let worst = truth.map(|t| {
-                    c.poses
-                        .iter()
-                        .zip(t)
-                        .skip(1)
-                        .map(|(p, tp)| camera_error(p, tp).rot_err_deg)
-                        .fold(0.0, f64::max)
-                });
+                let worst = truth.map(|t| worst_rotation_deg(&c.poses, t));
                 (c.source.clone(), c.log_likelihood, worst)
             })
             .collect();
-        let chosen = rows
-            .iter()
-            .enumerate()
-            .filter(|(_, (_, l, _))| l.is_finite())
-            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1).then(b.0.cmp(&a.0)))
-            .map(|(i, _)| i);
+        let chosen = trace
+            .closed_form
+            .as_ref()
+            .and_then(|centre| trace.start_candidates.iter().position(|c| c.poses == *centre));
         let method = self.view.trace_method;
         egui::Grid::new("start candidates").striped(true).show(ui, |ui| {
             ui.label(RichText::new("source").strong());

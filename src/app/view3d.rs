@@ -1,7 +1,7 @@
 //! The 3D view: ground-truth and estimated frusta, skeletons, the chosen iteration's sampled
 //! hypotheses coloured by weight, the volume's high-probability voxels, and a chosen start
-//! candidate's cameras. Everything is in
-//! camera 0's frame in normalised units (the estimates' gauge).
+//! candidate's cameras. Everything is in camera 0's frame in normalised units (the estimates'
+//! gauge).
 //!
 //! [`build_scene3d`] turns an analysis into draw data (segments, dots, labels, pickable
 //! points); [`view3d_ui`] only draws it and handles the eye.

@@ -30,6 +30,7 @@
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 use super::proposal::Hypothesis;
+use crate::geometry::align::normalize_poses;
 use crate::geometry::pnp::{pnp_linear, refine_pose_robust, PointCorrespondence};
 use crate::geometry::triangulate::{triangulate_robust, RayObservation};
 use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
@@ -170,22 +171,15 @@ pub fn resection(
     Some(refine_pose_robust(&linear, &points, robust_scale, ROBUST_PASSES + 1))
 }
 
-/// `poses` scaled to `‖t₁‖ = 1`; `None` where camera 1 sits on camera 0.
-fn normalized(mut poses: Hypothesis) -> Option<Hypothesis> {
-    let scale = poses.get(1)?.translation.vector.norm();
-    if !(scale > 1e-9 && scale.is_finite()) {
-        return None;
-    }
-    for p in poses.iter_mut() {
-        p.translation.vector /= scale;
-    }
-    Some(poses)
+/// `poses` (camera 0 at the origin) scaled to `‖t₁‖ = 1`; `None` where camera 1 sits on camera 0.
+fn normalized(poses: Hypothesis) -> Option<Hypothesis> {
+    normalize_poses(&poses).ok().map(|(poses, _)| poses)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::align::normalize_poses;
+    use crate::geometry::metrics::worst_rotation_deg;
     use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
 
     fn scene(noise_px: f64) -> crate::scene::Scene {
@@ -204,13 +198,6 @@ mod tests {
     fn truth(scene: &crate::scene::Scene) -> Hypothesis {
         let world = scene.camera_from_world.as_ref().expect("synthetic scenes have cameras");
         normalize_poses(world).expect("the rig has a baseline").0
-    }
-
-    fn worst_angle_deg(a: &[Isometry3<f64>], b: &[Isometry3<f64>]) -> f64 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| x.rotation.angle_to(&y.rotation).to_degrees())
-            .fold(0.0, f64::max)
     }
 
     /// Mean reprojection error (px) through `poses` of the joints triangulated with the true
@@ -253,7 +240,7 @@ mod tests {
         // Camera 0 stays; the others turn by tens of degrees.
         assert!(mirrored[0].rotation.angle_to(&truth[0].rotation) < 1e-12);
         assert!((mirrored[0].translation.vector - truth[0].translation.vector).norm() < 1e-12);
-        assert!(worst_angle_deg(&mirrored, &truth) > 20.0);
+        assert!(worst_rotation_deg(&mirrored, &truth) > 20.0);
         // Exactly: each mirrored camera sees the mirrored joint where its true camera sees the
         // joint, reflected in depth (its own z) about the centroid.
         let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
@@ -280,7 +267,7 @@ mod tests {
         );
         // Mirroring twice is the identity.
         let back = mirror(&mirrored, &c);
-        assert!(worst_angle_deg(&back, &truth) < 1e-9);
+        assert!(worst_rotation_deg(&back, &truth) < 1e-9);
     }
 
     #[test]
@@ -310,7 +297,7 @@ mod tests {
             .iter()
             .find(|a| a.source == "camera 2 resected")
             .expect("camera 2 is offered");
-        let error = worst_angle_deg(&resected.poses, &truth);
+        let error = worst_rotation_deg(&resected.poses, &truth);
         assert!(error < 2.0, "the offered resection is {error}° from the truth");
     }
 }

@@ -698,6 +698,9 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
 /// The best refined start and its Laplace covariance (where the information was invertible).
 type RefinedStart = (Hypothesis, Option<DMatrix<f64>>);
 
+/// A candidate after bundle adjustment: its likelihood, poses and Laplace covariance.
+type Refined = (f64, Hypothesis, Option<DMatrix<f64>>);
+
 /// Refines candidate hypotheses by robust bundle adjustment, then the alternatives to the best
 /// of them ([`super::ambiguity`]: its depth-reversed mirror, and each camera resected from the
 /// others), and returns the one of highest likelihood, with the Laplace covariance of its
@@ -718,7 +721,7 @@ fn refine_candidates(
         robust: baseline.robust,
         robust_scale: baseline.robust_scale_px / mean_focal,
     };
-    let refine = |c: &Hypothesis| -> (f64, Hypothesis, Option<DMatrix<f64>>) {
+    let refine = |c: &Hypothesis| -> Refined {
         let joints = triangulate_frames(frames, c);
         let r = bundle_adjust(frames, c, &joints, &bundle_options);
         let s2 = bundle_options.robust_scale * bundle_options.robust_scale;
@@ -734,7 +737,7 @@ fn refine_candidates(
             covariance,
         )
     };
-    let best_of = |refined: &[(f64, Hypothesis, Option<DMatrix<f64>>)]| {
+    let best_of = |refined: &[Refined]| {
         refined
             .iter()
             .enumerate()
@@ -743,8 +746,7 @@ fn refine_candidates(
             .map(|(i, _)| i)
     };
     let mut sources: Vec<String> = candidates.iter().map(|(s, _)| s.to_string()).collect();
-    let mut refined: Vec<(f64, Hypothesis, Option<DMatrix<f64>>)> =
-        candidates.par_iter().map(|(_, c)| refine(c)).collect();
+    let mut refined: Vec<Refined> = candidates.par_iter().map(|(_, c)| refine(c)).collect();
     if let Some(first) = best_of(&refined) {
         let offered = super::ambiguity::alternatives(frames, &refined[first].1, bundle_options.robust_scale);
         refined.extend(offered.par_iter().map(|a| refine(&a.poses)).collect::<Vec<_>>());

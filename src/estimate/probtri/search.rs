@@ -50,7 +50,7 @@ pub struct SearchOptions {
 
 fn default_candidates() -> usize {
     // One: the alternatives to the best refined start (`ambiguity`) find what the second and
-    // third search candidates found and more; with them, one candidate and three fail on 32 and
+    // third search candidates found and more; with them, one candidate and three fail on 33 and
     // 34 of 400 synthetic frames (`pt-points`, seeds 0–7), and two more bundle adjustments cost
     // their time.
     1
