@@ -240,11 +240,12 @@ impl Coupled {
         let cameras = center.len();
         let d = Self::dimension(cameras);
         let at = Self::chart(center.clone());
+        // Only the weighted samples' coordinates (a refit weights one batch of several).
         let local: Vec<(DVector<f64>, f64)> = samples
             .iter()
             .zip(weights)
+            .filter(|(_, &w)| w > 0.0)
             .filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w)))
-            .filter(|(_, w)| *w > 0.0)
             .collect();
         let total: f64 = local.iter().map(|(_, w)| w).sum();
         if total.is_nan() || total <= 0.0 {
@@ -254,12 +255,27 @@ impl Coupled {
                 DMatrix::identity(d, d) * floor * floor,
             );
         }
-        let mean = local.iter().fold(DVector::zeros(d), |a, (x, w)| a + x * *w) / total;
+        // Accumulated in place (no vector or matrix per sample), in the order and so to the
+        // bits of `Σ x·w` and `Σ (e eᵀ)·w`.
+        let mut mean = DVector::zeros(d);
+        for (x, w) in &local {
+            for i in 0..d {
+                mean[i] += x[i] * *w;
+            }
+        }
+        mean /= total;
         let new_center = at.retract(&mean);
         let mut cov = DMatrix::zeros(d, d);
+        let mut e = DVector::zeros(d);
         for (x, w) in &local {
-            let e = x - &mean;
-            cov += &e * e.transpose() * *w;
+            for i in 0..d {
+                e[i] = x[i] - mean[i];
+            }
+            for j in 0..d {
+                for i in 0..d {
+                    cov[(i, j)] += e[i] * e[j] * *w;
+                }
+            }
         }
         cov /= total;
         let eig = cov.symmetric_eigen();
