@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::estimate::probtri::likelihood::{log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions};
 use crate::estimate::probtri::proposal::{Hypothesis, Proposal};
-use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions};
+use crate::estimate::probtri::{run_pt, Init, ProposalKind, PtOptions, StageTimes};
 use crate::eval::median;
 use crate::geometry::align::normalize_poses;
 use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
@@ -30,22 +30,57 @@ fn scene(cameras: usize, frames: usize) -> Scene {
 
 /// Median seconds of `repeats` runs of PT on `scene`'s frames `frames` (one window).
 pub fn time_pt(scene: &Scene, frames: std::ops::Range<usize>, options: &PtOptions, repeats: usize) -> f64 {
-    let times: Vec<f64> = (0..repeats)
+    time_pt_by_stage(scene, frames, options, repeats).0
+}
+
+/// [`time_pt`] and, of the same runs, the median of each stage ([`StageTimes`]; the medians of
+/// the parts need not add up to the median of the whole).
+pub fn time_pt_by_stage(
+    scene: &Scene,
+    frames: std::ops::Range<usize>,
+    options: &PtOptions,
+    repeats: usize,
+) -> (f64, StageTimes) {
+    let runs: Vec<(f64, StageTimes)> = (0..repeats)
         .map(|r| {
             let mut rng = ChaCha8Rng::seed_from_u64(r as u64);
             let start = Instant::now();
-            let _ = run_pt(
+            let stages = run_pt(
                 &scene.frames[frames.clone()],
                 &scene.cameras,
                 None,
                 None,
                 options,
                 &mut rng,
-            );
-            start.elapsed().as_secs_f64()
+            )
+            .map(|r| r.stages)
+            .unwrap_or_default();
+            (start.elapsed().as_secs_f64(), stages)
         })
         .collect();
-    median(&times)
+    let of = |stage: fn(&StageTimes) -> f64| median(&runs.iter().map(|(_, s)| stage(s)).collect::<Vec<_>>());
+    let stages = StageTimes {
+        start: of(|s| s.start),
+        drawing: of(|s| s.drawing),
+        likelihood: of(|s| s.likelihood),
+        densities: of(|s| s.densities),
+        refit: of(|s| s.refit),
+        readout: of(|s| s.readout),
+    };
+    (median(&runs.iter().map(|(t, _)| *t).collect::<Vec<_>>()), stages)
+}
+
+/// One line of stage medians in milliseconds.
+fn stages_line(name: &str, s: &StageTimes) -> String {
+    format!(
+        "  {name:9} by stage (medians, ms): start {:.2}, drawing {:.2}, likelihood {:.2}, densities {:.2}, refit {:.2}, readout {:.2}\n",
+        1e3 * s.start,
+        1e3 * s.drawing,
+        1e3 * s.likelihood,
+        1e3 * s.densities,
+        1e3 * s.refit,
+        1e3 * s.readout
+    )
 }
 
 /// Runs the benchmark and returns its report as text; `headline` stops after the one-frame and
@@ -60,12 +95,16 @@ pub fn run(repeats: usize, headline: bool) -> String {
     let four = scene(4, 100);
     let pt = PtOptions::default();
     let points = pt.with_point_likelihood();
+    let (pt_time, pt_stages) = time_pt_by_stage(&four, 0..1, &pt, repeats);
+    let (points_time, points_stages) = time_pt_by_stage(&four, 0..1, &points, repeats);
     out += &format!(
         "one frame, K = 4, M = 256 × 4 iterations, cube {}³:  pt {:.1} ms   pt-points {:.1} ms\n",
         pt.likelihood.cube_points,
-        1e3 * time_pt(&four, 0..1, &pt, repeats),
-        1e3 * time_pt(&four, 0..1, &points, repeats)
+        1e3 * pt_time,
+        1e3 * points_time
     );
+    out += &stages_line("pt", &pt_stages);
+    out += &stages_line("pt-points", &points_stages);
     let paper = |o: PtOptions| PtOptions {
         init: Init::Mixture,
         proposal: ProposalKind::Independent,

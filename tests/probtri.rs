@@ -354,6 +354,51 @@ fn person_search_beats_eight_point_as_a_single_frame_start_on_the_real_demo() {
 }
 
 #[test]
+fn the_stage_times_account_for_the_run_and_stay_out_of_the_trace() {
+    let (scene, truth) = scene(1);
+    let options = PtOptions::default().with_point_likelihood();
+    let run = || {
+        let started = std::time::Instant::now();
+        let result = run_pt(
+            &scene.frames[0..1],
+            &scene.cameras,
+            Some(&truth),
+            None,
+            &options,
+            &mut ChaCha8Rng::seed_from_u64(3),
+        )
+        .unwrap();
+        (started.elapsed().as_secs_f64(), result)
+    };
+    let (elapsed, first) = run();
+    let s = first.stages;
+    for (name, seconds) in [
+        ("start", s.start),
+        ("drawing", s.drawing),
+        ("likelihood", s.likelihood),
+        ("densities", s.densities),
+        ("refit", s.refit),
+        ("readout", s.readout),
+    ] {
+        assert!(seconds.is_finite() && seconds >= 0.0, "{name}: {seconds} s");
+    }
+    // The search start and 4 × 256 likelihoods take measurable time.
+    assert!(s.start > 0.0 && s.likelihood > 0.0, "{s:?}");
+    // The stages cover the run, and nothing outside it.
+    assert!(
+        s.total() <= elapsed && s.total() > 0.9 * elapsed,
+        "stages {:.6} s of a {elapsed:.6} s run",
+        s.total()
+    );
+    // A second run's clock differs; its trace must not.
+    let (_, second) = run();
+    assert_eq!(
+        serde_json::to_string(&first.trace).unwrap(),
+        serde_json::to_string(&second.trace).unwrap()
+    );
+}
+
+#[test]
 fn pt_points_recovers_noise_free_cameras_per_frame() {
     let (scene, truth) = scene(4);
     let options = PtOptions::default().with_point_likelihood();

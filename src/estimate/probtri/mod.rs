@@ -8,4 +8,4 @@ pub mod sampler;
 pub mod search;
 pub mod volume;
 
-pub use sampler::{run_pt, run_pt_from, Init, Output, ProposalKind, PtOptions, PtResult, Strategy};
+pub use sampler::{run_pt, run_pt_from, Init, Output, ProposalKind, PtOptions, PtResult, StageTimes, Strategy};

@@ -159,6 +159,41 @@ impl PtOptions {
 pub struct PtResult {
     pub estimate: Estimate,
     pub trace: Trace,
+    /// Where the run's time went. Not in the trace: a trace is the same for the same seed, a
+    /// clock is not.
+    pub stages: StageTimes,
+}
+
+/// Wall time of a run's stages in seconds (`triscope bench` prints them).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// The evidence and the initial proposal: its centre's search, eight-point estimate and
+    /// bundle adjustment of the candidates and their alternatives.
+    pub start: f64,
+    /// Drawing every iteration's samples.
+    pub drawing: f64,
+    /// Their likelihoods.
+    pub likelihood: f64,
+    /// Every sample's density under every iteration's proposal, and the mixture of them.
+    pub densities: f64,
+    /// Weights, the iteration's record and the refit of the proposal.
+    pub refit: f64,
+    /// After the loop: the answer, its joints and volumes, the trace.
+    pub readout: f64,
+}
+
+impl StageTimes {
+    pub fn total(&self) -> f64 {
+        self.start + self.drawing + self.likelihood + self.densities + self.refit + self.readout
+    }
+}
+
+/// Seconds since `clock`, which moves to now.
+fn lap(clock: &mut std::time::Instant) -> f64 {
+    let now = std::time::Instant::now();
+    let seconds = (now - *clock).as_secs_f64();
+    *clock = now;
+    seconds
 }
 
 /// Joints seen by at least two views, needed in at least one frame of the window.
@@ -247,6 +282,8 @@ pub fn run_pt_from(
     start: Option<Hypothesis>,
     rng: &mut (impl Rng + Clone),
 ) -> Result<PtResult, EstimateError> {
+    let mut clock = std::time::Instant::now();
+    let mut stages = StageTimes::default();
     let k = cameras.len();
     if k < 2 {
         return Err(EstimateError::Geometry(crate::geometry::GeometryError::TooFewCameras(
@@ -403,10 +440,13 @@ pub fn run_pt_from(
     let mut best_so_far: Vec<usize> = Vec::with_capacity(options.iterations);
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
+    stages.start = lap(&mut clock);
     for i in 0..options.iterations.max(1) {
         let proposal = &proposals[i];
         let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
+        stages.drawing += lap(&mut clock);
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
+        stages.likelihood += lap(&mut clock);
         // Densities: new samples under every proposal, old samples under the new one (in
         // parallel, collected in order: each value is computed alone, so threads do not change it).
         let old: Vec<f64> = samples.par_iter().map(|y| proposal.log_density(y)).collect();
@@ -430,6 +470,7 @@ pub fn run_pt_from(
         log_l.extend(batch_l);
         // log q̄ − log π, with π the broad prior (proper, flat at the scale of any posterior).
         let mixture: Vec<f64> = log_q.iter().zip(&log_prior).map(|(q, p)| log_mean_exp(q) - p).collect();
+        stages.densities += lap(&mut clock);
         let last = i + 1 == options.iterations.max(1);
         let start = i * m;
         let (temperature, weights) = match options.strategy {
@@ -497,11 +538,13 @@ pub fn run_pt_from(
             best_log_likelihood: log_l[best],
         });
         if last {
+            stages.refit += lap(&mut clock);
             break;
         }
         if weights.iter().sum::<f64>() <= 0.0 {
             // Every hypothesis masked: keep exploring with the same proposal.
             proposals.push(proposals[i].clone());
+            stages.refit += lap(&mut clock);
             continue;
         }
         let next = match options.proposal {
@@ -527,6 +570,7 @@ pub fn run_pt_from(
             }
         };
         proposals.push(next);
+        stages.refit += lap(&mut clock);
     }
 
     let best = (0..samples.len())
@@ -656,12 +700,14 @@ pub fn run_pt_from(
         users_heatmaps,
         start_candidates,
     };
+    stages.readout = lap(&mut clock);
     Ok(PtResult {
         estimate: Estimate {
             camera_from_cam0: output,
             joints: joints_algebraic,
         },
         trace,
+        stages,
     })
 }
 
