@@ -4,7 +4,8 @@
 //! hypothesis contributes `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, the product form of the
 //! likelihood; the volume is the weighted average over hypotheses, read by soft-argmax.
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use super::likelihood::{Evidence, LikelihoodOptions};
 use super::proposal::Hypothesis;
@@ -28,44 +29,43 @@ pub fn average_volume(
     // the joint's posterior spread; an odd point count puts the centre on the grid.
     let side = 0.15 * crate::scene::largest_distance(centres.iter().flatten()).max(1e-6);
     let eps = options.epsilon as f32;
-    let mut joints: Skeleton3 = [None; JOINT_COUNT];
-    let mut volumes = Vec::new();
     let step = if n > 1 { side / (n - 1) as f64 } else { 0.0 };
-    for j in 0..JOINT_COUNT {
-        let Some(centre) = centres[j] else { continue };
-        let corner = centre - Vector3::repeat(side / 2.0);
-        let mut values = vec![0f32; n * n * n];
-        for (y, w) in hypotheses {
-            let views: Vec<_> = (0..evidence.cameras)
-                .filter(|&k| frame.observations[k][j].is_some())
-                .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m)))
-                .collect();
-            if views.is_empty() {
-                continue;
-            }
-            for a in 0..n {
-                for b in 0..n {
-                    for c in 0..n {
-                        let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
-                        let mut product = 1f32;
-                        for (pose, maps) in &views {
-                            let p = *pose * z;
-                            let v = if p.z > 0.0 {
-                                maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
-                            } else {
-                                0.0
-                            };
-                            product *= eps + (1.0 - eps) * v;
+    // Joints in parallel (each alone, collected in order: the same values whatever the threads).
+    let per_joint: Vec<Option<(Point3<f64>, Option<JointVolume>)>> = (0..JOINT_COUNT)
+        .into_par_iter()
+        .map(|j| {
+            let centre = centres[j]?;
+            let corner = centre - Vector3::repeat(side / 2.0);
+            let mut values = vec![0f32; n * n * n];
+            for (y, w) in hypotheses {
+                let views: Vec<_> = (0..evidence.cameras)
+                    .filter(|&k| frame.observations[k][j].is_some())
+                    .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m)))
+                    .collect();
+                if views.is_empty() {
+                    continue;
+                }
+                for a in 0..n {
+                    for b in 0..n {
+                        for c in 0..n {
+                            let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
+                            let mut product = 1f32;
+                            for (pose, maps) in &views {
+                                let p = *pose * z;
+                                let v = if p.z > 0.0 {
+                                    maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
+                                } else {
+                                    0.0
+                                };
+                                product *= eps + (1.0 - eps) * v;
+                            }
+                            values[(a * n + b) * n + c] += *w as f32 * product;
                         }
-                        values[(a * n + b) * n + c] += *w as f32 * product;
                     }
                 }
             }
-        }
-        let argmax = soft_argmax(&corner, side, n, &values);
-        joints[j] = Some(argmax);
-        if record {
-            volumes.push(JointVolume {
+            let argmax = soft_argmax(&corner, side, n, &values);
+            let volume = record.then_some(JointVolume {
                 joint: j,
                 corner,
                 side,
@@ -73,6 +73,15 @@ pub fn average_volume(
                 values,
                 soft_argmax: argmax,
             });
+            Some((argmax, volume))
+        })
+        .collect();
+    let mut joints: Skeleton3 = [None; JOINT_COUNT];
+    let mut volumes = Vec::new();
+    for (j, found) in per_joint.into_iter().enumerate() {
+        if let Some((argmax, volume)) = found {
+            joints[j] = Some(argmax);
+            volumes.extend(volume);
         }
     }
     (joints, volumes)
