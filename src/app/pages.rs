@@ -127,7 +127,15 @@ impl TriscopeApp {
             // The maps the run scored with (the user's, when given); the first frame's are read.
             let volume = scene.frames.get(analysis.frames.start).and_then(|first| {
                 let heatmaps = analysis.window_heatmaps();
-                crate::analysis::sample_volume(first, &scene.cameras, heatmaps, trace, iteration, sample).map(Arc::new)
+                let compute =
+                    || crate::analysis::sample_volume(first, &scene.cameras, heatmaps, trace, iteration, sample);
+                // On a one-thread pool of its own (the readout is parallel over joints): on the
+                // global pool this UI thread would wait behind a running analysis's work.
+                match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+                    Ok(pool) => pool.install(compute),
+                    Err(_) => compute(),
+                }
+                .map(Arc::new)
             });
             self.sample_volume_cache = Some((key, volume));
         }
