@@ -481,10 +481,17 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
         scene
     };
     if let Some(text) = &args.frames {
-        let range = parse_range(text, scene.frames.len())?;
-        scene.select_frames(range);
+        let available = scene.frames.len();
+        let range = parse_range(text, available)?;
+        scene.select_frames(range.clone());
         if scene.frames.is_empty() {
             return Err(format!("--frames {text}: no frames in range"));
+        }
+        if range.end > available {
+            scene.warnings.push(format!(
+                "--frames {text}: the scene has {available} frames; using {}:{available}",
+                range.start
+            ));
         }
     }
     Ok(scene)

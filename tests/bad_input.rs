@@ -417,3 +417,39 @@ fn keypoints_far_outside_the_image_are_left_out_with_a_warning() {
     assert!(scene.frames[1].views[1][9].is_none() && clean.frames[1].views[1][9].is_some());
     assert_eq!(scene.frames[0], clean.frames[0], "other frames are untouched");
 }
+
+#[test]
+fn a_frame_range_past_the_dataset_is_cut_with_a_warning_and_one_beyond_it_is_an_error() {
+    let dir = small_dataset(2, 3);
+    let run = |frames: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args([
+                "eval",
+                "--methods",
+                "calibrated",
+                "--format",
+                "json",
+                "--frames",
+                frames,
+                "--dataset",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let cut = run("1:50");
+    assert!(cut.status.success(), "{}", String::from_utf8_lossy(&cut.stderr));
+    let stderr = String::from_utf8_lossy(&cut.stderr);
+    assert!(
+        stderr.contains("warning: --frames 1:50: the scene has 3 frames; using 1:3"),
+        "{stderr}"
+    );
+    let report: serde_json::Value = serde_json::from_slice(&cut.stdout).unwrap();
+    assert_eq!(report["frames"].as_u64(), Some(2), "{report}");
+    let inside = run("0:2");
+    assert!(!String::from_utf8_lossy(&inside.stderr).contains("--frames"));
+    let beyond = run("5:9");
+    assert!(!beyond.status.success());
+    let stderr = String::from_utf8_lossy(&beyond.stderr);
+    assert!(stderr.contains("error: --frames 5:9: no frames in range"), "{stderr}");
+}
