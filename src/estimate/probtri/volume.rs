@@ -37,21 +37,21 @@ pub fn average_volume(
             let centre = centres[j]?;
             let corner = centre - Vector3::repeat(side / 2.0);
             let mut values = vec![0f32; n * n * n];
-            for (y, w) in hypotheses {
-                let views: Vec<_> = (0..evidence.cameras)
-                    .filter(|&k| frame.observations[k][j].is_some())
-                    .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (&y[k], m)))
-                    .collect();
-                if views.is_empty() {
-                    continue;
-                }
+            // The views that see joint `j` with heatmaps: the same for every hypothesis.
+            let views: Vec<_> = (0..evidence.cameras)
+                .filter(|&k| frame.observations[k][j].is_some())
+                .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (k, m)))
+                .collect();
+            // With no view, no hypothesis adds to the volume (it stays flat).
+            let scored = if views.is_empty() { &[][..] } else { hypotheses };
+            for (y, w) in scored {
                 for a in 0..n {
                     for b in 0..n {
                         for c in 0..n {
                             let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
                             let mut product = 1f32;
-                            for (pose, maps) in &views {
-                                let p = *pose * z;
+                            for &(k, maps) in &views {
+                                let p = y[k] * z;
                                 let v = if p.z > 0.0 {
                                     maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
                                 } else {
