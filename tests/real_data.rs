@@ -18,8 +18,16 @@ fn loads_the_demo_with_warnings_for_stray_files() {
     assert_eq!(scene.frames.len(), 100);
     assert_eq!(scene.frames[0].number, 0);
     assert_eq!(scene.frames[99].number, 99);
-    let stray = scene.warnings.iter().filter(|w| w.contains("del_00000")).count();
-    assert_eq!(stray, 4, "{:?}", scene.warnings);
+    // One warning per folder with strays (cam03_json and cam04_json), naming both files.
+    let stray: Vec<&String> = scene.warnings.iter().filter(|w| w.contains("del_00000")).collect();
+    assert_eq!(stray.len(), 2, "{:?}", scene.warnings);
+    for w in stray {
+        assert!(
+            w.contains("skipped 2 files") && w.contains("`del_000000_0.json`, `del_000001_0.json`"),
+            "{w}"
+        );
+        assert!(w.contains("pattern `camNN.NNNN.json`"), "{w}");
+    }
     // Nearly every joint is detected in every view.
     for k in 0..4 {
         let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();

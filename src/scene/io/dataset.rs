@@ -86,16 +86,14 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
         .unwrap_or_default();
     let mut frames = BTreeMap::new();
     let mut layout = None;
+    let mut skipped = Vec::new();
     for (path, pattern, number) in stems {
-        let name = path
-            .file_name()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_default();
         let Some(number) = number.filter(|_| pattern == dominant) else {
-            warnings.push(format!(
-                "{}: skipped `{name}`: its name does not follow the folder's pattern",
-                folder.display()
-            ));
+            let name = path
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            skipped.push(format!("`{name}`"));
             continue;
         };
         let (file_layout, people) = read_people(&path)?;
@@ -114,6 +112,17 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
                 folder.display()
             ));
         }
+    }
+    // One line per folder, however many strays it holds.
+    if !skipped.is_empty() {
+        let files = if skipped.len() == 1 { "file" } else { "files" };
+        warnings.push(format!(
+            "{}: skipped {} {files} whose names do not follow the folder's pattern `{}.json`: {}",
+            folder.display(),
+            skipped.len(),
+            dominant.replace('#', "N"),
+            skipped.join(", ")
+        ));
     }
     Ok(CameraDetections {
         folder: folder.to_path_buf(),
