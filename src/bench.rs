@@ -83,14 +83,39 @@ fn stages_line(name: &str, s: &StageTimes) -> String {
     )
 }
 
+/// The processor, as Linux names it: the machine under a virtual one can change between days,
+/// and timings are comparable only on the same one.
+fn cpu_description() -> String {
+    let Ok(text) = std::fs::read_to_string("/proc/cpuinfo") else {
+        return "CPU not known (no /proc/cpuinfo)".to_string();
+    };
+    let field = |key: &str| {
+        text.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == key))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+            .unwrap_or_else(|| "?".to_string())
+    };
+    let avx512 = field("flags").split_whitespace().any(|f| f == "avx512f");
+    format!(
+        "CPU {} (family {}, model {}, {} MHz, {}AVX-512)",
+        field("model name"),
+        field("cpu family"),
+        field("model"),
+        field("cpu MHz"),
+        if avx512 { "" } else { "no " }
+    )
+}
+
 /// Runs the benchmark and returns its report as text; `headline` stops after the one-frame and
 /// whole-clip timings.
 pub fn run(repeats: usize, headline: bool) -> String {
     let mut out = String::new();
     let threads = rayon::current_num_threads();
     out += &format!(
-        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads, {} build of the hot loops\n\n",
-        crate::estimate::probtri::likelihood::hot_loop_build()
+        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads, {} build of the hot loops\n{}\n\n",
+        crate::estimate::probtri::likelihood::hot_loop_build(),
+        cpu_description()
     );
     let four = scene(4, 100);
     let pt = PtOptions::default();
