@@ -90,7 +90,7 @@ pub struct HeatmapOptions {
     /// errors against the marker calibration) measured better for `pt` there than 1.5 per
     /// frame and over 20 frames at every seed tried, with the smaller likelihood cube
     /// (`LikelihoodOptions::cube_fraction`); narrower still (1.0, 0.75) was better per frame
-    /// but over the whole clip lands more often in a second mode of the likelihood (README,
+    /// but over the whole clip lands more often in a second mode of the likelihood (docs/measured.md,
     /// "The likelihood's shape"), and at 0.75 the likelihood rises again where a turned camera's
     /// terms reach the floor.
     pub sigma_cells: f64,

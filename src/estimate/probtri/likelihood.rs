@@ -52,7 +52,7 @@ pub struct LikelihoodOptions {
     pub kind: LikelihoodKind,
     pub epsilon: f64,
     /// Cube side in points (n of n³). With the small cube below, 3³ to 6³ measured alike on
-    /// the bundled demo (the README's "The likelihood's shape"); 4³ makes 30 % of 6³'s reads.
+    /// the bundled demo ("The likelihood's shape" in docs/measured.md); 4³ makes 30 % of 6³'s reads.
     pub cube_points: usize,
     /// Cube side as a fraction of the body height. BRIEF §2 suggests 0.2; on the bundled demo
     /// 0.05 measured far better than 0.2 (per-frame worst-camera median 7.1° against 10.6°),
