@@ -196,6 +196,13 @@ fn bench_ui(hypotheses: usize, frames: usize, size: &str) -> Result<(), String> 
 #[cfg(feature = "gui")]
 fn snapshot(args: SnapshotArgs) -> Result<(), String> {
     let (w, h) = parse_size(&args.size)?;
+    image::ImageFormat::from_path(&args.out).map_err(|e| {
+        format!(
+            "--out {}: {e} (PNG is what the README's screenshots use)",
+            args.out.display()
+        )
+    })?;
+    check_writable(&args.out, "--out")?;
     let mut config = args.app.config();
     config.hide_timings = args.hide_timings;
     let start = std::time::Instant::now();
@@ -497,7 +504,39 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
     Ok(scene)
 }
 
+/// Checks, before a run that may take minutes, that `path` can be written: its folder exists
+/// and takes new files, and the path is not a folder. An existing file is opened for appending
+/// (not truncated: a run that fails later leaves it as it was); a new one is created and
+/// removed again.
+fn check_writable(path: &std::path::Path, flag: &str) -> Result<(), String> {
+    let problem = |what: String| Err(format!("{flag} {}: {what}", path.display()));
+    if path.is_dir() {
+        return problem("is a folder, not a file".to_string());
+    }
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    if !folder.is_dir() {
+        return problem(format!("the folder {} does not exist", folder.display()));
+    }
+    if path.exists() {
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map(|_| ())
+            .or_else(|e| problem(format!("cannot write: {e}")))
+    } else {
+        std::fs::File::create(path)
+            .and_then(|_| std::fs::remove_file(path))
+            .or_else(|e| problem(format!("cannot write: {e}")))
+    }
+}
+
 fn eval(args: EvalArgs) -> Result<(), String> {
+    if let Some(path) = &args.trace {
+        check_writable(path, "--trace")?;
+    }
     let scene = load_scene(&args.scene)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -546,6 +585,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
 
 fn calibrate(args: CalibrateArgs) -> Result<(), String> {
     use triscope::calibrate::{calibration_from_estimate, spread_not_measured, ScaleSource};
+    check_writable(&args.out, "--out")?;
     let scene = load_scene(&args.scene)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");

@@ -453,3 +453,67 @@ fn a_frame_range_past_the_dataset_is_cut_with_a_warning_and_one_beyond_it_is_an_
     let stderr = String::from_utf8_lossy(&beyond.stderr);
     assert!(stderr.contains("error: --frames 5:9: no frames in range"), "{stderr}");
 }
+
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_the_run_and_an_existing_one_is_kept() {
+    let dir = small_dataset(2, 3);
+    let scratch = dir.join("outputs");
+    std::fs::create_dir(&scratch).unwrap();
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args(args)
+            .arg("--dataset")
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let missing = scratch.join("no-such-folder/run.json");
+    let out = run(&["eval", "--methods", "pt", "--trace", missing.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("error: --trace") && stderr.contains("no-such-folder") && stderr.contains("does not exist"),
+        "{stderr}"
+    );
+    // Refused before anything ran: no table was printed.
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+
+    let folder = scratch.to_str().unwrap();
+    let out = run(&["calibrate", "--method", "calibrated", "--out", folder]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("error: --out") && stderr.contains("is a folder"),
+        "{stderr}"
+    );
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+
+    // An existing file passes the check untouched, and a run that fails after it leaves it so.
+    let existing = scratch.join("old.json");
+    std::fs::write(&existing, "an earlier trace").unwrap();
+    let out = run(&[
+        "eval",
+        "--methods",
+        "pt",
+        "--samples",
+        "0",
+        "--trace",
+        existing.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--samples"));
+    assert_eq!(std::fs::read_to_string(&existing).unwrap(), "an earlier trace");
+    // A new file's check leaves nothing behind.
+    let fresh = scratch.join("fresh.json");
+    let out = run(&[
+        "eval",
+        "--methods",
+        "pt",
+        "--samples",
+        "0",
+        "--trace",
+        fresh.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(!fresh.exists());
+}
