@@ -77,6 +77,17 @@ fn overview_shows_every_method_on_the_demo() {
     }
     h.get_by_label_contains("iteration 3 of 3:");
     h.snapshot_options("overview", &loose());
+    // The demo's two folders with stray files give one note each, naming both files.
+    h.get_by_label("2 notes").click();
+    h.run_steps(2);
+    let strays: Vec<String> = h
+        .query_all_by_label_contains("skipped 2 files whose names do not follow")
+        .map(|n| n.value().unwrap_or_default())
+        .collect();
+    assert_eq!(strays.len(), 2, "{strays:?}");
+    assert!(strays
+        .iter()
+        .all(|n| n.contains("`del_000000_0.json`, `del_000001_0.json`")));
 }
 
 #[test]
@@ -846,6 +857,9 @@ fn demo_without_ground_truth() -> std::path::PathBuf {
             std::fs::copy(demo.join(format!("pose/cam{k:02}_json/{name}")), folder.join(name)).unwrap();
         }
     }
+    // One stray file, so the scene has one note.
+    let stray = "pose/cam04_json/del_000000_0.json";
+    std::fs::copy(demo.join(stray), dir.join(stray)).unwrap();
     dir
 }
 
@@ -862,6 +876,8 @@ fn without_ground_truth_the_plots_show_the_samples_spread() {
     };
     settle(&mut h);
     assert!(h.state().analysis().unwrap().truth.is_none());
+    assert_eq!(h.state().notices().len(), 1, "{:?}", h.state().notices());
+    h.get_by_label("1 note");
     h.get_by_label_contains("no ground truth: spread of the samples about the posterior mean");
     h.get_by_label_contains("camera centres' spread about the posterior mean");
     // The series the plots draw: one per camera, one point per iteration, and the cloud that

@@ -515,7 +515,8 @@ impl TriscopeApp {
             self.errors.remove(i);
         }
         if !self.notices.is_empty() {
-            egui::CollapsingHeader::new(format!("{} notes", self.notices.len()))
+            let count = self.notices.len();
+            egui::CollapsingHeader::new(format!("{count} note{}", if count == 1 { "" } else { "s" }))
                 .id_salt("notices")
                 .show(ui, |ui| {
                     for n in &self.notices {
