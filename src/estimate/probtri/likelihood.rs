@@ -234,6 +234,40 @@ impl ViewHeatmaps {
         }
     }
 
+    /// For every point `i`: `product[i] *= ε + (1 − ε) v`, with `v` joint `j`'s value at
+    /// normalised `(xs[i], ys[i])` as [`Self::value`] reads it, or 0 where `front[i]` is false;
+    /// bit for bit the same products as a loop over [`Self::value`], but with no branch that
+    /// depends on the point (its read is at a clamped index and discarded by a select), so a
+    /// cube whose points straddle the window's edge runs at full speed.
+    pub fn multiply_values(&self, j: usize, xs: &[f32], ys: &[f32], front: &[bool], product: &mut [f32], eps: f32) {
+        let a = &self.cell_from_normalized;
+        let (max_x, max_y) = ((self.width - 1) as f32, (self.height - 1) as f32);
+        let window = &self.windows[j];
+        let ([ox, oy], w, h, v) = (window.origin, window.width, window.height, &window.values[..]);
+        if w < 2 || h < 2 {
+            // No bilinear square fits in the window: every value is 0.
+            product.iter_mut().for_each(|p| *p *= eps + (1.0 - eps) * 0.0);
+            return;
+        }
+        for (i, p) in product.iter_mut().enumerate() {
+            let (x, y) = (xs[i], ys[i]);
+            let cx = a[0] * x + a[1] * y + a[2];
+            let cy = a[3] * x + a[4] * y + a[5];
+            let on_grid = (cx >= 0.0) & (cy >= 0.0) & (cx < max_x) & (cy < max_y);
+            let (x0, y0) = (cx as u32 as usize, cy as u32 as usize);
+            let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
+            let in_window = (x0 >= ox) & (y0 >= oy) & (x0 + 1 < ox + w) & (y0 + 1 < oy + h);
+            let inside = front[i] & on_grid & in_window;
+            // In the window a square at (x0, y0) has all four cells; outside, read the first.
+            let k = y0.wrapping_sub(oy).wrapping_mul(w).wrapping_add(x0.wrapping_sub(ox));
+            let k = if inside { k } else { 0 };
+            let top = v[k] + (v[k + 1] - v[k]) * fx;
+            let bottom = v[k + w] + (v[k + w + 1] - v[k + w]) * fx;
+            let value = if inside { top + (bottom - top) * fy } else { 0.0 };
+            *p *= eps + (1.0 - eps) * value;
+        }
+    }
+
     /// Bilinear value of joint `j` at normalised coordinates `(x, y)`; 0 off the grid.
     #[inline(always)]
     pub fn value(&self, j: usize, x: f32, y: f32) -> f32 {
@@ -1178,5 +1212,82 @@ mod tests {
         );
         assert_eq!(fast.to_bits(), plain.to_bits());
         assert!((fast - 0.01).abs() < 1e-9, "{fast}");
+    }
+
+    #[test]
+    fn multiply_values_equals_a_loop_over_value() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (width, height) = (16, 12);
+        let dense: Vec<f32> = (0..width * height).map(|_| rng.random::<f32>()).collect();
+        // A blob at cells (9, 6) and (9, 7): its window is 3 × 4 cells, crossed by the reads.
+        let blob: Vec<f32> = (0..width * height)
+            .map(|i| {
+                if i % width == 9 && (6..8).contains(&(i / width)) {
+                    0.5 + rng.random::<f32>()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let zero = vec![0.0f32; width * height];
+        // Non-zero on the first row only: a window of two rows, read near the top.
+        let thin: Vec<f32> = (0..width * height)
+            .map(|i| if i / width == 0 { 1.0 } else { 0.0 })
+            .collect();
+        let windows: Vec<MapWindow> = [&dense, &blob, &zero, &thin]
+            .iter()
+            .map(|m| MapWindow::of(m, width, height))
+            .collect();
+        assert_eq!((windows[1].width, windows[1].height), (3, 4));
+        assert_eq!(
+            windows[3].height, 2,
+            "the thin map's window is its row and the one below"
+        );
+        // A window one cell high, where no bilinear square fits: every read is 0.
+        let thin_row = MapWindow::of(&thin[..width], width, 1);
+        let mut windows = windows;
+        windows.push(thin_row);
+        let maps = ViewHeatmaps {
+            // cell = 20·x + 8, 18·y + 6 (plus a little shear): normalised [-0.6, 0.6] spans the grid and more.
+            cell_from_normalized: [20.0, 0.3, 8.0, -0.2, 18.0, 6.0],
+            width,
+            height,
+            windows,
+        };
+        let points = 4000;
+        let mut xs: Vec<f32> = (0..points).map(|_| rng.random_range(-0.6f32..0.6)).collect();
+        let mut ys: Vec<f32> = (0..points).map(|_| rng.random_range(-0.6f32..0.6)).collect();
+        // Around the blob's window, on its edges, and values no read can use.
+        for i in 0..1000 {
+            xs[i] = (9.0 + rng.random_range(-2.5f32..2.5) - 8.0) / 20.0;
+            ys[i] = (6.5 + rng.random_range(-3.0f32..3.0) - 6.0) / 18.0;
+        }
+        for (i, v) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1e30, 1e30]
+            .into_iter()
+            .enumerate()
+        {
+            (xs[1000 + i], ys[1000 + 2 * i]) = (v, v);
+        }
+        let front: Vec<bool> = (0..points).map(|_| rng.random::<f32>() < 0.9).collect();
+        let eps = 0.01f32;
+        for j in 0..maps.windows.len() {
+            let start: Vec<f32> = (0..points).map(|_| rng.random_range(0.1f32..1.0)).collect();
+            let mut fast = start.clone();
+            maps.multiply_values(j, &xs, &ys, &front, &mut fast, eps);
+            let mut nonzero = 0;
+            for i in 0..points {
+                let v = if front[i] { maps.value(j, xs[i], ys[i]) } else { 0.0 };
+                nonzero += usize::from(v != 0.0);
+                let plain = start[i] * (eps + (1.0 - eps) * v);
+                assert_eq!(
+                    fast[i].to_bits(),
+                    plain.to_bits(),
+                    "map {j}, point {i}: {} against {plain}",
+                    fast[i]
+                );
+            }
+            // Every map but the zero one and the one-row window is read where it is non-zero.
+            assert_eq!(nonzero > 0, j != 2 && j != 4, "map {j}: {nonzero} non-zero reads");
+        }
     }
 }

@@ -36,7 +36,8 @@ pub fn average_volume(
         .map(|j| {
             let centre = centres[j]?;
             let corner = centre - Vector3::repeat(side / 2.0);
-            let mut values = vec![0f32; n * n * n];
+            let points = n * n * n;
+            let mut values = vec![0f32; points];
             // The views that see joint `j` with heatmaps: the same for every hypothesis.
             let views: Vec<_> = (0..evidence.cameras)
                 .filter(|&k| frame.observations[k][j].is_some())
@@ -44,24 +45,31 @@ pub fn average_volume(
                 .collect();
             // With no view, no hypothesis adds to the volume (it stays flat).
             let scored = if views.is_empty() { &[][..] } else { hypotheses };
+            // The cube's points, in the order of `values`.
+            let cube: Vec<Point3<f64>> = (0..points)
+                .map(|i| {
+                    let (a, b, c) = (i / (n * n), (i / n) % n, i % n);
+                    corner + Vector3::new(a as f64, b as f64, c as f64) * step
+                })
+                .collect();
+            // One view at a time over the whole cube, in passes (projection, then reads), so
+            // that no pass waits on another's branches; every value is computed as the
+            // point-by-point walk computes it, in its order.
+            let (mut product, mut xs, mut ys) = (vec![1f32; points], vec![0f32; points], vec![0f32; points]);
+            let mut front = vec![false; points];
             for (y, w) in scored {
-                for a in 0..n {
-                    for b in 0..n {
-                        for c in 0..n {
-                            let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
-                            let mut product = 1f32;
-                            for &(k, maps) in &views {
-                                let p = y[k] * z;
-                                let v = if p.z > 0.0 {
-                                    maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32)
-                                } else {
-                                    0.0
-                                };
-                                product *= eps + (1.0 - eps) * v;
-                            }
-                            values[(a * n + b) * n + c] += *w as f32 * product;
-                        }
+                product.fill(1.0);
+                for &(k, maps) in &views {
+                    for (i, z) in cube.iter().enumerate() {
+                        let p = y[k] * z;
+                        front[i] = p.z > 0.0;
+                        (xs[i], ys[i]) = ((p.x / p.z) as f32, (p.y / p.z) as f32);
                     }
+                    maps.multiply_values(j, &xs, &ys, &front, &mut product, eps);
+                }
+                let w = *w as f32;
+                for (value, p) in values.iter_mut().zip(&product) {
+                    *value += w * p;
                 }
             }
             let argmax = soft_argmax(&corner, side, n, &values);
