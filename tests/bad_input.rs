@@ -48,6 +48,31 @@ fn a_clean_small_copy_loads() {
 }
 
 #[test]
+fn many_stray_files_make_one_short_warning_per_folder() {
+    let dir = small_dataset(2, 20);
+    let folder = dir.join("pose/cam02_json");
+    // Fewer than the frames, so the frames' pattern is still the folder's.
+    for i in 0..8 {
+        fs::write(folder.join(format!("backup_{i:02}.json")), r#"{"people": []}"#).unwrap();
+    }
+    let scene = load_pose2sim(&dir).unwrap();
+    assert_eq!(scene.frames.len(), 20, "the strays are not frames");
+    let strays: Vec<&String> = scene.warnings.iter().filter(|w| w.contains("skipped")).collect();
+    assert_eq!(strays.len(), 1, "{:?}", scene.warnings);
+    let w = strays[0];
+    assert!(w.contains("cam02_json") && w.contains("skipped 8 files"), "{w}");
+    assert!(w.contains("pattern `camNN.NNNN.json`"), "{w}");
+    // The first five (in name order) by name, the rest counted.
+    assert!(
+        w.contains(
+            "`backup_00.json`, `backup_01.json`, `backup_02.json`, `backup_03.json`, `backup_04.json` and 3 more"
+        ),
+        "{w}"
+    );
+    assert!(!w.contains("backup_05"), "{w}");
+}
+
+#[test]
 fn malformed_json_names_the_file_and_position() {
     let dir = small_dataset(2, 3);
     let file = dir.join("pose/cam02_json/cam02.0001.json");

@@ -113,15 +113,19 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
             ));
         }
     }
-    // One line per folder, however many strays it holds.
+    // One line per folder, however many strays it holds, naming the first few.
     if !skipped.is_empty() {
+        const NAMED: usize = 5;
         let files = if skipped.len() == 1 { "file" } else { "files" };
+        let mut names = skipped[..skipped.len().min(NAMED)].join(", ");
+        if skipped.len() > NAMED {
+            names += &format!(" and {} more", skipped.len() - NAMED);
+        }
         warnings.push(format!(
-            "{}: skipped {} {files} whose names do not follow the folder's pattern `{}.json`: {}",
+            "{}: skipped {} {files} whose names do not follow the folder's pattern `{}.json`: {names}",
             folder.display(),
             skipped.len(),
             dominant.replace('#', "N"),
-            skipped.join(", ")
         ));
     }
     Ok(CameraDetections {
