@@ -48,6 +48,33 @@ fn a_clean_small_copy_loads() {
 }
 
 #[test]
+fn empty_or_broken_strays_that_outnumber_the_frames_do_not_replace_them() {
+    let dir = small_dataset(2, 3);
+    let folder = dir.join("pose/cam02_json");
+    // Twelve empty files of one pattern and one broken file: more files than frames.
+    for i in 0..12 {
+        fs::write(
+            folder.join(format!("del_{i:06}_0.json")),
+            r#"{"version":1.3,"people":[]}"#,
+        )
+        .unwrap();
+    }
+    fs::write(folder.join("notes_1.json"), "not json").unwrap();
+    let scene = load_pose2sim(&dir).unwrap();
+    assert_eq!(scene.frames.len(), 3);
+    // Camera 2's frames are the real ones: nearly every joint detected.
+    let detected: usize = scene.frames.iter().map(|f| f.views[1].iter().flatten().count()).sum();
+    assert!(detected >= 45, "{detected} of 51 joints");
+    let w: Vec<&String> = scene.warnings.iter().filter(|w| w.contains("skipped")).collect();
+    assert_eq!(w.len(), 1, "{:?}", scene.warnings);
+    assert!(
+        w[0].contains("skipped 13 files") && w[0].contains("pattern `camNN.NNNN.json`"),
+        "{}",
+        w[0]
+    );
+}
+
+#[test]
 fn many_stray_files_make_one_short_warning_per_folder() {
     let dir = small_dataset(2, 20);
     let folder = dir.join("pose/cam02_json");

@@ -7,9 +7,10 @@
 //! ```
 //!
 //! Frames are matched across cameras by the number in the file name (the last run of digits).
-//! Within a camera folder the file names follow one pattern (`cam01.0042.json`); files that do
-//! not (the demo's `del_000000_0.json`) are skipped with a warning, and so are unequal frame
-//! counts: a frame a camera lacks is an empty view there.
+//! Within a camera folder the frames' file names follow one pattern (`cam01.0042.json`): the one
+//! that most files holding a person follow (then most files). Files that do not (the demo's
+//! empty `del_000000_0.json`) are skipped with one warning per folder, and unequal frame counts
+//! are a warning too: a frame a camera lacks is an empty view there.
 //!
 //! **Choosing the subject.** A file may list several people: the subject, spurious detections
 //! near the edge, a passer-by, or the subject split in two. Per camera, the subject is seeded
@@ -51,6 +52,9 @@ fn list_dir(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     Ok(out)
 }
 
+/// One file's keypoint layout and people, as `read_people` returns them.
+type PeopleFile = Result<(SourceLayout, Vec<Person>), LoadError>;
+
 /// The detections of one camera folder, by frame number.
 struct CameraDetections {
     folder: PathBuf,
@@ -66,7 +70,6 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
     if files.is_empty() {
         return Err(LoadError::invalid(folder, "empty camera folder: no .json files"));
     }
-    let mut patterns: BTreeMap<String, usize> = BTreeMap::new();
     let stems: Vec<(PathBuf, String, Option<i64>)> = files
         .iter()
         .map(|p| {
@@ -75,19 +78,34 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default();
             let (pattern, number) = digits_runs(&stem);
-            *patterns.entry(pattern.clone()).or_default() += 1;
             (p.clone(), pattern, number)
         })
         .collect();
+    // Each file read once. A file that does not parse holds no one for the choice of the
+    // pattern, and is an error only if its pattern is chosen.
+    let mut parsed: Vec<Option<PeopleFile>> = stems.iter().map(|(path, _, _)| Some(read_people(path))).collect();
+    // The frames' pattern: among names that end in a number, the one most files with a person
+    // follow, then the one most files follow (strays such as the demo's `del_000000_0.json`
+    // are empty, and may outnumber the frames).
+    let mut patterns: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for ((_, pattern, number), read) in stems.iter().zip(&parsed) {
+        if number.is_some() {
+            let seen = read
+                .as_ref()
+                .is_some_and(|r| r.as_ref().is_ok_and(|(_, people)| !people.is_empty()));
+            let count = patterns.entry(pattern).or_default();
+            *count = (count.0 + usize::from(seen), count.1 + 1);
+        }
+    }
     let dominant = patterns
         .iter()
         .max_by_key(|(_, &n)| n)
-        .map(|(p, _)| p.clone())
+        .map(|(p, _)| p.to_string())
         .unwrap_or_default();
     let mut frames = BTreeMap::new();
     let mut layout = None;
     let mut skipped = Vec::new();
-    for (path, pattern, number) in stems {
+    for (i, (path, pattern, number)) in stems.into_iter().enumerate() {
         let Some(number) = number.filter(|_| pattern == dominant) else {
             let name = path
                 .file_name()
@@ -96,7 +114,7 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
             skipped.push(format!("`{name}`"));
             continue;
         };
-        let (file_layout, people) = read_people(&path)?;
+        let (file_layout, people) = parsed[i].take().expect("each file is read once, above")?;
         if !people.is_empty() {
             if layout.is_some_and(|l| l != file_layout) {
                 return Err(LoadError::invalid(
