@@ -36,6 +36,16 @@ fn small_dataset(cameras: usize, frames: usize) -> PathBuf {
     dir
 }
 
+/// The CLI's output for `args` on the dataset `dir`.
+fn cli_on(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args(args)
+        .arg("--dataset")
+        .arg(dir)
+        .output()
+        .unwrap()
+}
+
 fn error_of(dir: &Path) -> String {
     load_pose2sim(dir).expect_err("bad input must be an error").to_string()
 }
@@ -213,11 +223,7 @@ fn a_missing_folder_and_a_missing_calibration_are_named() {
 #[test]
 fn the_cli_reports_the_error_and_exits_nonzero() {
     let dir = small_dataset(1, 2);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-        .args(["eval", "--dataset"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = cli_on(&dir, &["eval"]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -272,8 +278,9 @@ fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
     fs::write(&calib, text).unwrap();
     let scene = load_pose2sim(&dir).unwrap();
     assert!(scene.camera_from_world.is_none() && scene.frames.iter().all(|f| f.joints_world.is_none()));
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-        .args([
+    let out = cli_on(
+        &dir,
+        &[
             "eval",
             "--methods",
             "calibrated,pt-points",
@@ -281,11 +288,8 @@ fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
             "all",
             "--format",
             "json",
-            "--dataset",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+        ],
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let methods = report["methods"].as_array().unwrap();
@@ -474,8 +478,9 @@ fn keypoints_far_outside_the_image_are_left_out_with_a_warning() {
 fn a_frame_range_past_the_dataset_is_cut_with_a_warning_and_one_beyond_it_is_an_error() {
     let dir = small_dataset(2, 3);
     let run = |frames: &str| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args([
+        cli_on(
+            &dir,
+            &[
                 "eval",
                 "--methods",
                 "calibrated",
@@ -483,11 +488,8 @@ fn a_frame_range_past_the_dataset_is_cut_with_a_warning_and_one_beyond_it_is_an_
                 "json",
                 "--frames",
                 frames,
-                "--dataset",
-            ])
-            .arg(&dir)
-            .output()
-            .unwrap()
+            ],
+        )
     };
     let cut = run("1:50");
     assert!(cut.status.success(), "{}", String::from_utf8_lossy(&cut.stderr));
@@ -511,13 +513,20 @@ fn an_output_that_cannot_be_written_is_refused_before_the_run_and_an_existing_on
     let dir = small_dataset(2, 3);
     let scratch = dir.join("outputs");
     std::fs::create_dir(&scratch).unwrap();
-    let run = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args(args)
-            .arg("--dataset")
-            .arg(&dir)
-            .output()
-            .unwrap()
+    let run = |args: &[&str]| cli_on(&dir, args);
+    // A run that passes the output check and fails on its options after it.
+    let failing_with_trace = |trace: &Path| {
+        let out = run(&[
+            "eval",
+            "--methods",
+            "pt",
+            "--samples",
+            "0",
+            "--trace",
+            trace.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success());
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--samples"));
     };
     let missing = scratch.join("no-such-folder/run.json");
     let out = run(&["eval", "--methods", "pt", "--trace", missing.to_str().unwrap()]);
@@ -543,29 +552,10 @@ fn an_output_that_cannot_be_written_is_refused_before_the_run_and_an_existing_on
     // An existing file passes the check untouched, and a run that fails after it leaves it so.
     let existing = scratch.join("old.json");
     std::fs::write(&existing, "an earlier trace").unwrap();
-    let out = run(&[
-        "eval",
-        "--methods",
-        "pt",
-        "--samples",
-        "0",
-        "--trace",
-        existing.to_str().unwrap(),
-    ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--samples"));
+    failing_with_trace(&existing);
     assert_eq!(std::fs::read_to_string(&existing).unwrap(), "an earlier trace");
     // A new file's check leaves nothing behind.
     let fresh = scratch.join("fresh.json");
-    let out = run(&[
-        "eval",
-        "--methods",
-        "pt",
-        "--samples",
-        "0",
-        "--trace",
-        fresh.to_str().unwrap(),
-    ]);
-    assert!(!out.status.success());
+    failing_with_trace(&fresh);
     assert!(!fresh.exists());
 }

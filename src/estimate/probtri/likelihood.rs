@@ -197,10 +197,15 @@ impl MapWindow {
         if x0 < ox || y0 < oy || x0 + 1 >= ox + self.width || y0 + 1 >= oy + self.height {
             return 0.0;
         }
-        let (i, w) = ((y0 - oy) * self.width + (x0 - ox), self.width);
-        let v = &self.values;
-        let top = v[i] + (v[i + 1] - v[i]) * fx;
-        let bottom = v[i + w] + (v[i + w + 1] - v[i + w]) * fx;
+        self.interpolate((y0 - oy) * self.width + (x0 - ox), fx, fy)
+    }
+
+    /// Bilinear interpolation in the square whose top-left cell is the window's value `k`.
+    #[inline(always)]
+    fn interpolate(&self, k: usize, fx: f32, fy: f32) -> f32 {
+        let (v, w) = (&self.values, self.width);
+        let top = v[k] + (v[k + 1] - v[k]) * fx;
+        let bottom = v[k + w] + (v[k + w + 1] - v[k + w]) * fx;
         top + (bottom - top) * fy
     }
 }
@@ -240,19 +245,16 @@ impl ViewHeatmaps {
     /// depends on the point (its read is at a clamped index and discarded by a select), so a
     /// cube whose points straddle the window's edge runs at full speed.
     pub fn multiply_values(&self, j: usize, xs: &[f32], ys: &[f32], front: &[bool], product: &mut [f32], eps: f32) {
-        let a = &self.cell_from_normalized;
         let (max_x, max_y) = ((self.width - 1) as f32, (self.height - 1) as f32);
         let window = &self.windows[j];
-        let ([ox, oy], w, h, v) = (window.origin, window.width, window.height, &window.values[..]);
+        let ([ox, oy], w, h) = (window.origin, window.width, window.height);
         if w < 2 || h < 2 {
             // No bilinear square fits in the window: every value is 0.
             product.iter_mut().for_each(|p| *p *= eps + (1.0 - eps) * 0.0);
             return;
         }
         for (i, p) in product.iter_mut().enumerate() {
-            let (x, y) = (xs[i], ys[i]);
-            let cx = a[0] * x + a[1] * y + a[2];
-            let cy = a[3] * x + a[4] * y + a[5];
+            let (cx, cy) = self.cell(xs[i], ys[i]);
             let on_grid = (cx >= 0.0) & (cy >= 0.0) & (cx < max_x) & (cy < max_y);
             let (x0, y0) = (cx as u32 as usize, cy as u32 as usize);
             let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
@@ -260,20 +262,23 @@ impl ViewHeatmaps {
             let inside = front[i] & on_grid & in_window;
             // In the window a square at (x0, y0) has all four cells; outside, read the first.
             let k = y0.wrapping_sub(oy).wrapping_mul(w).wrapping_add(x0.wrapping_sub(ox));
-            let k = if inside { k } else { 0 };
-            let top = v[k] + (v[k + 1] - v[k]) * fx;
-            let bottom = v[k + w] + (v[k + w + 1] - v[k + w]) * fx;
-            let value = if inside { top + (bottom - top) * fy } else { 0.0 };
+            let value = window.interpolate(if inside { k } else { 0 }, fx, fy);
+            let value = if inside { value } else { 0.0 };
             *p *= eps + (1.0 - eps) * value;
         }
+    }
+
+    /// Heatmap-cell coordinates of normalised `(x, y)`.
+    #[inline(always)]
+    fn cell(&self, x: f32, y: f32) -> (f32, f32) {
+        let a = &self.cell_from_normalized;
+        (a[0] * x + a[1] * y + a[2], a[3] * x + a[4] * y + a[5])
     }
 
     /// Bilinear value of joint `j` at normalised coordinates `(x, y)`; 0 off the grid.
     #[inline(always)]
     pub fn value(&self, j: usize, x: f32, y: f32) -> f32 {
-        let a = &self.cell_from_normalized;
-        let cx = a[0] * x + a[1] * y + a[2];
-        let cy = a[3] * x + a[4] * y + a[5];
+        let (cx, cy) = self.cell(x, y);
         let (max_x, max_y) = ((self.width - 1) as f32, (self.height - 1) as f32);
         self.windows[j].value(cx, cy, max_x, max_y)
     }

@@ -52,9 +52,9 @@ pub fn average_volume(
                     corner + Vector3::new(a as f64, b as f64, c as f64) * step
                 })
                 .collect();
-            // One view at a time over the whole cube, in passes (projection, then reads), so
-            // that no pass waits on another's branches; every value is computed as the
-            // point-by-point walk computes it, in its order.
+            // One view at a time over the whole cube, in two passes (projections, then
+            // branch-free reads); every value is computed as a point-by-point walk computes it,
+            // in its order.
             let (mut product, mut xs, mut ys) = (vec![1f32; points], vec![0f32; points], vec![0f32; points]);
             let mut front = vec![false; points];
             for (y, w) in scored {

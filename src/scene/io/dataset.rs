@@ -83,16 +83,14 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
         .collect();
     // Each file read once. A file that does not parse holds no one for the choice of the
     // pattern, and is an error only if its pattern is chosen.
-    let mut parsed: Vec<Option<PeopleFile>> = stems.iter().map(|(path, _, _)| Some(read_people(path))).collect();
+    let parsed: Vec<PeopleFile> = stems.iter().map(|(path, _, _)| read_people(path)).collect();
     // The frames' pattern: among names that end in a number, the one most files with a person
     // follow, then the one most files follow (strays such as the demo's `del_000000_0.json`
     // are empty, and may outnumber the frames).
     let mut patterns: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
     for ((_, pattern, number), read) in stems.iter().zip(&parsed) {
         if number.is_some() {
-            let seen = read
-                .as_ref()
-                .is_some_and(|r| r.as_ref().is_ok_and(|(_, people)| !people.is_empty()));
+            let seen = read.as_ref().is_ok_and(|(_, people)| !people.is_empty());
             let count = patterns.entry(pattern).or_default();
             *count = (count.0 + usize::from(seen), count.1 + 1);
         }
@@ -105,7 +103,7 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
     let mut frames = BTreeMap::new();
     let mut layout = None;
     let mut skipped = Vec::new();
-    for (i, (path, pattern, number)) in stems.into_iter().enumerate() {
+    for ((path, pattern, number), read) in stems.into_iter().zip(parsed) {
         let Some(number) = number.filter(|_| pattern == dominant) else {
             let name = path
                 .file_name()
@@ -114,7 +112,7 @@ fn read_camera_folder(folder: &Path, warnings: &mut Vec<String>) -> Result<Camer
             skipped.push(format!("`{name}`"));
             continue;
         };
-        let (file_layout, people) = parsed[i].take().expect("each file is read once, above")?;
+        let (file_layout, people) = read?;
         if !people.is_empty() {
             if layout.is_some_and(|l| l != file_layout) {
                 return Err(LoadError::invalid(
