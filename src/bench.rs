@@ -113,7 +113,9 @@ pub fn run(repeats: usize, headline: bool) -> String {
     let mut out = String::new();
     let threads = rayon::current_num_threads();
     out += &format!(
-        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} runs, {threads} threads, {} build of the hot loops\n{}\n\n",
+        "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} run{}, {threads} thread{}, {} build of the hot loops\n{}\n\n",
+        if repeats == 1 { "" } else { "s" },
+        if threads == 1 { "" } else { "s" },
         crate::estimate::probtri::likelihood::hot_loop_build(),
         cpu_description()
     );

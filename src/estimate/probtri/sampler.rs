@@ -24,6 +24,19 @@
 //! Determinism: hypotheses are drawn sequentially from one seeded generator; likelihoods and
 //! proposal densities are evaluated in parallel but collected in order, so results are
 //! identical for any number of threads.
+//!
+//! # Pitfalls
+//! - The weights are against the density the hypotheses were drawn from: the mixture of every
+//!   iteration's proposal, the initial one's broad component included. Weighting a batch by
+//!   its own proposal alone over-counts where two proposals overlap.
+//! - Self-normalised weights estimate posterior expectations with an `O(1/M)` bias, and the
+//!   effective sample size measures only how even they are: a proposal that misses a mode (the
+//!   depth-reversed mirror) can report a comfortable ESS.
+//! - The posterior mean of a posterior with two modes lies between them, on cameras neither
+//!   supports; `--output map` answers with the best hypothesis instead. Rotations are averaged
+//!   by the principal eigenvector of `Σ w q qᵀ`, which `q` and `−q` give alike.
+//! - Everything is in the gauge of camera 0 with `‖t₁‖ = 1`: errors against a ground truth
+//!   need the same gauge (and a scale) first.
 
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};

@@ -3,6 +3,16 @@
 //! triangulated with the output cameras, side 0.15 × body height, `n³` points. Each
 //! hypothesis contributes `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))`, the product form of the
 //! likelihood; the volume is the weighted average over hypotheses, read by soft-argmax.
+//!
+//! # Pitfalls
+//! - Soft-argmax is the centroid of the values above the cube's minimum, so a cube that does
+//!   not contain the peak answers with a point inside the cube, biased towards the peak's side
+//!   and never beyond it: the cube is centred on the triangulated joint for that reason.
+//! - A point behind a camera, or outside the window that holds its heatmap's mass, reads 0
+//!   there, so that view multiplies it by `ε` alone: where a view cannot see part of the cube,
+//!   the other views shape it.
+//! - The volume lives in camera 0's frame and the normalised gauge (`‖t₁‖ = 1`); its side is
+//!   a fraction of the body height in the same units, so it follows the gauge's scale.
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
