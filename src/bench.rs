@@ -72,15 +72,12 @@ pub fn time_pt_by_stage(
 
 /// One line of stage medians in milliseconds.
 fn stages_line(name: &str, s: &StageTimes) -> String {
-    format!(
-        "  {name:9} by stage (medians, ms): start {:.2}, drawing {:.2}, likelihood {:.2}, densities {:.2}, refit {:.2}, readout {:.2}\n",
-        1e3 * s.start,
-        1e3 * s.drawing,
-        1e3 * s.likelihood,
-        1e3 * s.densities,
-        1e3 * s.refit,
-        1e3 * s.readout
-    )
+    let stages: Vec<String> = s
+        .named()
+        .iter()
+        .map(|(stage, seconds)| format!("{stage} {:.2}", 1e3 * seconds))
+        .collect();
+    format!("  {name:9} by stage (medians, ms): {}\n", stages.join(", "))
 }
 
 /// The processor, as Linux names it: the machine under a virtual one can change between days,

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::estimate::probtri::{run_pt, PtOptions};
+use crate::estimate::probtri::{run_pt, PtOptions, StageTimes};
 use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
 use crate::geometry::metrics::{camera_error, procrustes_errors, CameraError};
 use crate::geometry::Gauge;
@@ -133,6 +133,8 @@ pub struct WindowResult {
     pub seconds: f64,
     pub volume_joints: Option<Vec<Skeleton3>>,
     pub trace: Option<Trace>,
+    /// Where a `pt` run's time went (not in the trace, which a clock must not change).
+    pub stages: Option<StageTimes>,
 }
 
 fn windows(frames: usize, window: Window) -> Vec<std::ops::Range<usize>> {
@@ -213,7 +215,7 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                     rng.set_stream((w as u64) * 64 + method.stream());
                     let frames = &scene.frames[range.clone()];
                     let start = Instant::now();
-                    let (result, volume_joints, trace) = match method {
+                    let (result, volume_joints, trace, stages) = match method {
                         Method::Pt | Method::PtPoints => {
                             let pt = if method == Method::Pt {
                                 options.pt
@@ -230,9 +232,10 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                             ) {
                                 Ok(r) => {
                                     let keep = options.trace_window == Some(w);
-                                    (Ok(r.estimate), r.trace.joints_volume.clone(), keep.then_some(r.trace))
+                                    let volume = r.trace.joints_volume.clone();
+                                    (Ok(r.estimate), volume, keep.then_some(r.trace), Some(r.stages))
                                 }
-                                Err(e) => (Err(e), None, None),
+                                Err(e) => (Err(e), None, None, None),
                             }
                         }
                         _ => (
@@ -246,6 +249,7 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                             ),
                             None,
                             None,
+                            None,
                         ),
                     };
                     let seconds = start.elapsed().as_secs_f64();
@@ -255,6 +259,7 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                         seconds,
                         volume_joints,
                         trace,
+                        stages,
                     }
                 })
                 .collect()

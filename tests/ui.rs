@@ -191,6 +191,56 @@ fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
 }
 
 #[test]
+fn the_table_page_says_where_each_pt_run_spent_its_time() {
+    let shown = AppConfig {
+        hide_timings: false,
+        ..config(Tab::Table)
+    };
+    let Some(h) = harness(shown, SIZE) else {
+        return;
+    };
+    let analysis = h.state().analysis().expect("blocking mode finishes the analysis");
+    for method in [Method::Pt, Method::PtPoints] {
+        let run = analysis.run(method).expect("the demo runs pt");
+        let stages = run.stages.expect("a pt run returns its stage times");
+        // The stages are parts of the run the table's time column measures.
+        assert!(
+            stages.total() > 0.0 && stages.total() <= run.seconds,
+            "{method:?}: stages {} s of {} s",
+            stages.total(),
+            run.seconds
+        );
+        let text = triscope::app::table::stage_times_text(&stages, false);
+        assert!(text.starts_with("start ") && text.contains(" · readout "), "{text}");
+        h.get_by_label(&format!("time by stage: {text}"));
+    }
+    // Only pt's two runs have stages.
+    assert!(analysis.runs.iter().filter(|r| r.stages.is_some()).count() == 2);
+    assert_eq!(h.query_all_by_label_contains("time by stage: ").count(), 2);
+
+    // Hidden timings (snapshots) hide every figure; the overview's table has no room for them.
+    let Some(hidden) = harness(config(Tab::Table), SIZE) else {
+        return;
+    };
+    let lines: Vec<String> = hidden
+        .query_all_by_label_contains("time by stage: ")
+        .map(|n| n.value().unwrap_or_default())
+        .collect();
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert!(
+        lines
+            .iter()
+            .all(|l| l.contains("readout —") && !l.chars().any(|c| c.is_ascii_digit())),
+        "{lines:?}"
+    );
+    let Some(overview) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    overview.get_by_label("This window");
+    assert!(overview.query_by_label_contains("time by stage").is_none());
+}
+
+#[test]
 fn exports_round_trip() {
     let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
         return;

@@ -13,7 +13,7 @@ use nalgebra::{Isometry3, Vector3};
 
 use crate::analysis::{rotation_sweep, SweepCurve, SweepKind};
 use crate::estimate::probtri::likelihood::{LikelihoodKind, LikelihoodOptions};
-use crate::estimate::probtri::PtOptions;
+use crate::estimate::probtri::{PtOptions, StageTimes};
 use crate::estimate::{Estimate, Method};
 use crate::eval::{
     default_methods, evaluate, evaluate_runs, report_of_results, run_count, EvalOptions, EvalReport, Window,
@@ -105,6 +105,8 @@ pub struct MethodRun {
     pub estimate: Result<Estimate, String>,
     pub seconds: f64,
     pub trace: Option<Trace>,
+    /// Where a `pt` run's time went; `None` for the other methods and for a loaded trace.
+    pub stages: Option<StageTimes>,
 }
 
 /// Every method on the chosen window, with what the views need beside it.
@@ -194,6 +196,7 @@ pub fn analyse(
                 estimate: w.result.map_err(|e| e.to_string()),
                 seconds: w.seconds,
                 trace: w.trace,
+                stages: w.stages,
             }
         })
         .collect();
@@ -296,6 +299,7 @@ pub fn analysis_from_trace_file(
                 seconds: f64::NAN,
                 volume_joints: entry.trace.joints_volume.clone(),
                 trace: None,
+                stages: None,
             },
         ));
         runs.push(MethodRun {
@@ -303,6 +307,7 @@ pub fn analysis_from_trace_file(
             estimate: Ok(estimate),
             seconds: f64::NAN,
             trace: Some(entry.trace),
+            stages: None,
         });
     }
     let window_scene = scene.window(frames.clone());

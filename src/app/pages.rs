@@ -261,7 +261,9 @@ impl TriscopeApp {
         }
     }
 
-    pub(super) fn table_panel_ui(&mut self, ui: &mut egui::Ui) {
+    /// The window's and the clip's tables; with `stages`, where `pt`'s time went beside them
+    /// (the Table page has the room, the overview does not).
+    pub(super) fn table_panel_ui(&mut self, ui: &mut egui::Ui, stages: bool) {
         let Some(analysis) = self.analysis.clone() else {
             waiting_ui(ui);
             return;
@@ -269,6 +271,9 @@ impl TriscopeApp {
         egui::ScrollArea::vertical().id_salt("tables").show(ui, |ui| {
             ui.label(RichText::new("This window").strong());
             table::table_ui(ui, "window-table", &analysis.report, self.config.hide_timings);
+            if stages {
+                table::stage_times_ui(ui, &analysis.runs, self.config.hide_timings);
+            }
             ui.add_space(10.0);
             ui.label(RichText::new("Whole clip, per frame").strong());
             match (&self.clip, &self.clip_job) {
@@ -306,7 +311,7 @@ impl TriscopeApp {
         });
         ui.scope_builder(
             egui::UiBuilder::new().max_rect(bottom_right.shrink2(egui::vec2(6.0, 0.0))),
-            |ui| self.table_panel_ui(ui),
+            |ui| self.table_panel_ui(ui, false),
         );
         ui.allocate_rect(rect, egui::Sense::hover());
     }

@@ -3,7 +3,9 @@
 
 use egui::{Color32, RichText};
 
+use super::model::MethodRun;
 use super::style::method_color;
+use crate::estimate::probtri::StageTimes;
 use crate::estimate::Method;
 use crate::eval::{EvalReport, MethodReport};
 
@@ -146,6 +148,42 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
         ))
         .small(),
     );
+}
+
+/// "start 15.9 ms · drawing 1.4 · … (of 59.2 ms)": a `pt` run's wall time by stage, or dashes
+/// for every figure where timings are hidden.
+pub fn stage_times_text(stages: &StageTimes, hide_timings: bool) -> String {
+    let ms = |seconds: f64| {
+        if hide_timings {
+            "—".to_string()
+        } else {
+            format!("{:.1}", 1e3 * seconds)
+        }
+    };
+    let parts: Vec<String> = stages
+        .named()
+        .iter()
+        .enumerate()
+        .map(|(i, (stage, seconds))| format!("{stage} {}{}", ms(*seconds), if i == 0 { " ms" } else { "" }))
+        .collect();
+    format!("{} (of {} ms)", parts.join(" · "), ms(stages.total()))
+}
+
+/// One line per run that recorded its stages: where the time of the table's column went.
+pub fn stage_times_ui(ui: &mut egui::Ui, runs: &[MethodRun], hide_timings: bool) {
+    for run in runs {
+        let Some(stages) = &run.stages else { continue };
+        ui.horizontal(|ui| {
+            ui.label(RichText::new(run.method.name()).small().color(method_color(run.method)));
+            ui.label(RichText::new(format!("time by stage: {}", stage_times_text(stages, hide_timings))).small())
+                .on_hover_text(
+                    "start: the person search, the eight-point estimate and the bundle adjustment of the \
+                     candidates; drawing, likelihood and densities: every iteration's samples, their \
+                     likelihoods and their density under every proposal; refit: the weights and the \
+                     next proposal; readout: the answer, its joints and volumes, the trace",
+                );
+        });
+    }
 }
 
 /// How the report's frames were estimated, in words: "1 frame", "100 frames, one estimate

@@ -199,6 +199,18 @@ impl StageTimes {
     pub fn total(&self) -> f64 {
         self.start + self.drawing + self.likelihood + self.densities + self.refit + self.readout
     }
+
+    /// The stages by name, in the order they run.
+    pub fn named(&self) -> [(&'static str, f64); 6] {
+        [
+            ("start", self.start),
+            ("drawing", self.drawing),
+            ("likelihood", self.likelihood),
+            ("densities", self.densities),
+            ("refit", self.refit),
+            ("readout", self.readout),
+        ]
+    }
 }
 
 /// Seconds since `clock`, which moves to now.
