@@ -171,9 +171,12 @@ pub fn stage_times_text(stages: &StageTimes, hide_timings: bool) -> String {
 
 /// One line per run that recorded its stages: where the time of the table's column went.
 pub fn stage_times_ui(ui: &mut egui::Ui, runs: &[MethodRun], hide_timings: bool) {
-    for run in runs {
-        let Some(stages) = &run.stages else { continue };
-        ui.horizontal(|ui| {
+    let timed: Vec<(&MethodRun, &StageTimes)> = runs.iter().filter_map(|r| Some((r, r.stages.as_ref()?))).collect();
+    if timed.is_empty() {
+        return;
+    }
+    egui::Grid::new("stage-times").spacing([8.0, 2.0]).show(ui, |ui| {
+        for (run, stages) in timed {
             ui.label(RichText::new(run.method.name()).small().color(method_color(run.method)));
             ui.label(RichText::new(format!("time by stage: {}", stage_times_text(stages, hide_timings))).small())
                 .on_hover_text(
@@ -182,8 +185,9 @@ pub fn stage_times_ui(ui: &mut egui::Ui, runs: &[MethodRun], hide_timings: bool)
                      likelihoods and their density under every proposal; refit: the weights and the \
                      next proposal; readout: the answer, its joints and volumes, the trace",
                 );
-        });
-    }
+            ui.end_row();
+        }
+    });
 }
 
 /// How the report's frames were estimated, in words: "1 frame", "100 frames, one estimate
