@@ -23,7 +23,7 @@ use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Me
 use crate::geometry::metrics::{camera_error, procrustes_errors, CameraError};
 use crate::geometry::Gauge;
 use crate::scene::Skeleton3;
-use crate::scene::{Frame, Scene};
+use crate::scene::{Frame, Reference3d, Scene};
 use crate::trace::Trace;
 
 /// Frames per estimate.
@@ -123,7 +123,7 @@ pub struct EvalReport {
     pub dataset: String,
     pub frames: usize,
     pub window: String,
-    pub reference_3d: String,
+    pub reference_3d: Reference3d,
     pub methods: Vec<MethodReport>,
 }
 
@@ -366,7 +366,7 @@ fn report<'a>(
             Window::All => "all".into(),
             Window::Frames(n) => n.to_string(),
         },
-        reference_3d: format!("{:?}", scene.reference),
+        reference_3d: scene.reference,
         methods,
     }
 }
@@ -496,8 +496,12 @@ fn cell(v: f64, precision: usize) -> String {
 /// The report as an aligned table, one method per row, then per-camera rows.
 pub fn format_table(report: &EvalReport) -> String {
     let mut out = format!(
-        "{}: {} frames, window {}, 3D reference: {}\n",
-        report.dataset, report.frames, report.window, report.reference_3d
+        "{}: {} frame{}, window {}, 3D reference: {}\n",
+        report.dataset,
+        report.frames,
+        if report.frames == 1 { "" } else { "s" },
+        report.window,
+        report.reference_3d.describe()
     );
     out += &format!(
         "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8}\n",

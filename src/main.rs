@@ -694,12 +694,12 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
 fn info(args: SceneArgs) -> Result<(), String> {
     let scene = load_scene(&args)?;
     println!(
-        "{}: {} cameras, {} frames, ground truth: {}, 3D reference: {:?}",
+        "{}: {} cameras, {} frames, ground-truth cameras: {}, 3D reference: {}",
         scene.name,
         scene.cameras.len(),
         scene.frames.len(),
-        scene.camera_from_world.is_some(),
-        scene.reference
+        if scene.camera_from_world.is_some() { "yes" } else { "no" },
+        scene.reference.describe()
     );
     for (k, c) in scene.cameras.iter().enumerate() {
         let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();

@@ -278,6 +278,17 @@ fn an_intrinsics_only_calibration_loads_without_ground_truth_and_pt_runs() {
     fs::write(&calib, text).unwrap();
     let scene = load_pose2sim(&dir).unwrap();
     assert!(scene.camera_from_world.is_none() && scene.frames.iter().all(|f| f.joints_world.is_none()));
+    // `info` says so in words.
+    let info = cli_on(&dir, &["info"]);
+    let first = String::from_utf8_lossy(&info.stdout)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_string();
+    assert!(
+        first.ends_with("4 cameras, 3 frames, ground-truth cameras: no, 3D reference: none"),
+        "{first}"
+    );
     let out = cli_on(
         &dir,
         &[

@@ -50,13 +50,25 @@ pub struct Frame {
 }
 
 /// Where a scene's reference 3D joints come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Reference3d {
+    #[default]
     None,
     /// Exact, as generated.
     Exact,
     /// Triangulated from the 2D evidence with the ground-truth calibration.
     TriangulatedWithCalibration,
+}
+
+impl Reference3d {
+    /// In words, for the CLI's headers.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Exact => "exact (as generated)",
+            Self::TriangulatedWithCalibration => "triangulated with the ground-truth calibration",
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
