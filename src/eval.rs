@@ -108,6 +108,9 @@ pub struct MethodReport {
     pub mpjpe_volume_mm: Option<f64>,
     /// Mean wall time per estimate.
     pub seconds: f64,
+    /// Mean wall time per estimate of each stage of Probabilistic Triangulation.
+    #[serde(default)]
+    pub stage_seconds: Option<StageTimes>,
     pub failures: usize,
     pub per_camera: Vec<CameraReport>,
     /// Estimates made (windows).
@@ -477,6 +480,7 @@ fn summarize(
         pa_mpjpe_mm: mean(&aligned_errors),
         mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
         seconds: mean(&seconds),
+        stage_seconds: StageTimes::mean(per_window.iter().filter_map(|w| w.stages.as_ref())),
         failures,
         per_camera,
         estimates: per_window.len(),
@@ -553,6 +557,12 @@ pub fn format_table(report: &EvalReport) -> String {
             })
             .collect();
         out += &format!("{:<11} {}\n", m.name, cams.join("  "));
+    }
+    for m in &report.methods {
+        if let Some(stages) = &m.stage_seconds {
+            let text = stages.describe(|seconds| format!("{:.1}", 1e3 * seconds));
+            out += &format!("time by stage, mean per estimate: {}: {text}\n", m.name);
+        }
     }
     for m in &report.methods {
         for n in &m.notes {

@@ -110,3 +110,46 @@ fn bundle_adjustment_over_the_clip_reaches_the_floor() {
     }
     assert!(ba.rot_err_deg < 5.0, "ba-ransac {}°", ba.rot_err_deg);
 }
+
+/// `eval` says where `pt`'s time went, in its table and its JSON; other methods have no stages.
+#[test]
+fn eval_reports_the_time_by_stage_of_pt_runs() {
+    let run = |format: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args([
+                "eval",
+                "--frames",
+                "0:2",
+                "--methods",
+                "calibrated,pt-points",
+                "--format",
+                format,
+            ])
+            .arg("--dataset")
+            .arg(demo())
+            .output()
+            .expect("the CLI runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).expect("the CLI writes UTF-8")
+    };
+    let report: serde_json::Value = serde_json::from_str(&run("json")).expect("eval writes JSON");
+    let methods = report["methods"].as_array().expect("a list of methods");
+    assert!(methods[0]["stage_seconds"].is_null(), "{}", methods[0]);
+    let stages = &methods[1]["stage_seconds"];
+    let parts: Vec<f64> = ["start", "drawing", "likelihood", "densities", "refit", "readout"]
+        .iter()
+        .map(|s| stages[s].as_f64().unwrap_or(f64::NAN))
+        .collect();
+    let seconds = methods[1]["seconds"].as_f64().expect("seconds");
+    assert!(parts.iter().all(|p| *p >= 0.0), "{stages}");
+    // The stages are parts of the estimate's wall time.
+    assert!(parts.iter().sum::<f64>() <= seconds, "{stages} against {seconds} s");
+
+    let table = run("table");
+    let line = table
+        .lines()
+        .find(|l| l.starts_with("time by stage, mean per estimate: pt-points: start "))
+        .unwrap_or_else(|| panic!("no stage line in\n{table}"));
+    assert!(line.contains(" · readout ") && line.ends_with(" ms)"), "{line}");
+    assert_eq!(table.matches("time by stage").count(), 1, "{table}");
+}

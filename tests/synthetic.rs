@@ -155,6 +155,7 @@ fn same_seed_same_report_whatever_the_thread_count() {
         let mut report = pool.install(|| evaluate(&scene, &opts, &|| {}));
         for m in &mut report.methods {
             m.seconds = 0.0;
+            m.stage_seconds = None;
         }
         serde_json::to_string(&report).unwrap()
     };

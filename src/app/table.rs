@@ -150,23 +150,15 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
     );
 }
 
-/// "start 15.9 ms · drawing 1.4 · … (of 59.2 ms)": a `pt` run's wall time by stage, or dashes
-/// for every figure where timings are hidden.
+/// A `pt` run's wall time by stage, or dashes for every figure where timings are hidden.
 pub fn stage_times_text(stages: &StageTimes, hide_timings: bool) -> String {
-    let ms = |seconds: f64| {
+    stages.describe(|seconds| {
         if hide_timings {
             "—".to_string()
         } else {
             format!("{:.1}", 1e3 * seconds)
         }
-    };
-    let parts: Vec<String> = stages
-        .named()
-        .iter()
-        .enumerate()
-        .map(|(i, (stage, seconds))| format!("{stage} {}{}", ms(*seconds), if i == 0 { " ms" } else { "" }))
-        .collect();
-    format!("{} (of {} ms)", parts.join(" · "), ms(stages.total()))
+    })
 }
 
 /// One line per run that recorded its stages: where the time of the table's column went.

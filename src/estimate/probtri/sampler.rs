@@ -178,7 +178,7 @@ pub struct PtResult {
 }
 
 /// Wall time of a run's stages in seconds (`triscope bench` prints them).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimes {
     /// The evidence and the initial proposal: its centre's search, eight-point estimate and
     /// bundle adjustment of the candidates and their alternatives.
@@ -198,6 +198,43 @@ pub struct StageTimes {
 impl StageTimes {
     pub fn total(&self) -> f64 {
         self.start + self.drawing + self.likelihood + self.densities + self.refit + self.readout
+    }
+
+    /// "start 15.9 ms · drawing 1.4 · … (of 59.2 ms)", each figure as `ms` writes it from
+    /// seconds.
+    pub fn describe(&self, ms: impl Fn(f64) -> String) -> String {
+        let parts: Vec<String> = self
+            .named()
+            .iter()
+            .enumerate()
+            .map(|(i, (stage, seconds))| format!("{stage} {}{}", ms(*seconds), if i == 0 { " ms" } else { "" }))
+            .collect();
+        format!("{} (of {} ms)", parts.join(" · "), ms(self.total()))
+    }
+
+    /// The mean of each stage over `runs`; `None` without runs.
+    pub fn mean<'a>(runs: impl IntoIterator<Item = &'a StageTimes>) -> Option<StageTimes> {
+        let (mut sum, mut n) = (StageTimes::default(), 0usize);
+        for r in runs {
+            sum.start += r.start;
+            sum.drawing += r.drawing;
+            sum.likelihood += r.likelihood;
+            sum.densities += r.densities;
+            sum.refit += r.refit;
+            sum.readout += r.readout;
+            n += 1;
+        }
+        (n > 0).then(|| {
+            let k = n as f64;
+            StageTimes {
+                start: sum.start / k,
+                drawing: sum.drawing / k,
+                likelihood: sum.likelihood / k,
+                densities: sum.densities / k,
+                refit: sum.refit / k,
+                readout: sum.readout / k,
+            }
+        })
     }
 
     /// The stages by name, in the order they run.
