@@ -58,15 +58,7 @@ pub fn time_pt_by_stage(
             (start.elapsed().as_secs_f64(), stages)
         })
         .collect();
-    let of = |stage: fn(&StageTimes) -> f64| median(&runs.iter().map(|(_, s)| stage(s)).collect::<Vec<_>>());
-    let stages = StageTimes {
-        start: of(|s| s.start),
-        drawing: of(|s| s.drawing),
-        likelihood: of(|s| s.likelihood),
-        densities: of(|s| s.densities),
-        refit: of(|s| s.refit),
-        readout: of(|s| s.readout),
-    };
+    let stages = StageTimes::from_stages(|stage| median(&runs.iter().map(|(_, s)| stage(s)).collect::<Vec<_>>()));
     (median(&runs.iter().map(|(t, _)| *t).collect::<Vec<_>>()), stages)
 }
 

@@ -469,6 +469,7 @@ fn summarize(
     let all_cameras =
         |f: &dyn Fn(&CameraError) -> f64| -> f64 { mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>()) };
     let seconds: Vec<f64> = per_window.iter().map(|w| w.seconds).collect();
+    let stages: Vec<&StageTimes> = per_window.iter().filter_map(|w| w.stages.as_ref()).collect();
     MethodReport {
         name: method.name().to_string(),
         rot_err_deg: all_cameras(&|e| e.rot_err_deg),
@@ -480,7 +481,8 @@ fn summarize(
         pa_mpjpe_mm: mean(&aligned_errors),
         mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
         seconds: mean(&seconds),
-        stage_seconds: StageTimes::mean(per_window.iter().filter_map(|w| w.stages.as_ref())),
+        stage_seconds: (!stages.is_empty())
+            .then(|| StageTimes::from_stages(|stage| mean(&stages.iter().map(|s| stage(s)).collect::<Vec<_>>()))),
         failures,
         per_camera,
         estimates: per_window.len(),

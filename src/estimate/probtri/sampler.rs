@@ -212,29 +212,16 @@ impl StageTimes {
         format!("{} (of {} ms)", parts.join(" · "), ms(self.total()))
     }
 
-    /// The mean of each stage over `runs`; `None` without runs.
-    pub fn mean<'a>(runs: impl IntoIterator<Item = &'a StageTimes>) -> Option<StageTimes> {
-        let (mut sum, mut n) = (StageTimes::default(), 0usize);
-        for r in runs {
-            sum.start += r.start;
-            sum.drawing += r.drawing;
-            sum.likelihood += r.likelihood;
-            sum.densities += r.densities;
-            sum.refit += r.refit;
-            sum.readout += r.readout;
-            n += 1;
+    /// Each stage from `of(its field)`: a statistic of many runs taken stage by stage.
+    pub fn from_stages(of: impl Fn(fn(&StageTimes) -> f64) -> f64) -> StageTimes {
+        StageTimes {
+            start: of(|s| s.start),
+            drawing: of(|s| s.drawing),
+            likelihood: of(|s| s.likelihood),
+            densities: of(|s| s.densities),
+            refit: of(|s| s.refit),
+            readout: of(|s| s.readout),
         }
-        (n > 0).then(|| {
-            let k = n as f64;
-            StageTimes {
-                start: sum.start / k,
-                drawing: sum.drawing / k,
-                likelihood: sum.likelihood / k,
-                densities: sum.densities / k,
-                refit: sum.refit / k,
-                readout: sum.readout / k,
-            }
-        })
     }
 
     /// The stages by name, in the order they run.
