@@ -1210,3 +1210,51 @@ fn the_overview_shows_the_window_and_the_clip_side_by_side_without_scrolling() {
     h.run_steps(2);
     assert_eq!(h.query_all_by_label("E_2D px").count(), 2);
 }
+
+/// Each camera view is scaled to its own heatmap's peak, and its title says which, for the
+/// maximum over joints and for one joint's map.
+#[test]
+fn the_camera_views_name_the_peak_their_heatmaps_are_scaled_to() {
+    use triscope::app::cameras_view::view_title;
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    h.get_by_label("its view's peak");
+    let scene = SceneSource::Demo.load().unwrap();
+    let analysis = h.state().analysis().unwrap().clone();
+    let peak = |k: usize, joint: Option<usize>| -> f32 {
+        let maps = analysis.heatmaps[k].as_ref().unwrap();
+        let values = match joint {
+            Some(j) => maps.joint(j),
+            None => &maps.values[..],
+        };
+        values.iter().copied().fold(0f32, f32::max)
+    };
+    let titles = |joint: Option<usize>| -> Vec<String> {
+        (0..scene.cameras.len())
+            .map(|k| view_title(&scene, k, &scene.frames[0].views[k], Some(peak(k, joint))))
+            .collect()
+    };
+    for title in titles(None) {
+        assert!(
+            title.contains(" · peak 0.9") || title.contains(" · peak 1.00"),
+            "{title}"
+        );
+        h.get_by_label(&title);
+    }
+    let combo = h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Heatmap");
+    assert_eq!(combo.value().as_deref(), Some("all joints (max)"));
+    combo.click();
+    h.run_steps(2);
+    h.get_by_label("r_knee").click();
+    h.run_steps(3);
+    let knee = triscope::scene::skeleton::JOINT_NAMES
+        .iter()
+        .position(|n| *n == "r_knee");
+    // A single joint's map peaks lower than the maximum over joints in some view.
+    assert_ne!(titles(knee), titles(None));
+    for title in titles(knee) {
+        h.get_by_label(&title);
+    }
+}

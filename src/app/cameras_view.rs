@@ -12,13 +12,13 @@ use super::Selection;
 use crate::estimate::Method;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::skeleton::{BONES, JOINT_NAMES};
-use crate::scene::{Scene, JOINT_COUNT};
+use crate::scene::{Scene, View, JOINT_COUNT};
 
-/// Heatmap textures of the current analysis, made once.
+/// Heatmap textures of the current analysis and each one's peak value, made once.
 #[derive(Default)]
 pub struct TextureCache {
     key: u64,
-    textures: HashMap<(usize, Option<usize>), TextureHandle>,
+    textures: HashMap<(usize, Option<usize>), (TextureHandle, f32)>,
 }
 
 impl TextureCache {
@@ -29,7 +29,7 @@ impl TextureCache {
         camera: usize,
         joint: Option<usize>,
         maps: &Heatmaps,
-    ) -> TextureHandle {
+    ) -> (TextureHandle, f32) {
         if self.key != analysis_key {
             self.textures.clear();
             self.key = analysis_key;
@@ -37,18 +37,21 @@ impl TextureCache {
         self.textures
             .entry((camera, joint))
             .or_insert_with(|| {
-                ctx.load_texture(
+                let (image, peak) = heatmap_image(maps, joint);
+                let texture = ctx.load_texture(
                     format!("heatmap-{camera}-{joint:?}"),
-                    heatmap_image(maps, joint),
+                    image,
                     egui::TextureOptions::LINEAR,
-                )
+                );
+                (texture, peak)
             })
             .clone()
     }
 }
 
-/// One joint's map, or the maximum over joints, in the inferno colour map.
-pub fn heatmap_image(maps: &Heatmaps, joint: Option<usize>) -> egui::ColorImage {
+/// One joint's map, or the maximum over joints, in the inferno colour map from 0 to its own
+/// peak, and that peak.
+pub fn heatmap_image(maps: &Heatmaps, joint: Option<usize>) -> (egui::ColorImage, f32) {
     let (w, h) = (maps.width, maps.height);
     let value = |row: usize, col: usize| match joint {
         Some(j) => maps.values[(j * h + row) * w + col],
@@ -64,7 +67,39 @@ pub fn heatmap_image(maps: &Heatmaps, joint: Option<usize>) -> egui::ColorImage 
         .flat_map(|r| (0..w).map(move |c| (r, c)))
         .map(|(r, c)| inferno(if max > 0.0 { (value(r, c) / max) as f64 } else { 0.0 }))
         .collect();
-    egui::ColorImage::new([w, h], pixels)
+    (egui::ColorImage::new([w, h], pixels), max)
+}
+
+/// A view's title: the camera, the joints it gives the estimator, and the peak its heatmap is
+/// scaled to (each view to its own: a user's maps need not share a scale), `None` without
+/// heatmaps.
+pub fn view_title(scene: &Scene, camera: usize, view: &View, heatmap_peak: Option<f32>) -> String {
+    let missing: Vec<&str> = (0..JOINT_COUNT)
+        .filter(|&j| view[j].is_none())
+        .map(|j| JOINT_NAMES[j])
+        .collect();
+    let name = &scene.cameras[camera].name;
+    let mut title = if missing.is_empty() {
+        format!("{name} · all {JOINT_COUNT} joints used")
+    } else {
+        format!(
+            "{name} · {} joints used, not detected: {}",
+            JOINT_COUNT - missing.len(),
+            missing.join(", ")
+        )
+    };
+    match heatmap_peak {
+        Some(peak) if peak > 0.0 => title.push_str(&format!(" · peak {}", peak_text(peak))),
+        Some(_) => title.push_str(" · heatmap empty"),
+        None => {}
+    }
+    title
+}
+
+/// Three significant digits, whatever the scale of a user's maps.
+fn peak_text(peak: f32) -> String {
+    let decimals = (2 - peak.abs().log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{peak:.decimals$}")
 }
 
 /// What the camera views show.
@@ -116,7 +151,7 @@ pub fn cameras_ui(
 
 #[allow(clippy::too_many_arguments)]
 fn camera_ui(
-    ui: &egui::Ui,
+    ui: &mut egui::Ui,
     rect: Rect,
     response: &egui::Response,
     scene: &Scene,
@@ -158,8 +193,10 @@ fn camera_ui(
         let u = ((p - offset) / extent).map(|v| v as f32);
         square.min + egui::vec2(u.x, u.y) * side
     };
+    let mut peak = None;
     if let (Some(maps), Some(cs)) = (maps, corners) {
-        let texture = textures.get(ui.ctx(), analysis_key, camera, options.joint, maps);
+        let (texture, shown_peak) = textures.get(ui.ctx(), analysis_key, camera, options.joint, maps);
+        peak = Some(shown_peak);
         // A textured quad: the mapping may shear or rotate the grid.
         let mut mesh = egui::Mesh::with_texture(texture.id());
         for (p, uv) in cs.iter().zip([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]) {
@@ -173,28 +210,22 @@ fn camera_ui(
         mesh.add_triangle(0, 2, 3);
         painter.add(egui::Shape::mesh(mesh));
     }
-    // Which joints this view gives the estimator: every detected one, weighted by confidence.
-    let missing: Vec<&str> = (0..JOINT_COUNT)
-        .filter(|&j| view[j].is_none())
-        .map(|j| JOINT_NAMES[j])
-        .collect();
-    let title = if missing.is_empty() {
-        format!("{} · all {JOINT_COUNT} joints used", scene.cameras[camera].name)
-    } else {
-        format!(
-            "{} · {} joints used, not detected: {}",
-            scene.cameras[camera].name,
-            JOINT_COUNT - missing.len(),
-            missing.join(", ")
-        )
-    };
-    painter.text(
-        rect.min + egui::vec2(4.0, 1.0),
-        egui::Align2::LEFT_TOP,
-        title,
-        egui::FontId::proportional(13.0),
-        Color32::WHITE,
+    // Which joints this view gives the estimator (every detected one, weighted by confidence)
+    // and the heatmap's scale; a label, so it can be read back.
+    let title_rect = Rect::from_min_size(
+        rect.min + egui::vec2(4.0, 0.0),
+        egui::vec2(rect.width() - 8.0, title_height),
     );
+    ui.scope_builder(egui::UiBuilder::new().max_rect(title_rect), |ui| {
+        ui.add(
+            egui::Label::new(
+                egui::RichText::new(view_title(scene, camera, view, peak))
+                    .size(13.0)
+                    .color(Color32::WHITE),
+            )
+            .truncate(),
+        );
+    });
     // Detections: bones, then joints sized and lit by confidence.
     for &(a, b) in BONES.iter() {
         if let (Some(oa), Some(ob)) = (&view[a], &view[b]) {
@@ -282,4 +313,33 @@ pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, jo
         }
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_title_names_the_missing_joints_and_the_heatmaps_scale() {
+        let options = crate::scene::synthetic::SyntheticOptions {
+            frames: 1,
+            ..Default::default()
+        };
+        let scene = crate::scene::synthetic::generate(&options).expect("the default synthetic options are valid");
+        let mut view = scene.frames[0].views[1];
+        view[3] = None;
+        let title = view_title(&scene, 1, &view, Some(2.5e-3));
+        let name = &scene.cameras[1].name;
+        assert_eq!(
+            title,
+            format!(
+                "{name} · 16 joints used, not detected: {} · peak 0.00250",
+                JOINT_NAMES[3]
+            )
+        );
+        assert!(view_title(&scene, 1, &view, Some(0.0)).ends_with(" · heatmap empty"));
+        assert!(view_title(&scene, 1, &view, None).ends_with(JOINT_NAMES[3]));
+        assert_eq!(peak_text(1234.5), "1234");
+        assert_eq!(peak_text(0.9994), "0.999");
+    }
 }

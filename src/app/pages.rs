@@ -70,7 +70,8 @@ impl TriscopeApp {
             waiting_ui(ui);
             return;
         };
-        ui.horizontal(|ui| {
+        // Wrapped: in the overview's narrow column the key and the hint take a second line.
+        ui.horizontal_wrapped(|ui| {
             egui::ComboBox::from_label("Heatmap")
                 .selected_text(self.view.heatmap_joint.map_or("all joints (max)", |j| JOINT_NAMES[j]))
                 .show_ui(ui, |ui| {
@@ -79,7 +80,14 @@ impl TriscopeApp {
                         ui.selectable_value(&mut self.view.heatmap_joint, Some(j), *name);
                     }
                 });
-            ui.label(RichText::new("circle: detection (size: confidence), cross: reprojection, line: residual").weak());
+            super::style::color_bar_ui(ui, super::style::inferno, "0", "its view's peak");
+            ui.add_space(12.0);
+            ui.add(
+                egui::Label::new(
+                    RichText::new("circle: detection (size: confidence), cross: reprojection, line: residual").weak(),
+                )
+                .wrap_mode(egui::TextWrapMode::Extend),
+            );
         });
         let options = CamerasOptions {
             methods: self.view.methods.clone(),

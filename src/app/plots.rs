@@ -2,8 +2,10 @@
 //! the likelihood landscape. The series are computed from the trace (and the landscape job)
 //! by plain functions; the `_ui` functions only plot them.
 
+use std::ops::RangeInclusive;
+
 use egui::Color32;
-use egui_plot::{AxisHints, Bar, BarChart, GridInput, Legend, Line, Plot, PlotPoints, Points, VLine};
+use egui_plot::{AxisHints, Bar, BarChart, GridInput, GridMark, Legend, Line, Plot, PlotPoints, Points, VLine};
 
 use super::model::Landscape;
 use super::style::{method_color, viridis};
@@ -147,6 +149,25 @@ fn one_two_five_steps(input: GridInput) -> [f64; 3] {
     steps
 }
 
+/// A tick's label with as many decimals as its step needs (0.05 → two, 2.5 → one), the same for
+/// every tick of that step: egui_plot's default rounds −log10(step), so 0.05 steps read "0.1,
+/// 0.1" and 0.5 steps "0, 1, 1".
+fn tick_label(mark: GridMark, _range: &RangeInclusive<f64>) -> String {
+    let decimals = (0..9)
+        .find(|&d| {
+            let scaled = mark.step_size.abs() * 10f64.powi(d);
+            (scaled - scaled.round()).abs() <= 1e-6 * scaled.max(1.0)
+        })
+        .unwrap_or(9) as usize;
+    // A mark at zero computed as −1e-17 would read "-0.00".
+    let value = if mark.value.abs() < 1e-9 * mark.step_size.abs() {
+        0.0
+    } else {
+        mark.value
+    };
+    format!("{value:.decimals$}")
+}
+
 /// [`one_two_five_steps`] of at least 1, for an axis of iterations.
 fn iteration_steps(input: GridInput) -> [f64; 3] {
     one_two_five_steps(GridInput {
@@ -161,7 +182,9 @@ fn plot(id: &str, height: f32, legend: bool) -> Plot<'static> {
         .height(height)
         .allow_scroll(false)
         .x_grid_spacer(egui_plot::uniform_grid_spacer(iteration_steps))
-        .y_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps));
+        .y_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
+        .x_axis_formatter(tick_label)
+        .y_axis_formatter(tick_label);
     if legend {
         plot.legend(Legend::default().position(egui_plot::Corner::RightTop))
     } else {
@@ -336,6 +359,8 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding:
             .y_axis_label("samples")
             .x_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
             .y_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
+            .x_axis_formatter(tick_label)
+            .y_axis_formatter(tick_label)
             .allow_scroll(false)
             .show(&mut columns[0], |p| {
                 p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE))
@@ -384,6 +409,12 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &
         .data_aspect(1.0)
         .x_axis_label(embedding.axes[0].clone())
         .y_axis_label(embedding.axes[1].clone())
+        // Both axes on one spacer: egui_plot's powers of ten labelled a PC1 axis of ±0.6
+        // with "0" alone.
+        .x_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
+        .y_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
+        .x_axis_formatter(tick_label)
+        .y_axis_formatter(tick_label)
         .allow_scroll(false)
         .show(ui, |p| {
             for (bin, points) in binned.into_iter().enumerate() {
@@ -454,7 +485,10 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
                 .include_x(landscape.angles_deg.first().copied().unwrap_or(-1.0))
                 .include_x(landscape.angles_deg.last().copied().unwrap_or(1.0))
                 // Narrow columns: egui_plot's default 60–80 pt spacing would hide all but 0.
-                .custom_x_axes(vec![AxisHints::new_x().label("turn (°)").label_spacing(28.0..=36.0)])
+                .custom_x_axes(vec![AxisHints::new_x()
+                    .label("turn (°)")
+                    .label_spacing(28.0..=36.0)
+                    .formatter(tick_label)])
                 .y_axis_label("log L - max")
                 .allow_scroll(false)
                 .show(column, |p| {
@@ -542,6 +576,57 @@ mod tests {
         assert!(close(steps(1.0), [1.0, 2.0, 10.0]), "{:?}", steps(1.0));
         assert!(close(steps(7.0), [10.0, 20.0, 100.0]), "{:?}", steps(7.0));
         assert!(close(steps(0.0011), [0.002, 0.01, 0.02]), "{:?}", steps(0.0011));
+    }
+
+    #[test]
+    fn every_tick_label_reads_back_as_its_own_value() {
+        let mut steps: Vec<f64> = [0.0011, 0.003, 0.02, 0.04, 0.3, 0.45, 1.0, 2.2, 7.0, 40.0]
+            .into_iter()
+            .flat_map(|base| {
+                one_two_five_steps(GridInput {
+                    bounds: (-1.0, 1.0),
+                    base_step_size: base,
+                })
+            })
+            .collect();
+        steps.extend([2.5, 15.0, 45.0]);
+        for step in steps {
+            let labels: Vec<String> = (-20..=20)
+                .map(|n| {
+                    let value = n as f64 * step;
+                    let label = tick_label(GridMark { value, step_size: step }, &(-1.0..=1.0));
+                    let read: f64 = label.parse().unwrap_or(f64::NAN);
+                    assert!(
+                        (read - value).abs() <= 1e-6 * step,
+                        "step {step}: {value} labelled {label}"
+                    );
+                    label
+                })
+                .collect();
+            assert!(!labels
+                .iter()
+                .any(|l| l.starts_with("-0") && l.parse::<f64>() == Ok(0.0)));
+        }
+        assert_eq!(
+            tick_label(
+                GridMark {
+                    value: 0.1,
+                    step_size: 0.05
+                },
+                &(0.0..=1.0)
+            ),
+            "0.10"
+        );
+        assert_eq!(
+            tick_label(
+                GridMark {
+                    value: 30.0,
+                    step_size: 15.0
+                },
+                &(0.0..=1.0)
+            ),
+            "30"
+        );
     }
 
     #[test]
