@@ -1258,3 +1258,62 @@ fn the_camera_views_name_the_peak_their_heatmaps_are_scaled_to() {
         h.get_by_label(&title);
     }
 }
+
+/// A double-click on the label containing `text`: both clicks in one frame (kittest runs a
+/// frame, 0.25 s, per queued event, too slow for egui's 0.3 s double-click).
+fn double_click_label(h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>, text: &str) {
+    let pos = h.get_by_label_contains(text).rect().center();
+    let events = &mut h.input_mut().events;
+    events.push(egui::Event::PointerMoved(pos));
+    for pressed in [true, false, true, false] {
+        events.push(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::default(),
+        });
+    }
+    h.run_steps(3);
+}
+
+/// The Cameras page shows one camera alone, chosen in its menu or by double-clicking its view,
+/// and every camera again by a double-click on the one shown.
+#[test]
+fn a_camera_view_is_shown_alone_and_all_come_back() {
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let names = ["cam_01", "cam_02", "cam_03", "cam_04"];
+    let shown = |h: &egui_kittest::Harness<'static, triscope::app::TriscopeApp>| -> Vec<&str> {
+        names
+            .iter()
+            .copied()
+            .filter(|n| h.query_by_label_contains(&format!("{n} · ")).is_some())
+            .collect()
+    };
+    assert_eq!(shown(&h), names);
+    let first_place = h.get_by_label_contains("cam_01 · ").rect().min;
+    assert!(h.get_by_label_contains("cam_03 · ").rect().min.y > first_place.y + 100.0);
+    let combo = h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Camera");
+    assert_eq!(combo.value().as_deref(), Some("all cameras"));
+    combo.click();
+    h.run_steps(2);
+    h.get_by_label("cam_03").click();
+    h.run_steps(3);
+    assert_eq!(shown(&h), ["cam_03"]);
+    // Alone, the view takes the grid's first place (its title where cam_01's was).
+    let alone = h.get_by_label_contains("cam_03 · ").rect();
+    assert_eq!(alone.min, first_place, "{alone:?}");
+    h.snapshot("cameras_alone");
+    double_click_label(&mut h, "cam_03 · ");
+    assert_eq!(shown(&h), names);
+    double_click_label(&mut h, "cam_02 · ");
+    assert_eq!(shown(&h), ["cam_02"]);
+    assert_eq!(
+        h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Camera")
+            .value()
+            .as_deref(),
+        Some("cam_02")
+    );
+}

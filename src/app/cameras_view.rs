@@ -109,9 +109,21 @@ pub struct CamerasOptions {
     /// Heatmap of one joint, or the maximum over joints.
     pub joint: Option<usize>,
     pub residuals: bool,
+    /// One camera across the whole area, or every camera in a grid.
+    pub only: Option<usize>,
 }
 
-/// Draws one view per camera in a grid; returns a clicked joint.
+/// What a click in the camera views asked for.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CamerasEvent {
+    /// A detection, clicked.
+    Selected(Selection),
+    /// A view, double-clicked: it alone, or back to every camera when it was alone.
+    Toggled(usize),
+}
+
+/// Draws one view per camera in a grid (or the one camera of `options.only`, where the scene
+/// has it); returns what a click asked for.
 pub fn cameras_ui(
     ui: &mut egui::Ui,
     scene: &Scene,
@@ -119,15 +131,20 @@ pub fn cameras_ui(
     analysis_key: u64,
     textures: &mut TextureCache,
     options: &CamerasOptions,
-) -> Option<Selection> {
+) -> Option<CamerasEvent> {
     let k = scene.cameras.len();
-    let columns = (k as f64).sqrt().ceil().max(1.0) as usize;
-    let rows = k.div_ceil(columns);
+    let shown: Vec<usize> = match options.only {
+        Some(c) if c < k => vec![c],
+        _ => (0..k).collect(),
+    };
+    let n = shown.len();
+    let columns = (n as f64).sqrt().ceil().max(1.0) as usize;
+    let rows = n.div_ceil(columns);
     let area = ui.available_rect_before_wrap();
     let cell = egui::vec2(area.width() / columns as f32, area.height() / rows.max(1) as f32);
-    let mut clicked = None;
-    for camera in 0..k {
-        let (row, col) = (camera / columns, camera % columns);
+    let mut event = None;
+    for (place, &camera) in shown.iter().enumerate() {
+        let (row, col) = (place / columns, place % columns);
         let min = area.min + egui::vec2(col as f32 * cell.x, row as f32 * cell.y);
         let rect = Rect::from_min_size(min, cell).shrink(3.0);
         let response = ui.interact(rect, ui.scope_id().with(("camera-view", camera)), Sense::click());
@@ -142,11 +159,14 @@ pub fn cameras_ui(
             options,
             camera,
         ) {
-            clicked = Some(selection);
+            event = Some(CamerasEvent::Selected(selection));
+        }
+        if response.double_clicked() {
+            event = Some(CamerasEvent::Toggled(camera));
         }
     }
     ui.allocate_rect(area, Sense::hover());
-    clicked
+    event
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -223,6 +243,8 @@ fn camera_ui(
                     .size(13.0)
                     .color(Color32::WHITE),
             )
+            // Clicks go through to the view (a double-click shows it alone).
+            .selectable(false)
             .truncate(),
         );
     });

@@ -139,6 +139,8 @@ struct ViewState {
     show_skeletons: bool,
     residuals: bool,
     heatmap_joint: Option<usize>,
+    /// The Cameras page's one camera shown alone, if any.
+    camera_alone: Option<usize>,
     playing: bool,
     last_step: f64,
     eye: Option<Eye>,
@@ -265,6 +267,7 @@ impl TriscopeApp {
                 show_skeletons: true,
                 residuals: true,
                 heatmap_joint: None,
+                camera_alone: None,
                 playing: false,
                 last_step: 0.0,
                 eye: None,

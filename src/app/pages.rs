@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use egui::RichText;
 
-use super::cameras_view::{cameras_ui, CamerasOptions};
+use super::cameras_view::{cameras_ui, CamerasEvent, CamerasOptions};
 use super::model::FrameAnalysis;
 use super::model::Job;
 use super::plots::EmbeddingKind;
@@ -71,7 +71,18 @@ impl TriscopeApp {
             return;
         };
         // Wrapped: in the overview's narrow column the key and the hint take a second line.
+        let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
+        let only = self.view.camera_alone.filter(|&c| c < names.len());
         ui.horizontal_wrapped(|ui| {
+            egui::ComboBox::from_label("Camera")
+                .selected_text(only.map_or("all cameras", |c| names[c]))
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.view.camera_alone, None, "all cameras");
+                    for (c, name) in names.iter().enumerate() {
+                        ui.selectable_value(&mut self.view.camera_alone, Some(c), *name);
+                    }
+                });
+            ui.add_space(12.0);
             egui::ComboBox::from_label("Heatmap")
                 .selected_text(self.view.heatmap_joint.map_or("all joints (max)", |j| JOINT_NAMES[j]))
                 .show_ui(ui, |ui| {
@@ -84,7 +95,11 @@ impl TriscopeApp {
             ui.add_space(12.0);
             ui.add(
                 egui::Label::new(
-                    RichText::new("circle: detection (size: confidence), cross: reprojection, line: residual").weak(),
+                    RichText::new(
+                        "circle: detection (size: confidence), cross: reprojection, line: residual; \
+                         double-click a view: it alone, or all again",
+                    )
+                    .weak(),
                 )
                 .wrap_mode(egui::TextWrapMode::Extend),
             );
@@ -93,9 +108,14 @@ impl TriscopeApp {
             methods: self.view.methods.clone(),
             joint: self.view.heatmap_joint,
             residuals: self.view.residuals,
+            only,
         };
-        if let Some(s) = cameras_ui(ui, &scene, &analysis, self.analysis_key, &mut self.textures, &options) {
-            self.view.selection = Some(s);
+        match cameras_ui(ui, &scene, &analysis, self.analysis_key, &mut self.textures, &options) {
+            Some(CamerasEvent::Selected(s)) => self.view.selection = Some(s),
+            Some(CamerasEvent::Toggled(c)) => {
+                self.view.camera_alone = if only == Some(c) { None } else { Some(c) };
+            }
+            None => {}
         }
     }
 
