@@ -1317,3 +1317,67 @@ fn a_camera_view_is_shown_alone_and_all_come_back() {
         Some("cam_02")
     );
 }
+
+/// A camera view zooms by scrolling over it, pans by dragging, and says its zoom in its title;
+/// showing a view alone starts unzoomed.
+#[test]
+fn a_camera_view_zooms_and_pans_and_says_so() {
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let title = h.get_by_label_contains("cam_02 · ").rect();
+    // Inside the view, below its title.
+    let inside = title.center() + egui::vec2(0.0, 120.0);
+    let events = &mut h.input_mut().events;
+    events.push(egui::Event::PointerMoved(inside));
+    events.push(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, 200.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Unknown,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.run_steps(12);
+    let zoom = h.state().camera_zoom(1);
+    assert!((zoom.scale - 1f32.exp()).abs() < 0.01, "{zoom:?}");
+    assert_eq!(
+        h.state().camera_zoom(0).scale,
+        1.0,
+        "only the view under the pointer zooms"
+    );
+    h.get_by_label_contains("cam_02 · all 17 joints used · peak 0.992 · zoom ×2.7");
+    assert!(h
+        .query_by_label_contains("cam_01 · all 17 joints used · peak 0.999 · zoom")
+        .is_none());
+
+    // A drag, one event a frame as a hand makes it.
+    let press = |pos, pressed| egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed,
+        modifiers: egui::Modifiers::default(),
+    };
+    let end = inside + egui::vec2(60.0, 20.0);
+    h.event(press(inside, true));
+    for step in 1..=6 {
+        h.event(egui::Event::PointerMoved(
+            inside + egui::vec2(10.0, 20.0 / 6.0) * step as f32,
+        ));
+    }
+    h.event(press(end, false));
+    h.run_steps(3);
+    let panned = h.state().camera_zoom(1);
+    assert_eq!(panned.scale, zoom.scale);
+    assert!(
+        (panned.pan - zoom.pan - egui::vec2(60.0, 20.0)).length() < 1.0,
+        "{zoom:?} → {panned:?}"
+    );
+
+    double_click_label(&mut h, "cam_02 · ");
+    assert_eq!(
+        h.state().camera_zoom(1),
+        triscope::app::cameras_view::ViewZoom::default()
+    );
+    h.get_by_label("cam_02 · all 17 joints used · peak 0.992");
+}

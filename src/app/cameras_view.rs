@@ -96,6 +96,15 @@ pub fn view_title(scene: &Scene, camera: usize, view: &View, heatmap_peak: Optio
     title
 }
 
+/// `title`, with the zoom where the view is zoomed.
+fn zoomed_title(title: String, zoom: &ViewZoom) -> String {
+    if zoom.scale > 1.0 {
+        format!("{title} · zoom ×{:.1}", zoom.scale)
+    } else {
+        title
+    }
+}
+
 /// Three significant digits, whatever the scale of a user's maps.
 fn peak_text(peak: f32) -> String {
     let decimals = (2 - peak.abs().log10().floor() as i32).clamp(0, 6) as usize;
@@ -111,6 +120,44 @@ pub struct CamerasOptions {
     pub residuals: bool,
     /// One camera across the whole area, or every camera in a grid.
     pub only: Option<usize>,
+}
+
+/// A view's zoom: screen = centre + (unzoomed − centre) · scale + pan, with the centre the
+/// middle of the view's square.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewZoom {
+    pub scale: f32,
+    pub pan: egui::Vec2,
+}
+
+impl Default for ViewZoom {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            pan: egui::Vec2::ZERO,
+        }
+    }
+}
+
+impl ViewZoom {
+    /// Closest view, in image pixels per screen point, that it makes sense to zoom to.
+    pub const MAX_SCALE: f32 = 64.0;
+
+    pub fn apply(&self, centre: Pos2, unzoomed: Pos2) -> Pos2 {
+        centre + (unzoomed - centre) * self.scale + self.pan
+    }
+
+    /// Zooms by `factor` about the screen point `at`, which stays where it is; back at scale 1
+    /// the view is as unzoomed (no pan left over).
+    pub fn zoom_about(&mut self, centre: Pos2, at: Pos2, factor: f32) {
+        let scale = (self.scale * factor).clamp(1.0, Self::MAX_SCALE);
+        let ratio = scale / self.scale;
+        self.pan = (at - centre) - (at - centre - self.pan) * ratio;
+        self.scale = scale;
+        if scale == 1.0 {
+            self.pan = egui::Vec2::ZERO;
+        }
+    }
 }
 
 /// What a click in the camera views asked for.
@@ -130,6 +177,7 @@ pub fn cameras_ui(
     analysis: &FrameAnalysis,
     analysis_key: u64,
     textures: &mut TextureCache,
+    zooms: &mut HashMap<usize, ViewZoom>,
     options: &CamerasOptions,
 ) -> Option<CamerasEvent> {
     let k = scene.cameras.len();
@@ -147,7 +195,11 @@ pub fn cameras_ui(
         let (row, col) = (place / columns, place % columns);
         let min = area.min + egui::vec2(col as f32 * cell.x, row as f32 * cell.y);
         let rect = Rect::from_min_size(min, cell).shrink(3.0);
-        let response = ui.interact(rect, ui.scope_id().with(("camera-view", camera)), Sense::click());
+        let response = ui.interact(
+            rect,
+            ui.scope_id().with(("camera-view", camera)),
+            Sense::click_and_drag(),
+        );
         if let Some(selection) = camera_ui(
             ui,
             rect,
@@ -156,6 +208,7 @@ pub fn cameras_ui(
             analysis,
             analysis_key,
             textures,
+            zooms.entry(camera).or_default(),
             options,
             camera,
         ) {
@@ -178,11 +231,12 @@ fn camera_ui(
     analysis: &FrameAnalysis,
     analysis_key: u64,
     textures: &mut TextureCache,
+    zoom: &mut ViewZoom,
     options: &CamerasOptions,
     camera: usize,
 ) -> Option<Selection> {
-    let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 0.0, Color32::from_rgb(12, 12, 16));
+    ui.painter_at(rect)
+        .rect_filled(rect, 0.0, Color32::from_rgb(12, 12, 16));
     let frame = scene.frames.get(analysis.frames.start)?;
     let view = &frame.views[camera];
     let title_height = 16.0;
@@ -209,10 +263,23 @@ fn camera_ui(
             (Vector2::zeros(), w.max(h))
         }
     };
+    // Scroll zooms about the pointer, a drag pans a zoomed view.
+    if let Some(at) = response.hover_pos() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            zoom.zoom_about(square.center(), at, (scroll / 200.0).exp());
+        }
+    }
+    if response.dragged() && zoom.scale > 1.0 {
+        zoom.pan += response.drag_delta();
+    }
+    let zoom = *zoom;
     let to_screen = |p: &Vector2<f64>| -> Pos2 {
         let u = ((p - offset) / extent).map(|v| v as f32);
-        square.min + egui::vec2(u.x, u.y) * side
+        zoom.apply(square.center(), square.min + egui::vec2(u.x, u.y) * side)
     };
+    // Below the title, so a zoomed image does not cover it.
+    let painter = ui.painter_at(image_rect);
     let mut peak = None;
     if let (Some(maps), Some(cs)) = (maps, corners) {
         let (texture, shown_peak) = textures.get(ui.ctx(), analysis_key, camera, options.joint, maps);
@@ -239,7 +306,7 @@ fn camera_ui(
     ui.scope_builder(egui::UiBuilder::new().max_rect(title_rect), |ui| {
         ui.add(
             egui::Label::new(
-                egui::RichText::new(view_title(scene, camera, view, peak))
+                egui::RichText::new(zoomed_title(view_title(scene, camera, view, peak), &zoom))
                     .size(13.0)
                     .color(Color32::WHITE),
             )
@@ -363,5 +430,25 @@ mod tests {
         assert!(view_title(&scene, 1, &view, None).ends_with(JOINT_NAMES[3]));
         assert_eq!(peak_text(1234.5), "1234");
         assert_eq!(peak_text(0.9994), "0.999");
+    }
+
+    #[test]
+    fn zooming_keeps_the_point_under_the_pointer_and_zooming_out_undoes_the_pan() {
+        let centre = Pos2::new(300.0, 200.0);
+        let unzoomed = Pos2::new(340.0, 150.0);
+        let mut zoom = ViewZoom::default();
+        let at = zoom.apply(centre, unzoomed);
+        zoom.zoom_about(centre, at, 3.0);
+        zoom.zoom_about(centre, at, 1.5);
+        assert!((zoom.scale - 4.5).abs() < 1e-5);
+        assert!(zoom.apply(centre, unzoomed).distance(at) < 1e-3);
+        // Another point moves away from the pointer by the scale.
+        let other = Pos2::new(350.0, 150.0);
+        assert!((zoom.apply(centre, other).distance(at) - 4.5 * 10.0).abs() < 1e-3);
+        zoom.pan += egui::vec2(25.0, -5.0);
+        zoom.zoom_about(centre, Pos2::new(10.0, 10.0), 1e-3);
+        assert_eq!(zoom, ViewZoom::default());
+        zoom.zoom_about(centre, at, 1e6);
+        assert_eq!(zoom.scale, ViewZoom::MAX_SCALE);
     }
 }

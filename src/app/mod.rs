@@ -141,6 +141,8 @@ struct ViewState {
     heatmap_joint: Option<usize>,
     /// The Cameras page's one camera shown alone, if any.
     camera_alone: Option<usize>,
+    /// Each camera view's zoom (absent: unzoomed).
+    camera_zooms: std::collections::HashMap<usize, cameras_view::ViewZoom>,
     playing: bool,
     last_step: f64,
     eye: Option<Eye>,
@@ -268,6 +270,7 @@ impl TriscopeApp {
                 residuals: true,
                 heatmap_joint: None,
                 camera_alone: None,
+                camera_zooms: Default::default(),
                 playing: false,
                 last_step: 0.0,
                 eye: None,
@@ -312,6 +315,11 @@ impl TriscopeApp {
 
     pub fn analysis(&self) -> Option<&FrameAnalysis> {
         self.analysis.as_deref()
+    }
+
+    /// A camera view's zoom on the Cameras page.
+    pub fn camera_zoom(&self, camera: usize) -> cameras_view::ViewZoom {
+        self.view.camera_zooms.get(&camera).copied().unwrap_or_default()
     }
 
     /// The scene shown (none before the first load).

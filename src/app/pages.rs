@@ -97,7 +97,7 @@ impl TriscopeApp {
                 egui::Label::new(
                     RichText::new(
                         "circle: detection (size: confidence), cross: reprojection, line: residual; \
-                         double-click a view: it alone, or all again",
+                         scroll: zoom, drag: pan, double-click a view: it alone, or all again",
                     )
                     .weak(),
                 )
@@ -110,10 +110,20 @@ impl TriscopeApp {
             residuals: self.view.residuals,
             only,
         };
-        match cameras_ui(ui, &scene, &analysis, self.analysis_key, &mut self.textures, &options) {
+        let zooms = &mut self.view.camera_zooms;
+        match cameras_ui(
+            ui,
+            &scene,
+            &analysis,
+            self.analysis_key,
+            &mut self.textures,
+            zooms,
+            &options,
+        ) {
             Some(CamerasEvent::Selected(s)) => self.view.selection = Some(s),
             Some(CamerasEvent::Toggled(c)) => {
                 self.view.camera_alone = if only == Some(c) { None } else { Some(c) };
+                zooms.clear();
             }
             None => {}
         }
