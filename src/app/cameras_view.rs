@@ -140,7 +140,7 @@ impl Default for ViewZoom {
 }
 
 impl ViewZoom {
-    /// Closest view, in image pixels per screen point, that it makes sense to zoom to.
+    /// The largest zoom: a detection's pixel then spans dozens of screen points.
     pub const MAX_SCALE: f32 = 64.0;
 
     pub fn apply(&self, centre: Pos2, unzoomed: Pos2) -> Pos2 {

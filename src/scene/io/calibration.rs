@@ -164,6 +164,14 @@ fn parse_camera(path: &Path, section: &str, table: &toml::Table) -> Result<Calib
             let rotation = numbers(path, &f("rotation"), r, 3)?;
             let translation = numbers(path, &f("translation"), t, 3)?;
             let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rotation[0], rotation[1], rotation[2]));
+            // Finite numbers whose length overflows (1e308) make no rotation.
+            if !rotation.coords.iter().all(|v| v.is_finite()) {
+                return Err(LoadError::field(
+                    path,
+                    f("rotation"),
+                    "is too long to be a rotation (a Rodrigues vector's length is its angle in radians)",
+                ));
+            }
             Some(Isometry3::from_parts(
                 Translation3::new(translation[0], translation[1], translation[2]),
                 rotation,
@@ -301,6 +309,9 @@ mod tests {
             err.contains("cam_01.translation") && err.contains("while `rotation` is given"),
             "{err}"
         );
+        let bad = ONE.replace("rotation = [ 1.68, 1.04, -0.41]", "rotation = [ 1e308, 1.04, -0.41]");
+        let err = parse_calibration(p, &bad).unwrap_err().to_string();
+        assert!(err.contains("cam_01.rotation") && err.contains("too long"), "{err}");
         assert!(matches!(parse_calibration(p, "[cam_01\n"), Err(LoadError::Toml { .. })));
     }
 }
