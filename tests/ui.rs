@@ -1381,3 +1381,56 @@ fn a_camera_view_zooms_and_pans_and_says_so() {
     );
     h.get_by_label("cam_02 · all 17 joints used · peak 0.992");
 }
+
+/// The Table page copies a table as Markdown: every method and column, the values as shown,
+/// the best of each column in bold; the overview offers no copy.
+#[test]
+fn the_table_page_copies_a_table_as_markdown() {
+    let Some(mut h) = harness(config(Tab::Table), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(h.query_all_by_label("Copy as Markdown").count(), 1, "no clip table yet");
+    h.get_by_label("Copy as Markdown").click();
+    // One frame per queued event: the click's frame is the last one (its output is read).
+    h.step();
+    let copied: Vec<String> = h
+        .output()
+        .platform_output
+        .commands
+        .iter()
+        .filter_map(|c| match c {
+            egui::OutputCommand::CopyText(t) => Some(t.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(copied.len(), 1, "{copied:?}");
+    let text = &copied[0];
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("| method | E_R | rot. err ° |"), "{text}");
+    assert_eq!(lines[0].matches('|').count(), lines[1].matches('|').count());
+    let report = &h.state().analysis().unwrap().report;
+    for (m, line) in report.methods.iter().zip(&lines[2..]) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        assert_eq!(cells[1], m.name, "{line}");
+        assert_eq!(cells[3].trim_matches('*'), format!("{:.2}", m.rot_err_deg), "{line}");
+        // Measured times stay hidden as on screen.
+        assert_eq!(cells[9], "—", "{line}");
+    }
+    assert_eq!(lines.len(), 2 + report.methods.len() + 2, "{text}");
+    // As the screen stars it: ba has the window's best worst-camera error (the demo's frame 0).
+    let ba = lines.iter().find(|l| l.starts_with("| ba |")).unwrap();
+    assert!(ba.split('|').nth(3).unwrap().contains("**"), "{ba}");
+    assert!(
+        lines
+            .last()
+            .unwrap()
+            .starts_with("pose2sim-balancing · 1 frame · **bold**"),
+        "{text}"
+    );
+
+    let Some(overview) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    assert!(overview.query_by_label("Copy as Markdown").is_none());
+}

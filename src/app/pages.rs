@@ -317,13 +317,16 @@ impl TriscopeApp {
 
     /// The analysed window's table; its width.
     fn window_table_ui(&self, ui: &mut egui::Ui, analysis: &FrameAnalysis, columns: Columns) -> f32 {
-        ui.label(RichText::new("This window").strong());
+        // The copy button on the Table page, where every column is shown.
+        let copyable = (columns == Columns::All).then_some(&analysis.report);
+        table::table_title_ui(ui, "This window", copyable, self.config.hide_timings);
         table::table_ui(ui, "window-table", &analysis.report, self.config.hide_timings, columns)
     }
 
     /// The whole clip's table, its progress, or how to start it; the table's width (0 without one).
     fn clip_table_ui(&self, ui: &mut egui::Ui, columns: Columns) -> f32 {
-        ui.label(RichText::new("Whole clip, per frame").strong());
+        let copyable = self.clip.as_ref().filter(|_| columns == Columns::All);
+        table::table_title_ui(ui, "Whole clip, per frame", copyable, self.config.hide_timings);
         match (&self.clip, &self.clip_job) {
             (Some(clip), _) => table::table_ui(ui, "clip-table", clip, self.config.hide_timings, columns),
             (None, Some(job)) => {

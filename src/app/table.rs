@@ -177,6 +177,59 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
     grid.response.rect.width()
 }
 
+/// The table with every column as Markdown, the best of each column in bold as the app stars
+/// it, and the footnote's dataset and frames under it: for a paper or an issue.
+pub fn table_markdown(report: &EvalReport, hide_timings: bool) -> String {
+    let best = best_rows(report);
+    let mut out = String::from("| method |");
+    for c in &COLUMNS {
+        out += &format!(" {} |", c.title);
+    }
+    out += "\n|---|";
+    out += &"---:|".repeat(COLUMNS.len());
+    out += "\n";
+    for (i, m) in report.methods.iter().enumerate() {
+        out += &format!("| {} |", m.name);
+        for (c, best_row) in COLUMNS.iter().zip(&best) {
+            let v = (c.value)(m);
+            let cell = if c.timing && hide_timings {
+                "—".to_string()
+            } else if !v.is_finite() {
+                "n/a".to_string()
+            } else if *best_row == Some(i) {
+                format!("**{v:.*}**", c.digits)
+            } else {
+                format!("{v:.*}", c.digits)
+            };
+            out += &format!(" {cell} |");
+        }
+        out += "\n";
+    }
+    out += &format!(
+        "\n{} · {} · **bold**: best among methods without ground truth (calibrated and ba-gt use it)\n",
+        report.dataset,
+        estimates_text(report)
+    );
+    out
+}
+
+/// A table's title, with a button that copies the table as Markdown ([`table_markdown`]) where
+/// `report` is given.
+pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport>, hide_timings: bool) {
+    ui.horizontal(|ui| {
+        ui.label(RichText::new(title).strong());
+        if let Some(report) = report {
+            if ui
+                .small_button("Copy as Markdown")
+                .on_hover_text("Copies the table, every column, for a paper or an issue")
+                .clicked()
+            {
+                ui.ctx().copy_text(table_markdown(report, hide_timings));
+            }
+        }
+    });
+}
+
 /// A `pt` run's wall time by stage, or dashes for every figure where timings are hidden.
 pub fn stage_times_text(stages: &StageTimes, hide_timings: bool) -> String {
     stages.describe(|seconds| {
