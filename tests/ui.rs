@@ -1316,6 +1316,16 @@ fn a_camera_view_is_shown_alone_and_all_come_back() {
             .as_deref(),
         Some("cam_02")
     );
+    // By key: 4 shows cam_04 alone, 9 (no such camera) changes nothing, 0 shows them all.
+    for (key, expected) in [
+        (Key::Num4, vec!["cam_04"]),
+        (Key::Num9, vec!["cam_04"]),
+        (Key::Num0, names.to_vec()),
+    ] {
+        h.key_press(key);
+        h.run_steps(2);
+        assert_eq!(shown(&h), expected, "{key:?}");
+    }
 }
 
 /// A camera view zooms by scrolling over it, pans by dragging, and says its zoom in its title;
@@ -1433,4 +1443,31 @@ fn the_table_page_copies_a_table_as_markdown() {
         return;
     };
     assert!(overview.query_by_label("Copy as Markdown").is_none());
+}
+
+/// Hovering a detection names it, its confidence and each method's residual: found by moving
+/// the pointer over the view on a grid finer than the 10-point reach, not by a known position.
+#[test]
+fn hovering_a_detection_shows_its_numbers() {
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let title = h.get_by_label_contains("cam_01 · ").rect();
+    let across = h.get_by_label_contains("cam_02 · ").rect().min.x - title.min.x;
+    let down = h.get_by_label_contains("cam_03 · ").rect().min.y - title.min.y;
+    let mut found = None;
+    'scan: for row in 1..(down / 14.0) as usize {
+        for col in 0..(across / 14.0) as usize {
+            let at = title.min + egui::vec2(col as f32 * 14.0, row as f32 * 14.0 + 4.0);
+            h.input_mut().events.push(egui::Event::PointerMoved(at));
+            h.run_steps(2);
+            if let Some(tip) = h.query_by_label_contains(" in cam_01\npixel (") {
+                found = egui_kittest::kittest::NodeT::accesskit_node(&tip).label();
+                break 'scan;
+            }
+        }
+    }
+    let tip = found.expect("some detection of cam_01 shows a tooltip when hovered");
+    assert!(tip.contains("confidence") && tip.contains("pt: residual"), "{tip}");
 }

@@ -366,12 +366,21 @@ fn camera_ui(
             }
         }
     }
+    // The detection nearest the pointer, within 10 points.
+    let nearest = |at: Pos2| {
+        (0..JOINT_COUNT)
+            .filter_map(|j| view[j].as_ref().map(|o| (j, to_screen(&o.pixel).distance(at))))
+            .filter(|(_, d)| *d < 10.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(joint, _)| joint)
+    };
+    if let Some(joint) = response.hover_pos().and_then(nearest) {
+        response
+            .clone()
+            .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
+    }
     let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
-    (0..JOINT_COUNT)
-        .filter_map(|j| view[j].as_ref().map(|o| (j, to_screen(&o.pixel).distance(click))))
-        .filter(|(_, d)| *d < 10.0)
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(joint, _)| Selection::Detection { camera, joint })
+    nearest(click).map(|joint| Selection::Detection { camera, joint })
 }
 
 /// Numbers of one detection: pixel, confidence, and each method's residual.

@@ -96,8 +96,8 @@ impl TriscopeApp {
             ui.add(
                 egui::Label::new(
                     RichText::new(
-                        "circle: detection (size: confidence), cross: reprojection, line: residual; \
-                         scroll: zoom, drag: pan, double-click a view: it alone, or all again",
+                        "circle: detection (size: confidence), cross: reprojection, line: residual · \
+                         scroll: zoom, drag: pan · double-click or 1–9: one camera alone, 0: all",
                     )
                     .weak(),
                 )
