@@ -92,6 +92,15 @@ fn overview_shows_every_method_on_the_demo() {
         assert!(h.query_all_by_label(m).count() >= 1, "no {m} in the overview");
     }
     h.get_by_label_contains("iteration 3 of 3:");
+    // The camera grid stays inside the window: its right column ends where the page does (a
+    // header row too wide for the column once widened the page past the window's edge).
+    let left = h.get_by_label_contains("cam_01 · ").rect().min.x;
+    let right = h.get_by_label_contains("cam_02 · ").rect().min.x;
+    assert!(
+        right + (right - left) <= SIZE[0] as f32 + 1.0,
+        "columns at {left} and {right}"
+    );
+    assert!(h.get_by_label("its view's peak").rect().max.x <= SIZE[0] as f32);
     h.snapshot_options("overview", &loose());
     // The demo's two folders with stray files give one note each, naming both files.
     h.get_by_label("2 notes").click();

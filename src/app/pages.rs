@@ -49,7 +49,12 @@ impl TriscopeApp {
         let shown_start = self.shown_start_source().map(str::to_string);
         let eye = self.view.eye.get_or_insert_with(|| Eye::fit(&scene3d.extent));
         let truth = self.analysis.as_ref().is_some_and(|a| a.truth.is_some());
-        plots::method_legend_ui(ui, &self.view.methods, truth);
+        plots::method_legend_ui(
+            ui,
+            &self.view.methods,
+            truth,
+            "drag: orbit · right- or shift-drag: pan · scroll: zoom · double-click: reset · click: numbers",
+        );
         if let Some(source) = shown_start {
             ui.label(RichText::new(format!("start candidate shown: {source}")).color(super::style::START));
         }
@@ -70,7 +75,7 @@ impl TriscopeApp {
             waiting_ui(ui);
             return;
         };
-        // Wrapped: in the overview's narrow column the key and the hint take a second line.
+        // Wrapped: in the overview's narrow column the key takes a second line.
         let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
         let only = self.view.camera_alone.filter(|&c| c < names.len());
         ui.horizontal_wrapped(|ui| {
@@ -92,18 +97,15 @@ impl TriscopeApp {
                     }
                 });
             super::style::color_bar_ui(ui, super::style::inferno, "0", "its view's peak");
-            ui.add_space(12.0);
-            ui.add(
-                egui::Label::new(
-                    RichText::new(
-                        "circle: detection (size: confidence), cross: reprojection, line: residual · \
-                         scroll: zoom, drag: pan · double-click or 1–9: one camera alone, 0: all",
-                    )
-                    .weak(),
-                )
-                .wrap_mode(egui::TextWrapMode::Extend),
-            );
         });
+        // Its own row, wrapped to the column: one that does not fit would widen the page.
+        ui.label(
+            RichText::new(
+                "circle: detection (size: confidence) · cross: reprojection · line: residual · hover: \
+                 numbers · scroll: zoom · drag: pan · double-click or 1–9: one camera, 0: all",
+            )
+            .weak(),
+        );
         let options = CamerasOptions {
             methods: self.view.methods.clone(),
             joint: self.view.heatmap_joint,

@@ -547,8 +547,8 @@ fn degree_steps(input: GridInput) -> [f64; 3] {
         .unwrap_or(&STEPS[STEPS.len() - 1])
 }
 
-/// Legend of the methods' colours.
-pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], truth: bool) {
+/// Legend of the methods' colours, and under it `hint` (how to use the view) greyed.
+pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], truth: bool, hint: &str) {
     ui.horizontal_wrapped(|ui| {
         if truth {
             ui.label(egui::RichText::new("ground truth").color(super::style::TRUTH));
@@ -557,6 +557,8 @@ pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], 
             ui.label(egui::RichText::new(m.name()).color(method_color(*m)));
         }
     });
+    // Its own row, wrapped to the column.
+    ui.label(egui::RichText::new(hint).weak());
 }
 
 #[cfg(test)]

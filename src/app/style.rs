@@ -44,11 +44,22 @@ pub fn weight_scale(weight: f64, max_weight: f64) -> f64 {
     (1.0 + (weight / max_weight).log10() / WEIGHT_DECADES).clamp(0.0, 1.0)
 }
 
-/// A horizontal colour bar with its end labels.
+/// A horizontal colour bar with its end labels; in a wrapping row it starts a new row where
+/// it does not fit (a nested row placed there anyway would widen the page).
 pub fn color_bar_ui(ui: &mut egui::Ui, map: fn(f64) -> Color32, low: &str, high: &str) {
+    const BAR: f32 = 120.0;
+    if ui.layout().main_wrap {
+        let font = egui::TextStyle::Body.resolve(ui.style());
+        let text = |s: &str| ui.fonts_mut(|f| f.layout_no_wrap(s.to_string(), font.clone(), Color32::WHITE).size().x);
+        let width = text(low) + BAR + text(high) + 3.0 * ui.spacing().item_spacing.x;
+        // What is left of the row (`available_width` is the whole row's in a wrapping layout).
+        if ui.max_rect().right() - ui.cursor().left() < width {
+            ui.end_row();
+        }
+    }
     ui.horizontal(|ui| {
         ui.label(low);
-        let (rect, _) = ui.allocate_exact_size(egui::vec2(120.0, 12.0), egui::Sense::hover());
+        let (rect, _) = ui.allocate_exact_size(egui::vec2(BAR, 12.0), egui::Sense::hover());
         let steps = 32;
         for i in 0..steps {
             let x0 = rect.left() + rect.width() * i as f32 / steps as f32;
