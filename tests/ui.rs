@@ -1302,6 +1302,7 @@ fn a_camera_view_is_shown_alone_and_all_come_back() {
             .collect()
     };
     assert_eq!(shown(&h), names);
+    assert!(h.query_by_label_contains(" in this window").is_none());
     let first_place = h.get_by_label_contains("cam_01 · ").rect().min;
     assert!(h.get_by_label_contains("cam_03 · ").rect().min.y > first_place.y + 100.0);
     let combo = h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Camera");
@@ -1315,6 +1316,15 @@ fn a_camera_view_is_shown_alone_and_all_come_back() {
     let alone = h.get_by_label_contains("cam_03 · ").rect();
     assert_eq!(alone.min, first_place, "{alone:?}");
     h.snapshot("cameras_alone");
+    // Beside it, its numbers in the window's table.
+    h.get_by_label("cam_03 in this window");
+    let report = h.state().analysis().unwrap().report.clone();
+    for m in &report.methods {
+        let c = &m.per_camera[2];
+        for value in [format!("{:.2}", c.rot_err_deg), format!("{:.1}", c.e_2d_px_median)] {
+            assert!(h.query_all_by_label(&value).next().is_some(), "{}: {value}", m.name);
+        }
+    }
     double_click_label(&mut h, "cam_03 · ");
     assert_eq!(shown(&h), names);
     double_click_label(&mut h, "cam_02 · ");

@@ -383,6 +383,47 @@ fn camera_ui(
     nearest(click).map(|joint| Selection::Detection { camera, joint })
 }
 
+/// One camera's row of every method in the window's table: its rotation error (with ground
+/// truth) and reprojection error, as the evaluation measured them.
+pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, camera: usize, name: &str) {
+    ui.label(egui::RichText::new(format!("{name} in this window")).strong());
+    egui::Grid::new("camera-numbers")
+        .striped(true)
+        .spacing([10.0, 4.0])
+        .show(ui, |ui| {
+            for title in ["method", "rot. err °", "E_2D px", "median"] {
+                ui.label(egui::RichText::new(title).strong());
+            }
+            ui.end_row();
+            for m in &report.methods {
+                let Some(c) = m.per_camera.get(camera) else { continue };
+                let color = Method::ALL
+                    .into_iter()
+                    .find(|x| x.name() == m.name)
+                    .map_or(Color32::WHITE, method_color);
+                ui.label(egui::RichText::new(&m.name).color(color));
+                let number = |v: f64, digits: usize| {
+                    if v.is_finite() {
+                        format!("{v:.digits$}")
+                    } else {
+                        "n/a".into()
+                    }
+                };
+                ui.label(number(c.rot_err_deg, 2));
+                ui.label(number(c.e_2d_px, 1));
+                ui.label(number(c.e_2d_px_median, 1));
+                ui.end_row();
+            }
+        });
+    ui.label(
+        egui::RichText::new(
+            "E_2D: the estimated joints reprojected through the estimated camera against its detections",
+        )
+        .small()
+        .weak(),
+    );
+}
+
 /// Numbers of one detection: pixel, confidence, and each method's residual.
 pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) -> String {
     let mut text = format!("{} in {}", JOINT_NAMES[joint], scene.cameras[camera].name);

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use egui::RichText;
 
-use super::cameras_view::{cameras_ui, CamerasEvent, CamerasOptions};
+use super::cameras_view::{camera_numbers_ui, cameras_ui, CamerasEvent, CamerasOptions};
 use super::model::FrameAnalysis;
 use super::model::Job;
 use super::plots::EmbeddingKind;
@@ -113,15 +113,35 @@ impl TriscopeApp {
             only,
         };
         let zooms = &mut self.view.camera_zooms;
-        match cameras_ui(
-            ui,
-            &scene,
-            &analysis,
-            self.analysis_key,
-            &mut self.textures,
-            zooms,
-            &options,
-        ) {
+        // A camera alone leaves room beside it for its numbers in the window's table.
+        let area = ui.available_rect_before_wrap();
+        let stats_width = if only.is_some() && area.width() > 900.0 {
+            300.0
+        } else {
+            0.0
+        };
+        let view_area = egui::Rect::from_min_max(area.min, egui::pos2(area.right() - stats_width, area.bottom()));
+        if let (Some(camera), true) = (only, stats_width > 0.0) {
+            let stats_area = egui::Rect::from_min_max(egui::pos2(view_area.right() + 8.0, area.top()), area.max);
+            ui.scope_builder(egui::UiBuilder::new().max_rect(stats_area), |ui| {
+                camera_numbers_ui(ui, &analysis.report, camera, names[camera]);
+            });
+        }
+        let event = ui
+            .scope_builder(egui::UiBuilder::new().max_rect(view_area), |ui| {
+                cameras_ui(
+                    ui,
+                    &scene,
+                    &analysis,
+                    self.analysis_key,
+                    &mut self.textures,
+                    zooms,
+                    &options,
+                )
+            })
+            .inner;
+        ui.allocate_rect(area, egui::Sense::hover());
+        match event {
             Some(CamerasEvent::Selected(s)) => self.view.selection = Some(s),
             Some(CamerasEvent::Toggled(c)) => {
                 self.view.camera_alone = if only == Some(c) { None } else { Some(c) };
