@@ -1490,3 +1490,54 @@ fn hovering_a_detection_shows_its_numbers() {
     let tip = found.expect("some detection of cam_01 shows a tooltip when hovered");
     assert!(tip.contains("confidence") && tip.contains("pt: residual"), "{tip}");
 }
+
+/// A point clicked in the samples' scatter selects that sample (its numbers in the side
+/// panel): found by clicking over the scatter on a grid, not at a known position.
+#[test]
+fn clicking_a_point_of_the_scatter_selects_its_sample() {
+    let Some(mut h) = harness(config(Tab::Plots), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let last = h
+        .state()
+        .analysis()
+        .and_then(|a| a.trace(Method::Pt))
+        .unwrap()
+        .iterations
+        .len()
+        - 1;
+    // The scatter lies between the row that titles it and its colour key, right of the key's start.
+    let top = h
+        .get_by_label_contains(&format!("iteration {last}: weights"))
+        .rect()
+        .max
+        .y;
+    let key = h.get_by_label_contains("colour: log L").rect();
+    let mut selected = None;
+    'scan: for row in 1..((key.min.y - top) / 12.0) as usize {
+        for col in 1..((SIZE[0] as f32 - key.min.x) / 12.0) as usize {
+            let at = egui::pos2(key.min.x + col as f32 * 12.0, top + row as f32 * 12.0);
+            let events = &mut h.input_mut().events;
+            events.push(egui::Event::PointerMoved(at));
+            for pressed in [true, false] {
+                events.push(egui::Event::PointerButton {
+                    pos: at,
+                    button: egui::PointerButton::Primary,
+                    pressed,
+                    modifiers: egui::Modifiers::default(),
+                });
+            }
+            h.run_steps(2);
+            if let Some(s) = h.state().selection() {
+                selected = Some(s);
+                break 'scan;
+            }
+        }
+    }
+    let Some(triscope::app::Selection::Sample { iteration, sample }) = selected else {
+        panic!("no click on the scatter selected a sample: {selected:?}");
+    };
+    assert_eq!(iteration, last);
+    h.get_by_label_contains(&format!("sample {sample} of iteration {last}"));
+}

@@ -317,6 +317,11 @@ impl TriscopeApp {
         self.analysis.as_deref()
     }
 
+    /// What is selected (clicked) in the views, if anything.
+    pub fn selection(&self) -> Option<Selection> {
+        self.view.selection.clone()
+    }
+
     /// A camera view's zoom on the Cameras page.
     pub fn camera_zoom(&self, camera: usize) -> cameras_view::ViewZoom {
         self.view.camera_zooms.get(&camera).copied().unwrap_or_default()

@@ -265,7 +265,13 @@ impl TriscopeApp {
                 None
             }
         };
-        plots::samples_ui(ui, trace, iteration, embedding.as_deref());
+        let selected = match self.view.selection {
+            Some(Selection::Sample { iteration: i, sample }) if i == iteration => Some(sample),
+            _ => None,
+        };
+        if let Some(sample) = plots::samples_ui(ui, trace, iteration, embedding.as_deref(), selected) {
+            self.view.selection = Some(Selection::Sample { iteration, sample });
+        }
     }
 
     pub(super) fn landscape_panel_ui(&mut self, ui: &mut egui::Ui) {

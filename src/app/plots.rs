@@ -5,7 +5,9 @@
 use std::ops::RangeInclusive;
 
 use egui::Color32;
-use egui_plot::{AxisHints, Bar, BarChart, GridInput, GridMark, Legend, Line, Plot, PlotPoints, Points, VLine};
+use egui_plot::{
+    AxisHints, Bar, BarChart, GridInput, GridMark, Legend, Line, Plot, PlotPoint, PlotPoints, Points, VLine,
+};
 
 use super::model::Landscape;
 use super::style::{method_color, viridis};
@@ -344,8 +346,16 @@ pub fn embedding_until(
 }
 
 /// The weight histogram and the embedding (from [`embedding`]) of the chosen iteration's
-/// samples.
-pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: Option<&Embedding>) {
+/// samples, `selected` (a sample of this iteration) ringed; returns a sample clicked in the
+/// embedding.
+pub fn samples_ui(
+    ui: &mut egui::Ui,
+    trace: &Trace,
+    iteration: usize,
+    embedding: Option<&Embedding>,
+    selected: Option<usize>,
+) -> Option<usize> {
+    let mut clicked = None;
     // Room below for the scatter's colour key.
     let height = (ui.available_height() - 30.0).clamp(120.0, 320.0);
     ui.columns(2, |columns| {
@@ -366,7 +376,7 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding:
                 p.bar_chart(BarChart::new("weights", bars).color(Color32::LIGHT_BLUE))
             });
         match embedding {
-            Some(embedding) => embedding_ui(&mut columns[1], trace, iteration, embedding, height),
+            Some(embedding) => clicked = embedding_ui(&mut columns[1], trace, iteration, embedding, height, selected),
             None => {
                 columns[1].horizontal(|ui| {
                     ui.spinner();
@@ -375,13 +385,20 @@ pub fn samples_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding:
             }
         }
     });
+    clicked
 }
 
-fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &Embedding, height: f32) {
+/// The scatter; returns the sample whose point was clicked (within 8 points).
+fn embedding_ui(
+    ui: &mut egui::Ui,
+    trace: &Trace,
+    iteration: usize,
+    embedding: &Embedding,
+    height: f32,
+    selected: Option<usize>,
+) -> Option<usize> {
     let coords = &embedding.coords;
-    let Some(it) = trace.iterations.get(iteration) else {
-        return;
-    };
+    let it = trace.iterations.get(iteration)?;
     let finite: Vec<f64> = it
         .samples
         .iter()
@@ -404,7 +421,7 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &
         };
         binned[bin].push(*c);
     }
-    Plot::new("embedding")
+    let shown = Plot::new("embedding")
         .height(height)
         .data_aspect(1.0)
         .x_axis_label(embedding.axes[0].clone())
@@ -429,11 +446,41 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &
                 };
                 p.points(Points::new(name, PlotPoints::from(points)).color(color).radius(2.0));
             }
+            if let Some(c) = selected.and_then(|s| coords.get(s)) {
+                p.points(
+                    Points::new("selected", PlotPoints::from(vec![*c]))
+                        .color(Color32::WHITE)
+                        .radius(6.0)
+                        .filled(false),
+                );
+            }
+        });
+    let clicked = shown
+        .response
+        .clicked()
+        .then(|| shown.response.interact_pointer_pos())
+        .flatten()
+        .and_then(|at| {
+            coords
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    (
+                        i,
+                        shown
+                            .transform
+                            .position_from_point(&PlotPoint::new(c[0], c[1]))
+                            .distance(at),
+                    )
+                })
+                .filter(|(_, d)| *d < 8.0)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
         });
     let masked = it.samples.len() - finite.len();
     if finite.is_empty() {
         ui.label(format!("every sample masked ({masked}, grey)"));
-        return;
+        return clicked;
     }
     ui.horizontal(|ui| {
         let (low, high) = log_likelihood_key(lo, hi);
@@ -441,7 +488,9 @@ fn embedding_ui(ui: &mut egui::Ui, trace: &Trace, iteration: usize, embedding: &
         if masked > 0 {
             ui.label(format!("· {masked} masked (grey)"));
         }
+        ui.label(egui::RichText::new("· click a point: that sample").weak());
     });
+    clicked
 }
 
 /// The ends of the scatter's colour key: the shown iteration's lowest and highest finite
