@@ -865,7 +865,7 @@ impl TriscopeApp {
                 self.step_iteration(delta);
             }
         }
-        // Where the camera views are: 1…9 shows that camera alone, 0 or Escape every camera.
+        // Where the camera views are: 1…9 shows that camera alone, 0 every camera.
         if matches!(self.view.tab, Tab::Cameras | Tab::Overview) {
             let cameras = self.scene.as_ref().map_or(0, |s| s.cameras.len());
             const DIGITS: [Key; 10] = [
@@ -880,12 +880,8 @@ impl TriscopeApp {
                 Key::Num8,
                 Key::Num9,
             ];
-            let pressed = ctx.input(|i| {
-                if i.key_pressed(Key::Escape) {
-                    return Some(0);
-                }
-                DIGITS.iter().position(|&k| i.key_pressed(k))
-            });
+            // (Not Escape: it closes an open menu.)
+            let pressed = ctx.input(|i| DIGITS.iter().position(|&k| i.key_pressed(k)));
             match pressed {
                 Some(0) => self.view.camera_alone = None,
                 Some(n) if n <= cameras => self.view.camera_alone = Some(n - 1),

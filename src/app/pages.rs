@@ -121,7 +121,7 @@ impl TriscopeApp {
             0.0
         };
         let view_area = egui::Rect::from_min_max(area.min, egui::pos2(area.right() - stats_width, area.bottom()));
-        if let (Some(camera), true) = (only, stats_width > 0.0) {
+        if let Some(camera) = only.filter(|_| stats_width > 0.0) {
             let stats_area = egui::Rect::from_min_max(egui::pos2(view_area.right() + 8.0, area.top()), area.max);
             ui.scope_builder(egui::UiBuilder::new().max_rect(stats_area), |ui| {
                 camera_numbers_ui(ui, &analysis.report, camera, names[camera]);
