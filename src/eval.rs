@@ -499,6 +499,62 @@ fn cell(v: f64, precision: usize) -> String {
     }
 }
 
+/// The report as Markdown (for a paper or an issue): the columns of [`format_table`] in one
+/// table, then each camera's rotation and reprojection error (mean / median) in another.
+pub fn format_markdown(report: &EvalReport) -> String {
+    let mut out = format!(
+        "{}: {}, window {}, 3D reference: {}\n\n",
+        report.dataset,
+        crate::counted(report.frames, "frame"),
+        report.window,
+        report.reference_3d.describe()
+    );
+    out += "| method | rot° | worst°md | E_R | E_t mm | tdir° | E_2D px | MPJPE mm | PA mm | vol mm | s/est | fail |\n";
+    out += &format!("|---|{}\n", "---:|".repeat(11));
+    for m in &report.methods {
+        out += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {}/{} |\n",
+            m.name,
+            cell(m.rot_err_deg, 3),
+            cell(m.worst_rot_err_deg_median, 3),
+            cell(m.e_r, 4),
+            cell(m.e_t_mm, 1),
+            cell(m.trans_dir_err_deg, 2),
+            cell(m.e_2d_px, 2),
+            cell(m.mpjpe_mm, 1),
+            cell(m.pa_mpjpe_mm, 1),
+            cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
+            cell(m.seconds, 4),
+            m.failures,
+            m.estimates,
+        );
+    }
+    let cameras: Vec<&str> = report
+        .methods
+        .first()
+        .map(|m| m.per_camera.iter().map(|c| c.camera.as_str()).collect())
+        .unwrap_or_default();
+    out += "\nper camera: rotation error ° (mean / median) · E_2D px (mean / median)\n\n| method |";
+    for c in &cameras {
+        out += &format!(" {c} |");
+    }
+    out += &format!("\n|---|{}\n", "---:|".repeat(cameras.len()));
+    for m in &report.methods {
+        out += &format!("| {} |", m.name);
+        for c in &m.per_camera {
+            out += &format!(
+                " {} / {} · {} / {} |",
+                cell(c.rot_err_deg, 2),
+                cell(c.rot_err_deg_median, 2),
+                cell(c.e_2d_px, 1),
+                cell(c.e_2d_px_median, 1)
+            );
+        }
+        out += "\n";
+    }
+    out
+}
+
 /// The report as an aligned table, one method per row, then per-camera rows.
 pub fn format_table(report: &EvalReport) -> String {
     let mut out = format!(

@@ -455,6 +455,8 @@ struct CalibrateArgs {
 enum Format {
     Table,
     Json,
+    /// The table's columns and the per-camera errors as Markdown tables.
+    Markdown,
 }
 
 fn parse_range(text: &str, len: usize) -> Result<std::ops::Range<usize>, String> {
@@ -604,6 +606,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     match args.format {
         Format::Table => print!("{}", format_table(&report)),
         Format::Json => println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?),
+        Format::Markdown => print!("{}", triscope::eval::format_markdown(&report)),
     }
     for m in &report.methods {
         for n in &m.notes {

@@ -290,3 +290,54 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
         assert!((2.4..3.6).contains(s), "camera {k}: mean ωᵀΣ⁻¹ω = {s:.2}, expected 3");
     }
 }
+
+/// The Markdown report holds every method's row with the plain table's values, and one cell per
+/// camera, each table's rows as wide as its header.
+#[test]
+fn the_markdown_report_carries_the_tables_numbers() {
+    let scene = generate(&SyntheticOptions {
+        frames: 3,
+        noise: NoiseModel {
+            noise_px: 2.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let report = evaluate(
+        &scene,
+        &options(&[Method::Calibrated, Method::Ba, Method::Ransac8], Window::Frames(1)),
+        &|| {},
+    );
+    let text = triscope::eval::format_markdown(&report);
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .filter(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .collect();
+    // Two tables, each a header, a rule and one row per method.
+    assert_eq!(rows.len(), 2 * (2 + report.methods.len()), "{text}");
+    let (main, cameras) = rows.split_at(2 + report.methods.len());
+    for table in [main, cameras] {
+        assert!(table.iter().all(|r| r.len() == table[0].len()), "{text}");
+    }
+    assert_eq!(main[0][1], "rot°");
+    let names: Vec<&str> = report.methods[0].per_camera.iter().map(|c| c.camera.as_str()).collect();
+    assert_eq!(cameras[0][1..], names[..], "{text}");
+    assert_eq!(names.len(), scene.cameras.len());
+    for (m, (row, camera_row)) in report.methods.iter().zip(main[2..].iter().zip(&cameras[2..])) {
+        assert_eq!(row[0], m.name);
+        assert_eq!(row[1], format!("{:.3}", m.rot_err_deg), "{text}");
+        assert_eq!(row[11], format!("{}/{}", m.failures, m.estimates));
+        assert_eq!(camera_row[0], m.name);
+        for (cell, c) in camera_row[1..].iter().zip(&m.per_camera) {
+            assert_eq!(
+                *cell,
+                format!(
+                    "{:.2} / {:.2} · {:.1} / {:.1}",
+                    c.rot_err_deg, c.rot_err_deg_median, c.e_2d_px, c.e_2d_px_median
+                )
+            );
+        }
+    }
+}
