@@ -112,6 +112,9 @@ pub struct MethodReport {
     #[serde(default)]
     pub stage_seconds: Option<StageTimes>,
     pub failures: usize,
+    /// Index (into the scene's frames) of the first frame of each failed estimate, in order.
+    #[serde(default)]
+    pub failed_windows: Vec<usize>,
     pub per_camera: Vec<CameraReport>,
     /// Estimates made (windows).
     pub estimates: usize,
@@ -391,14 +394,14 @@ fn summarize(
     let mut aligned_errors = Vec::new();
     let mut volume_errors = Vec::new();
     let mut worst = Vec::new();
-    let mut failures = 0;
+    let mut failed_windows = Vec::new();
     let mut reasons: Vec<(String, usize)> = Vec::new();
     for (range, w) in ranges.iter().zip(per_window) {
         let frames = &scene.frames[range.clone()];
         let estimate = match &w.result {
             Ok(e) => e,
             Err(err) => {
-                failures += 1;
+                failed_windows.push(range.start);
                 let reason = err.to_string();
                 match reasons.iter_mut().find(|(r, _)| *r == reason) {
                     Some((_, n)) => *n += 1,
@@ -416,7 +419,7 @@ fn summarize(
                 .collect();
             let worst_here = errors.iter().skip(1).map(|e| e.rot_err_deg).fold(0.0, f64::max);
             if worst_here > FAILURE_DEG || worst_here.is_nan() {
-                failures += 1;
+                failed_windows.push(range.start);
             }
             worst.push(worst_here);
             for (k, e) in errors.into_iter().enumerate() {
@@ -483,7 +486,8 @@ fn summarize(
         seconds: mean(&seconds),
         stage_seconds: (!stages.is_empty())
             .then(|| StageTimes::from_stages(|stage| mean(&stages.iter().map(|s| stage(s)).collect::<Vec<_>>()))),
-        failures,
+        failures: failed_windows.len(),
+        failed_windows,
         per_camera,
         estimates: per_window.len(),
         worst_rot_err_deg_median: median(&worst),

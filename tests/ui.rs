@@ -1541,3 +1541,52 @@ fn clicking_a_point_of_the_scatter_selects_its_sample() {
     assert_eq!(iteration, last);
     h.get_by_label_contains(&format!("sample {sample} of iteration {last}"));
 }
+
+/// The Table page lists each method's failed frames of the whole clip; clicking one opens that
+/// frame alone, as the clip estimated it.
+#[test]
+fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
+    let synthetic = SceneSource::Synthetic(triscope::scene::synthetic::SyntheticOptions {
+        frames: 6,
+        ..Default::default()
+    });
+    let Some(mut h) = harness(
+        AppConfig {
+            source: synthetic,
+            evaluate_clip: true,
+            ..config(Tab::Table)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    let clip = h.state().clip().expect("blocking mode evaluates the clip").clone();
+    // Bundle adjustment from the identity fails on synthetic h36m (the paper's Table 4).
+    let ba = clip.methods.iter().find(|m| m.name == "ba").unwrap();
+    assert_eq!(ba.failed_windows.len(), ba.failures);
+    assert!(ba.failures > 0, "{ba:?}");
+    h.get_by_label_contains("Failed frames");
+    let index = *ba.failed_windows.last().unwrap();
+    assert!(index > 0, "a frame other than the one shown: {:?}", ba.failed_windows);
+    let number = h.state().scene().unwrap().frames[index].number.to_string();
+    h.query_all_by_role_and_label(egui::accesskit::Role::Button, &number)
+        .next()
+        .expect("a button per failed frame")
+        .click();
+    settle(&mut h);
+    assert_eq!(h.state().settings().first_frame, index);
+    assert_eq!(h.state().analysis().unwrap().frames.start, index);
+    // As the clip estimated it: ba fails there too.
+    let here = h
+        .state()
+        .analysis()
+        .unwrap()
+        .report
+        .methods
+        .iter()
+        .find(|m| m.name == "ba")
+        .unwrap()
+        .failures;
+    assert_eq!(here, 1);
+}

@@ -317,6 +317,11 @@ impl TriscopeApp {
         self.analysis.as_deref()
     }
 
+    /// The whole clip's per-frame report, once evaluated.
+    pub fn clip(&self) -> Option<&EvalReport> {
+        self.clip.as_ref()
+    }
+
     /// What is selected (clicked) in the views, if anything.
     pub fn selection(&self) -> Option<Selection> {
         self.view.selection.clone()

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use egui::RichText;
 
 use super::cameras_view::{camera_numbers_ui, cameras_ui, CamerasEvent, CamerasOptions};
-use super::model::FrameAnalysis;
 use super::model::Job;
+use super::model::{FrameAnalysis, WindowChoice};
 use super::plots::EmbeddingKind;
 use super::table::Columns;
 use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
@@ -335,12 +335,27 @@ impl TriscopeApp {
             waiting_ui(ui);
             return;
         };
-        egui::ScrollArea::vertical().id_salt("tables").show(ui, |ui| {
-            self.window_table_ui(ui, &analysis, Columns::All);
-            table::stage_times_ui(ui, &analysis.runs, self.config.hide_timings);
-            ui.add_space(10.0);
-            self.clip_table_ui(ui, Columns::All);
-        });
+        let opened = egui::ScrollArea::vertical()
+            .id_salt("tables")
+            .show(ui, |ui| {
+                self.window_table_ui(ui, &analysis, Columns::All);
+                table::stage_times_ui(ui, &analysis.runs, self.config.hide_timings);
+                ui.add_space(10.0);
+                self.clip_table_ui(ui, Columns::All);
+                let (Some(clip), Some(scene)) = (&self.clip, &self.scene) else {
+                    return None;
+                };
+                ui.add_space(6.0);
+                let numbers: Vec<i64> = scene.frames.iter().map(|f| f.number).collect();
+                table::failed_frames_ui(ui, clip, &numbers)
+            })
+            .inner;
+        // The clip is evaluated frame by frame: open the frame alone, as it was estimated there.
+        if let Some(index) = opened {
+            self.settings.window = WindowChoice::Frames(1);
+            self.settings.first_frame = index;
+            self.start_analysis();
+        }
     }
 
     /// The analysed window's table; its width.

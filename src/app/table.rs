@@ -230,6 +230,35 @@ pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport
     });
 }
 
+/// Each method's failed estimates as buttons named by their first frame's number
+/// (`frame_numbers[index]`), at most `SHOWN` a method; returns the index of the frame clicked.
+pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frame_numbers: &[i64]) -> Option<usize> {
+    const SHOWN: usize = 24;
+    let failing: Vec<&MethodReport> = report.methods.iter().filter(|m| !m.failed_windows.is_empty()).collect();
+    if failing.is_empty() {
+        return None;
+    }
+    let mut clicked = None;
+    ui.label(RichText::new("Failed frames (no answer or a camera over 10° off); click one to open it").small());
+    // A wrapped row per method (in a grid's cell a wrapped row has no width to wrap in).
+    for m in failing {
+        ui.horizontal_wrapped(|ui| {
+            let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
+            ui.label(RichText::new(&m.name).small().color(color));
+            for &index in m.failed_windows.iter().take(SHOWN) {
+                let number = frame_numbers.get(index).copied().unwrap_or(index as i64);
+                if ui.small_button(number.to_string()).clicked() {
+                    clicked = Some(index);
+                }
+            }
+            if m.failed_windows.len() > SHOWN {
+                ui.label(RichText::new(format!("… {} more", m.failed_windows.len() - SHOWN)).small());
+            }
+        });
+    }
+    clicked
+}
+
 /// A `pt` run's wall time by stage, or dashes for every figure where timings are hidden.
 pub fn stage_times_text(stages: &StageTimes, hide_timings: bool) -> String {
     stages.describe(|seconds| {
