@@ -90,6 +90,15 @@ pub struct CameraReport {
     pub e_2d_px_median: f64,
 }
 
+/// An estimate that failed: no answer, or a camera more than 10° off.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailedWindow {
+    /// Index (into the scene's frames) of the estimate's first frame.
+    pub first_frame: usize,
+    /// Why: the error where the method gave none, else the worst camera's rotation error.
+    pub why: String,
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct MethodReport {
     pub name: String,
@@ -112,9 +121,9 @@ pub struct MethodReport {
     #[serde(default)]
     pub stage_seconds: Option<StageTimes>,
     pub failures: usize,
-    /// Index (into the scene's frames) of the first frame of each failed estimate, in order.
+    /// Each failed estimate, in order.
     #[serde(default)]
-    pub failed_windows: Vec<usize>,
+    pub failed_windows: Vec<FailedWindow>,
     pub per_camera: Vec<CameraReport>,
     /// Estimates made (windows).
     pub estimates: usize,
@@ -401,8 +410,11 @@ fn summarize(
         let estimate = match &w.result {
             Ok(e) => e,
             Err(err) => {
-                failed_windows.push(range.start);
                 let reason = err.to_string();
+                failed_windows.push(FailedWindow {
+                    first_frame: range.start,
+                    why: reason.clone(),
+                });
                 match reasons.iter_mut().find(|(r, _)| *r == reason) {
                     Some((_, n)) => *n += 1,
                     None => reasons.push((reason, 1)),
@@ -419,7 +431,13 @@ fn summarize(
                 .collect();
             let worst_here = errors.iter().skip(1).map(|e| e.rot_err_deg).fold(0.0, f64::max);
             if worst_here > FAILURE_DEG || worst_here.is_nan() {
-                failed_windows.push(range.start);
+                let worst_camera = (1..cameras)
+                    .max_by(|&a, &b| errors[a].rot_err_deg.total_cmp(&errors[b].rot_err_deg))
+                    .map_or("a camera", |k| scene.cameras[k].name.as_str());
+                failed_windows.push(FailedWindow {
+                    first_frame: range.start,
+                    why: format!("{worst_camera} {worst_here:.1}° off"),
+                });
             }
             worst.push(worst_here);
             for (k, e) in errors.into_iter().enumerate() {

@@ -1567,12 +1567,24 @@ fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
     assert_eq!(ba.failed_windows.len(), ba.failures);
     assert!(ba.failures > 0, "{ba:?}");
     h.get_by_label_contains("Failed frames");
-    let index = *ba.failed_windows.last().unwrap();
+    let failed = ba.failed_windows.last().unwrap().clone();
+    let index = failed.first_frame;
     assert!(index > 0, "a frame other than the one shown: {:?}", ba.failed_windows);
+    // Why it failed: the worst camera and how far off, over 10°.
+    let (camera, off) = failed.why.split_once(' ').unwrap();
+    let degrees: f64 = off.trim_end_matches("° off").parse().unwrap();
+    assert!(camera.starts_with("cam") && degrees > 10.0, "{}", failed.why);
     let number = h.state().scene().unwrap().frames[index].number.to_string();
+    let button = h
+        .query_all_by_role_and_label(egui::accesskit::Role::Button, &number)
+        .next()
+        .expect("a button per failed frame");
+    button.hover();
+    h.run_steps(8);
+    h.get_by_label(&failed.why);
     h.query_all_by_role_and_label(egui::accesskit::Role::Button, &number)
         .next()
-        .expect("a button per failed frame")
+        .unwrap()
         .click();
     settle(&mut h);
     assert_eq!(h.state().settings().first_frame, index);

@@ -231,7 +231,8 @@ pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport
 }
 
 /// Each method's failed estimates as buttons named by their first frame's number
-/// (`frame_numbers[index]`), at most `SHOWN` a method; returns the index of the frame clicked.
+/// (`frame_numbers[index]`), why on hover, at most `SHOWN` a method; returns the index of the
+/// frame clicked.
 pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frame_numbers: &[i64]) -> Option<usize> {
     const SHOWN: usize = 24;
     let failing: Vec<&MethodReport> = report.methods.iter().filter(|m| !m.failed_windows.is_empty()).collect();
@@ -245,9 +246,10 @@ pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frame_numbers: &
         ui.horizontal_wrapped(|ui| {
             let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
             ui.label(RichText::new(&m.name).small().color(color));
-            for &index in m.failed_windows.iter().take(SHOWN) {
+            for failed in m.failed_windows.iter().take(SHOWN) {
+                let index = failed.first_frame;
                 let number = frame_numbers.get(index).copied().unwrap_or(index as i64);
-                if ui.small_button(number.to_string()).clicked() {
+                if ui.small_button(number.to_string()).on_hover_text(&failed.why).clicked() {
                     clicked = Some(index);
                 }
             }
