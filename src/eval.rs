@@ -429,11 +429,16 @@ fn summarize(
             let errors: Vec<CameraError> = (0..cameras)
                 .map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k]))
                 .collect();
-            let worst_here = errors.iter().skip(1).map(|e| e.rot_err_deg).fold(0.0, f64::max);
+            // The worst camera and its error (0 when every error is NaN, as `f64::max` folds).
+            let (worst_camera, worst_here) = (1..cameras).fold((None, 0.0), |(k, w), j| {
+                if errors[j].rot_err_deg > w {
+                    (Some(j), errors[j].rot_err_deg)
+                } else {
+                    (k, w)
+                }
+            });
             if worst_here > FAILURE_DEG || worst_here.is_nan() {
-                let worst_camera = (1..cameras)
-                    .max_by(|&a, &b| errors[a].rot_err_deg.total_cmp(&errors[b].rot_err_deg))
-                    .map_or("a camera", |k| scene.cameras[k].name.as_str());
+                let worst_camera = worst_camera.map_or("a camera", |k| scene.cameras[k].name.as_str());
                 failed_windows.push(FailedWindow {
                     first_frame: range.start,
                     why: format!("{worst_camera} {worst_here:.1}° off"),
@@ -521,6 +526,37 @@ fn cell(v: f64, precision: usize) -> String {
     }
 }
 
+/// The summary columns of [`format_table`] and [`format_markdown`] before "fail": title and the
+/// plain table's width.
+const SUMMARY_COLUMNS: [(&str, usize); 10] = [
+    ("rot°", 9),
+    ("worst°md", 9),
+    ("E_R", 8),
+    ("E_t mm", 9),
+    ("tdir°", 8),
+    ("E_2D px", 9),
+    ("MPJPE mm", 9),
+    ("PA mm", 8),
+    ("vol mm", 8),
+    ("s/est", 9),
+];
+
+/// A method's figures in [`SUMMARY_COLUMNS`]' order.
+fn summary_cells(m: &MethodReport) -> [String; 10] {
+    [
+        cell(m.rot_err_deg, 3),
+        cell(m.worst_rot_err_deg_median, 3),
+        cell(m.e_r, 4),
+        cell(m.e_t_mm, 1),
+        cell(m.trans_dir_err_deg, 2),
+        cell(m.e_2d_px, 2),
+        cell(m.mpjpe_mm, 1),
+        cell(m.pa_mpjpe_mm, 1),
+        cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
+        cell(m.seconds, 4),
+    ]
+}
+
 /// The report as Markdown (for a paper or an issue): the columns of [`format_table`] in one
 /// table, then each camera's rotation and reprojection error (mean / median) in another.
 pub fn format_markdown(report: &EvalReport) -> String {
@@ -531,24 +567,18 @@ pub fn format_markdown(report: &EvalReport) -> String {
         report.window,
         report.reference_3d.describe()
     );
-    out += "| method | rot° | worst°md | E_R | E_t mm | tdir° | E_2D px | MPJPE mm | PA mm | vol mm | s/est | fail |\n";
-    out += &format!("|---|{}\n", "---:|".repeat(11));
+    out += &format!(
+        "| method | {} | fail |\n",
+        SUMMARY_COLUMNS.map(|(title, _)| title).join(" | ")
+    );
+    out += &format!("|---|{}\n", "---:|".repeat(SUMMARY_COLUMNS.len() + 1));
     for m in &report.methods {
         out += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {}/{} |\n",
+            "| {} | {} | {}/{} |\n",
             m.name,
-            cell(m.rot_err_deg, 3),
-            cell(m.worst_rot_err_deg_median, 3),
-            cell(m.e_r, 4),
-            cell(m.e_t_mm, 1),
-            cell(m.trans_dir_err_deg, 2),
-            cell(m.e_2d_px, 2),
-            cell(m.mpjpe_mm, 1),
-            cell(m.pa_mpjpe_mm, 1),
-            cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
-            cell(m.seconds, 4),
+            summary_cells(m).join(" | "),
             m.failures,
-            m.estimates,
+            m.estimates
         );
     }
     let cameras: Vec<&str> = report
@@ -586,35 +616,24 @@ pub fn format_table(report: &EvalReport) -> String {
         report.window,
         report.reference_3d.describe()
     );
+    let right = |cells: Vec<String>| -> String {
+        cells
+            .iter()
+            .zip(SUMMARY_COLUMNS)
+            .map(|(text, (_, width))| format!(" {text:>width$}"))
+            .collect()
+    };
     out += &format!(
-        "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8}\n",
+        "{:<11}{} {:>8}\n",
         "method",
-        "rot°",
-        "worst°md",
-        "E_R",
-        "E_t mm",
-        "tdir°",
-        "E_2D px",
-        "MPJPE mm",
-        "PA mm",
-        "vol mm",
-        "s/est",
+        right(SUMMARY_COLUMNS.map(|(title, _)| title.to_string()).to_vec()),
         "fail"
     );
     for m in &report.methods {
         out += &format!(
-            "{:<11} {:>9} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>9} {:>4}/{:<3}\n",
+            "{:<11}{} {:>4}/{:<3}\n",
             m.name,
-            cell(m.rot_err_deg, 3),
-            cell(m.worst_rot_err_deg_median, 3),
-            cell(m.e_r, 4),
-            cell(m.e_t_mm, 1),
-            cell(m.trans_dir_err_deg, 2),
-            cell(m.e_2d_px, 2),
-            cell(m.mpjpe_mm, 1),
-            cell(m.pa_mpjpe_mm, 1),
-            cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
-            cell(m.seconds, 4),
+            right(summary_cells(m).to_vec()),
             m.failures,
             m.estimates,
         );

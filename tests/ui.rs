@@ -1268,20 +1268,34 @@ fn the_camera_views_name_the_peak_their_heatmaps_are_scaled_to() {
     }
 }
 
-/// A double-click on the label containing `text`: both clicks in one frame (kittest runs a
-/// frame, 0.25 s, per queued event, too slow for egui's 0.3 s double-click).
-fn double_click_label(h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>, text: &str) {
-    let pos = h.get_by_label_contains(text).rect().center();
+/// The primary button pressed or released at `pos`.
+fn primary(pos: egui::Pos2, pressed: bool) -> egui::Event {
+    egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed,
+        modifiers: egui::Modifiers::default(),
+    }
+}
+
+/// `clicks` clicks at `pos`, all in the next frame (kittest runs a frame, 0.25 s, per queued
+/// event: too slow for egui's 0.3 s double-click).
+fn clicks_in_one_frame(
+    h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>,
+    pos: egui::Pos2,
+    clicks: usize,
+) {
     let events = &mut h.input_mut().events;
     events.push(egui::Event::PointerMoved(pos));
-    for pressed in [true, false, true, false] {
-        events.push(egui::Event::PointerButton {
-            pos,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::default(),
-        });
+    for _ in 0..clicks {
+        events.extend([primary(pos, true), primary(pos, false)]);
     }
+}
+
+/// A double-click on the label containing `text`.
+fn double_click_label(h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>, text: &str) {
+    let pos = h.get_by_label_contains(text).rect().center();
+    clicks_in_one_frame(h, pos, 2);
     h.run_steps(3);
 }
 
@@ -1381,20 +1395,14 @@ fn a_camera_view_zooms_and_pans_and_says_so() {
         .is_none());
 
     // A drag, one event a frame as a hand makes it.
-    let press = |pos, pressed| egui::Event::PointerButton {
-        pos,
-        button: egui::PointerButton::Primary,
-        pressed,
-        modifiers: egui::Modifiers::default(),
-    };
     let end = inside + egui::vec2(60.0, 20.0);
-    h.event(press(inside, true));
+    h.event(primary(inside, true));
     for step in 1..=6 {
         h.event(egui::Event::PointerMoved(
             inside + egui::vec2(10.0, 20.0 / 6.0) * step as f32,
         ));
     }
-    h.event(press(end, false));
+    h.event(primary(end, false));
     h.run_steps(3);
     let panned = h.state().camera_zoom(1);
     assert_eq!(panned.scale, zoom.scale);
@@ -1518,16 +1526,7 @@ fn clicking_a_point_of_the_scatter_selects_its_sample() {
     'scan: for row in 1..((key.min.y - top) / 12.0) as usize {
         for col in 1..((SIZE[0] as f32 - key.min.x) / 12.0) as usize {
             let at = egui::pos2(key.min.x + col as f32 * 12.0, top + row as f32 * 12.0);
-            let events = &mut h.input_mut().events;
-            events.push(egui::Event::PointerMoved(at));
-            for pressed in [true, false] {
-                events.push(egui::Event::PointerButton {
-                    pos: at,
-                    button: egui::PointerButton::Primary,
-                    pressed,
-                    modifiers: egui::Modifiers::default(),
-                });
-            }
+            clicks_in_one_frame(&mut h, at, 1);
             h.run_steps(2);
             if let Some(s) = h.state().selection() {
                 selected = Some(s);

@@ -8,6 +8,7 @@ use nalgebra::Vector2;
 
 use super::model::FrameAnalysis;
 use super::style::{inferno, method_color};
+use super::table::{method_of, number_text};
 use super::Selection;
 use crate::estimate::Method;
 use crate::scene::heatmap::Heatmaps;
@@ -397,21 +398,11 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
             ui.end_row();
             for m in &report.methods {
                 let Some(c) = m.per_camera.get(camera) else { continue };
-                let color = Method::ALL
-                    .into_iter()
-                    .find(|x| x.name() == m.name)
-                    .map_or(Color32::WHITE, method_color);
+                let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
                 ui.label(egui::RichText::new(&m.name).color(color));
-                let number = |v: f64, digits: usize| {
-                    if v.is_finite() {
-                        format!("{v:.digits$}")
-                    } else {
-                        "n/a".into()
-                    }
-                };
-                ui.label(number(c.rot_err_deg, 2));
-                ui.label(number(c.e_2d_px, 1));
-                ui.label(number(c.e_2d_px_median, 1));
+                ui.label(number_text(c.rot_err_deg, 2));
+                ui.label(number_text(c.e_2d_px, 1));
+                ui.label(number_text(c.e_2d_px_median, 1));
                 ui.end_row();
             }
         });

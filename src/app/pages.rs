@@ -346,8 +346,7 @@ impl TriscopeApp {
                     return None;
                 };
                 ui.add_space(6.0);
-                let numbers: Vec<i64> = scene.frames.iter().map(|f| f.number).collect();
-                table::failed_frames_ui(ui, clip, &numbers)
+                table::failed_frames_ui(ui, clip, &scene.frames)
             })
             .inner;
         // The clip is evaluated frame by frame: open the frame alone, as it was estimated there.

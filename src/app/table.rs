@@ -7,7 +7,7 @@ use super::model::MethodRun;
 use super::style::method_color;
 use crate::estimate::probtri::StageTimes;
 use crate::estimate::Method;
-use crate::eval::{EvalReport, MethodReport};
+use crate::eval::{EvalReport, MethodReport, FAILURE_DEG};
 
 struct Column {
     title: &'static str,
@@ -110,8 +110,32 @@ impl Columns {
     }
 }
 
-fn method_of(name: &str) -> Option<Method> {
+/// The method a report's row names.
+pub(super) fn method_of(name: &str) -> Option<Method> {
     Method::ALL.into_iter().find(|m| m.name() == name)
+}
+
+/// `v` with `digits` decimals, "n/a" where it is not finite.
+pub(super) fn number_text(v: f64, digits: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.digits$}")
+    } else {
+        "n/a".to_string()
+    }
+}
+
+/// Whether a cell's figure is hidden: a measured time where timings are hidden.
+fn hidden(c: &Column, hide_timings: bool) -> bool {
+    c.timing && hide_timings
+}
+
+/// A cell as shown (without the best's mark): a dash for a hidden figure.
+fn cell_text(c: &Column, m: &MethodReport, hide_timings: bool) -> String {
+    if hidden(c, hide_timings) {
+        "—".to_string()
+    } else {
+        number_text((c.value)(m), c.digits)
+    }
 }
 
 /// Index of the best (smallest finite) value per column among methods without ground truth.
@@ -148,15 +172,8 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
             let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
             ui.label(RichText::new(&m.name).color(color));
             for (c, best_row) in shown() {
-                let v = (c.value)(m);
-                let text = if c.timing && hide_timings {
-                    "—".to_string()
-                } else if v.is_finite() {
-                    format!("{v:.*}", c.digits)
-                } else {
-                    "n/a".to_string()
-                };
-                if *best_row == Some(i) && !(c.timing && hide_timings) {
+                let text = cell_text(c, m, hide_timings);
+                if *best_row == Some(i) && !hidden(c, hide_timings) {
                     ui.label(
                         RichText::new(format!("{text} *"))
                             .strong()
@@ -191,17 +208,12 @@ pub fn table_markdown(report: &EvalReport, hide_timings: bool) -> String {
     for (i, m) in report.methods.iter().enumerate() {
         out += &format!("| {} |", m.name);
         for (c, best_row) in COLUMNS.iter().zip(&best) {
-            let v = (c.value)(m);
-            let cell = if c.timing && hide_timings {
-                "—".to_string()
-            } else if !v.is_finite() {
-                "n/a".to_string()
-            } else if *best_row == Some(i) {
-                format!("**{v:.*}**", c.digits)
+            let text = cell_text(c, m, hide_timings);
+            if *best_row == Some(i) && !hidden(c, hide_timings) {
+                out += &format!(" **{text}** |");
             } else {
-                format!("{v:.*}", c.digits)
-            };
-            out += &format!(" {cell} |");
+                out += &format!(" {text} |");
+            }
         }
         out += "\n";
     }
@@ -230,17 +242,22 @@ pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport
     });
 }
 
-/// Each method's failed estimates as buttons named by their first frame's number
-/// (`frame_numbers[index]`), why on hover, at most `SHOWN` a method; returns the index of the
-/// frame clicked.
-pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frame_numbers: &[i64]) -> Option<usize> {
+/// Each method's failed estimates as buttons named by their first frame's number (of
+/// `frames`, the report's scene's), why on hover, at most `SHOWN` a method; returns the index of
+/// the frame clicked.
+pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frames: &[crate::scene::Frame]) -> Option<usize> {
     const SHOWN: usize = 24;
     let failing: Vec<&MethodReport> = report.methods.iter().filter(|m| !m.failed_windows.is_empty()).collect();
     if failing.is_empty() {
         return None;
     }
     let mut clicked = None;
-    ui.label(RichText::new("Failed frames (no answer or a camera over 10° off); click one to open it").small());
+    ui.label(
+        RichText::new(format!(
+            "Failed frames (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
+        ))
+        .small(),
+    );
     // A wrapped row per method (in a grid's cell a wrapped row has no width to wrap in).
     for m in failing {
         ui.horizontal_wrapped(|ui| {
@@ -248,7 +265,7 @@ pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frame_numbers: &
             ui.label(RichText::new(&m.name).small().color(color));
             for failed in m.failed_windows.iter().take(SHOWN) {
                 let index = failed.first_frame;
-                let number = frame_numbers.get(index).copied().unwrap_or(index as i64);
+                let number = frames.get(index).map_or(index as i64, |f| f.number);
                 if ui.small_button(number.to_string()).on_hover_text(&failed.why).clicked() {
                     clicked = Some(index);
                 }
