@@ -49,6 +49,12 @@ pub struct Coupled {
 /// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
 type Tangent = (DVector<f64>, f64);
 
+/// A sample drawn ([`Proposal::draw`]): done, or a coupled Gaussian's standard normals.
+enum Draw<'a> {
+    Done(Hypothesis),
+    Gaussian(&'a Coupled, DVector<f64>),
+}
+
 #[derive(Clone, Debug)]
 pub enum Proposal {
     Independent(Vec<CameraProposal>),
@@ -231,7 +237,16 @@ impl Coupled {
     }
 
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
-        let z = DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal));
+        self.sample_of_normals(&self.normals(rng))
+    }
+
+    /// The standard normal draws of one [`Self::sample`].
+    fn normals(&self, rng: &mut impl Rng) -> DVector<f64> {
+        DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal))
+    }
+
+    /// The sample of the standard normal draws `z`.
+    fn sample_of_normals(&self, z: &DVector<f64>) -> Hypothesis {
         self.retract(&(&self.mean + &self.chol * z))
     }
 
@@ -240,9 +255,10 @@ impl Coupled {
         let cameras = center.len();
         let d = Self::dimension(cameras);
         let at = Self::chart(center.clone());
-        // Only the weighted samples' coordinates (a refit weights one batch of several).
+        // Only the weighted samples' coordinates (a refit weights one batch of several), in
+        // parallel and collected in order.
         let local: Vec<(DVector<f64>, f64)> = samples
-            .iter()
+            .par_iter()
             .zip(weights)
             .filter(|(_, &w)| w > 0.0)
             .filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w)))
@@ -266,14 +282,16 @@ impl Coupled {
         mean /= total;
         let new_center = at.retract(&mean);
         let mut cov = DMatrix::zeros(d, d);
-        let mut e = DVector::zeros(d);
+        let mut e = vec![0.0; d];
         for (x, w) in &local {
             for i in 0..d {
                 e[i] = x[i] - mean[i];
             }
-            for j in 0..d {
-                for i in 0..d {
-                    cov[(i, j)] += e[i] * e[j] * *w;
+            // Column by column over slices (column-major), so that it vectorises.
+            for (j, column) in cov.as_mut_slice().chunks_exact_mut(d).enumerate() {
+                let ej = e[j];
+                for (c, ei) in column.iter_mut().zip(&e) {
+                    *c += ei * ej * *w;
                 }
             }
         }
@@ -309,6 +327,40 @@ impl Proposal {
                 }
             }
             Self::Coupled(c) => c.sample(rng),
+        }
+    }
+
+    /// `m` samples, bit for bit those of `m` calls of [`Self::sample`]: the random numbers are
+    /// drawn in order, then a coupled Gaussian's normals become poses in parallel.
+    pub fn sample_batch(&self, m: usize, rng: &mut impl Rng) -> Vec<Hypothesis> {
+        let draws: Vec<Draw> = (0..m).map(|_| self.draw(rng)).collect();
+        draws
+            .into_par_iter()
+            .map(|draw| match draw {
+                Draw::Done(y) => y,
+                Draw::Gaussian(c, z) => c.sample_of_normals(&z),
+            })
+            .collect()
+    }
+
+    /// One sample's random numbers, in the order [`Self::sample`] draws them.
+    fn draw(&self, rng: &mut impl Rng) -> Draw<'_> {
+        match self {
+            Self::Independent(c) => Draw::Done(sample_independent(c, rng)),
+            Self::Mixture {
+                local_fraction,
+                local,
+                broad,
+            } => {
+                let u: f64 = rng.random();
+                if u < *local_fraction && !local.is_empty() {
+                    let i = ((u / local_fraction) * local.len() as f64) as usize;
+                    local[i.min(local.len() - 1)].draw(rng)
+                } else {
+                    Draw::Done(sample_independent(broad, rng))
+                }
+            }
+            Self::Coupled(c) => Draw::Gaussian(c, c.normals(rng)),
         }
     }
 

@@ -258,26 +258,30 @@ fn ess(weights: &[f64]) -> f64 {
     }
 }
 
-/// Normalised weights from log-weights.
-fn normalise(log_w: &[f64]) -> Vec<f64> {
-    let max = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return vec![0.0; log_w.len()];
-    }
-    let w: Vec<f64> = log_w.iter().map(|l| (l - max).exp()).collect();
-    let s: f64 = w.iter().sum();
-    w.into_iter().map(|x| x / s).collect()
-}
-
 /// Weights at temperature `t`, `π L^(1/T) / q̄`, from `log_q = log q̄ − log π`.
 fn tempered(log_l: &[f64], log_q: &[f64], t: f64) -> Vec<f64> {
-    normalise(
-        &log_l
+    let mut weights = Vec::with_capacity(log_l.len());
+    tempered_into(log_l, log_q, t, &mut weights);
+    weights
+}
+
+/// [`tempered`] into `weights` (cleared first): the log-weights, then normalised in place.
+fn tempered_into(log_l: &[f64], log_q: &[f64], t: f64, weights: &mut Vec<f64>) {
+    weights.clear();
+    weights.extend(
+        log_l
             .iter()
             .zip(log_q)
-            .map(|(l, q)| if l.is_finite() { l / t - q } else { f64::NEG_INFINITY })
-            .collect::<Vec<_>>(),
-    )
+            .map(|(l, q)| if l.is_finite() { l / t - q } else { f64::NEG_INFINITY }),
+    );
+    let max = weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        weights.fill(0.0);
+        return;
+    }
+    weights.iter_mut().for_each(|w| *w = (*w - max).exp());
+    let s: f64 = weights.iter().sum();
+    weights.iter_mut().for_each(|w| *w /= s);
 }
 
 /// The smallest `T ≥ 1` with ESS ≥ `target`; where none reaches it, the `T` of largest ESS.
@@ -285,9 +289,11 @@ fn tempered(log_l: &[f64], log_q: &[f64], t: f64) -> Vec<f64> {
 /// than the proposal's samples can represent.)
 fn choose_temperature(log_l: &[f64], log_q: &[f64], target: f64) -> f64 {
     let mut best = (1.0, f64::NEG_INFINITY);
+    let mut weights = Vec::with_capacity(log_l.len());
     for step in 0..=80 {
         let t = 10f64.powf(step as f64 * 0.1);
-        let e = ess(&tempered(log_l, log_q, t));
+        tempered_into(log_l, log_q, t, &mut weights);
+        let e = ess(&weights);
         if e >= target {
             return t;
         }
@@ -492,7 +498,7 @@ pub fn run_pt_from(
     stages.start = lap(&mut clock);
     for i in 0..options.iterations.max(1) {
         let proposal = &proposals[i];
-        let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
+        let batch = proposal.sample_batch(m, rng);
         stages.drawing += lap(&mut clock);
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
         stages.likelihood += lap(&mut clock);
@@ -518,7 +524,11 @@ pub fn run_pt_from(
         samples.extend(batch);
         log_l.extend(batch_l);
         // log q̄ − log π, with π the broad prior (proper, flat at the scale of any posterior).
-        let mixture: Vec<f64> = log_q.iter().zip(&log_prior).map(|(q, p)| log_mean_exp(q) - p).collect();
+        let mixture: Vec<f64> = log_q
+            .par_iter()
+            .zip(&log_prior)
+            .map(|(q, p)| log_mean_exp(q) - p)
+            .collect();
         stages.densities += lap(&mut clock);
         let last = i + 1 == options.iterations.max(1);
         let start = i * m;
@@ -526,16 +536,17 @@ pub fn run_pt_from(
             Strategy::Is => {
                 // Refit weights: the batch, tempered likelihood (its proposal is the implicit
                 // prior of the refit). The estimate's weights stay proper IS weights.
-                let batch_l: Vec<f64> = (0..samples.len())
-                    .map(|s| if s >= start { log_l[s] } else { f64::NEG_INFINITY })
-                    .collect();
-                let zeros = vec![0.0; samples.len()];
+                // Earlier batches weigh exactly 0, so the batch alone gives the same sums.
+                let batch_l = &log_l[start..];
+                let zeros = vec![0.0; batch_l.len()];
                 let t = if last {
                     1.0
                 } else {
-                    choose_temperature(&batch_l, &zeros, m as f64 / 6.0)
+                    choose_temperature(batch_l, &zeros, m as f64 / 6.0)
                 };
-                (t, tempered(&batch_l, &zeros, t))
+                let mut weights = vec![0.0; start];
+                weights.extend(tempered(batch_l, &zeros, t));
+                (t, weights)
             }
             Strategy::Elite => {
                 let mut order: Vec<usize> = (start..samples.len()).collect();
@@ -554,72 +565,81 @@ pub fn run_pt_from(
                 (1.0, w)
             }
         };
-        // The estimate's weights, all samples so far at T = 1 (kept after the loop).
-        final_weights = tempered(&log_l, &mixture, 1.0);
-        let best = (0..samples.len())
-            .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
-            .expect("samples were drawn");
+        // The iteration's record and the next proposal side by side: neither reads the other.
+        let record = || {
+            // The estimate's weights, all samples so far at T = 1 (kept after the loop).
+            let final_weights = tempered(&log_l, &mixture, 1.0);
+            let best = (0..samples.len())
+                .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
+                .expect("samples were drawn");
+            let mean = if final_weights.iter().sum::<f64>() > 0.0 {
+                posterior_mean(&samples, &final_weights)
+            } else {
+                samples[best].clone()
+            };
+            let record = IterationRecord {
+                index: i,
+                temperature,
+                ess: ess(&final_weights),
+                refit_ess: ess(&weights),
+                samples: (start..samples.len())
+                    .map(|s| SampleRecord {
+                        poses: samples[s].clone(),
+                        log_likelihood: log_l[s],
+                        log_proposal: mixture[s] + log_prior[s],
+                        weight: final_weights[s],
+                        refit_weight: weights[s],
+                    })
+                    .collect(),
+                distribution: proposals[i].record(),
+                mean_errors: errors_of(&mean),
+                best_errors: errors_of(&samples[best]),
+                posterior_mean: mean,
+                best: samples[best].clone(),
+                best_log_likelihood: log_l[best],
+            };
+            (final_weights, best, record)
+        };
+        let refit = || -> Option<Proposal> {
+            if last {
+                return None;
+            }
+            if weights.iter().sum::<f64>() <= 0.0 {
+                // Every hypothesis masked: keep exploring with the same proposal.
+                return Some(proposals[i].clone());
+            }
+            Some(match options.proposal {
+                ProposalKind::Independent => {
+                    let previous = match &proposals[i] {
+                        Proposal::Independent(c) => c.clone(),
+                        Proposal::Mixture { local, broad, .. } => match local.last() {
+                            Some(Proposal::Independent(c)) => c.clone(),
+                            _ => broad.clone(),
+                        },
+                        Proposal::Coupled(_) => Proposal::broad(k),
+                    };
+                    Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
+                }
+                ProposalKind::Coupled => {
+                    let centre = posterior_mean(&samples, &weights);
+                    Proposal::Coupled(Coupled::fit(
+                        &centre,
+                        &samples,
+                        &weights,
+                        TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt()),
+                    ))
+                }
+            })
+        };
+        let ((weights_now, best, record), next) = rayon::join(record, refit);
+        final_weights = weights_now;
         best_so_far.push(best);
-        let mean = if final_weights.iter().sum::<f64>() > 0.0 {
-            posterior_mean(&samples, &final_weights)
-        } else {
-            samples[best].clone()
-        };
-        records.push(IterationRecord {
-            index: i,
-            temperature,
-            ess: ess(&final_weights),
-            refit_ess: ess(&weights),
-            samples: (start..samples.len())
-                .map(|s| SampleRecord {
-                    poses: samples[s].clone(),
-                    log_likelihood: log_l[s],
-                    log_proposal: mixture[s] + log_prior[s],
-                    weight: final_weights[s],
-                    refit_weight: weights[s],
-                })
-                .collect(),
-            distribution: proposals[i].record(),
-            mean_errors: errors_of(&mean),
-            best_errors: errors_of(&samples[best]),
-            posterior_mean: mean,
-            best: samples[best].clone(),
-            best_log_likelihood: log_l[best],
-        });
-        if last {
-            stages.refit += lap(&mut clock);
-            break;
-        }
-        if weights.iter().sum::<f64>() <= 0.0 {
-            // Every hypothesis masked: keep exploring with the same proposal.
-            proposals.push(proposals[i].clone());
-            stages.refit += lap(&mut clock);
-            continue;
-        }
-        let next = match options.proposal {
-            ProposalKind::Independent => {
-                let previous = match &proposals[i] {
-                    Proposal::Independent(c) => c.clone(),
-                    Proposal::Mixture { local, broad, .. } => match local.last() {
-                        Some(Proposal::Independent(c)) => c.clone(),
-                        _ => broad.clone(),
-                    },
-                    Proposal::Coupled(_) => Proposal::broad(k),
-                };
-                Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
-            }
-            ProposalKind::Coupled => {
-                let centre = posterior_mean(&samples, &weights);
-                Proposal::Coupled(Coupled::fit(
-                    &centre,
-                    &samples,
-                    &weights,
-                    TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt()),
-                ))
-            }
-        };
-        proposals.push(next);
+        records.push(record);
         stages.refit += lap(&mut clock);
+        match next {
+            Some(next) => proposals.push(next),
+            None => break,
+        }
     }
 
     let best = (0..samples.len())

@@ -508,6 +508,10 @@ pub fn person_search(
             let mut best = log_likelihood(&full, &assemble(&pick), &likelihood);
             for c in 1..k_count - 1 {
                 for i in 0..kept[c].len() {
+                    if i == pick[c] {
+                        // The current pick: its likelihood is `best` (it could not be taken).
+                        continue;
+                    }
                     let mut trial = pick.clone();
                     trial[c] = i;
                     // Only a better trial is taken: one below `best` may stop early.
