@@ -49,12 +49,6 @@ pub struct Coupled {
 /// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
 type Tangent = (DVector<f64>, f64);
 
-/// A sample drawn ([`Proposal::draw`]): done, or a coupled Gaussian's standard normals.
-enum Draw<'a> {
-    Done(Hypothesis),
-    Gaussian(&'a Coupled, DVector<f64>),
-}
-
 #[derive(Clone, Debug)]
 pub enum Proposal {
     Independent(Vec<CameraProposal>),
@@ -237,16 +231,7 @@ impl Coupled {
     }
 
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
-        self.sample_of_normals(&self.normals(rng))
-    }
-
-    /// The standard normal draws of one [`Self::sample`].
-    fn normals(&self, rng: &mut impl Rng) -> DVector<f64> {
-        DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal))
-    }
-
-    /// The sample of the standard normal draws `z`.
-    fn sample_of_normals(&self, z: &DVector<f64>) -> Hypothesis {
+        let z = DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal));
         self.retract(&(&self.mean + &self.chol * z))
     }
 
@@ -327,40 +312,6 @@ impl Proposal {
                 }
             }
             Self::Coupled(c) => c.sample(rng),
-        }
-    }
-
-    /// `m` samples, bit for bit those of `m` calls of [`Self::sample`]: the random numbers are
-    /// drawn in order, then a coupled Gaussian's normals become poses in parallel.
-    pub fn sample_batch(&self, m: usize, rng: &mut impl Rng) -> Vec<Hypothesis> {
-        let draws: Vec<Draw> = (0..m).map(|_| self.draw(rng)).collect();
-        draws
-            .into_par_iter()
-            .map(|draw| match draw {
-                Draw::Done(y) => y,
-                Draw::Gaussian(c, z) => c.sample_of_normals(&z),
-            })
-            .collect()
-    }
-
-    /// One sample's random numbers, in the order [`Self::sample`] draws them.
-    fn draw(&self, rng: &mut impl Rng) -> Draw<'_> {
-        match self {
-            Self::Independent(c) => Draw::Done(sample_independent(c, rng)),
-            Self::Mixture {
-                local_fraction,
-                local,
-                broad,
-            } => {
-                let u: f64 = rng.random();
-                if u < *local_fraction && !local.is_empty() {
-                    let i = ((u / local_fraction) * local.len() as f64) as usize;
-                    local[i.min(local.len() - 1)].draw(rng)
-                } else {
-                    Draw::Done(sample_independent(broad, rng))
-                }
-            }
-            Self::Coupled(c) => Draw::Gaussian(c, c.normals(rng)),
         }
     }
 

@@ -498,7 +498,7 @@ pub fn run_pt_from(
     stages.start = lap(&mut clock);
     for i in 0..options.iterations.max(1) {
         let proposal = &proposals[i];
-        let batch = proposal.sample_batch(m, rng);
+        let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
         stages.drawing += lap(&mut clock);
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
         stages.likelihood += lap(&mut clock);
