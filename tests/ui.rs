@@ -1417,6 +1417,35 @@ fn a_camera_view_zooms_and_pans_and_says_so() {
         triscope::app::cameras_view::ViewZoom::default()
     );
     h.get_by_label("cam_02 · all 17 joints used · peak 0.992");
+    assert!(
+        h.query_by_label("1:1").is_none(),
+        "an unzoomed view has no reset button"
+    );
+
+    // Zoomed again, alone now: its 1:1 button unzooms it and leaves it alone.
+    let inside = h.get_by_label_contains("cam_02 · ").rect().center() + egui::vec2(0.0, 120.0);
+    let events = &mut h.input_mut().events;
+    events.push(egui::Event::PointerMoved(inside));
+    events.push(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, 400.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Unknown,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.run_steps(12);
+    assert!(h.state().camera_zoom(1).scale > 5.0, "{:?}", h.state().camera_zoom(1));
+    h.get_by_label("1:1").click();
+    h.run_steps(3);
+    assert_eq!(
+        h.state().camera_zoom(1),
+        triscope::app::cameras_view::ViewZoom::default()
+    );
+    h.get_by_label("cam_02 · all 17 joints used · peak 0.992");
+    assert!(
+        h.query_by_label_contains("cam_01 · ").is_none(),
+        "the button does not bring the other views back"
+    );
 }
 
 /// The Table page copies a table as Markdown: every method and column, the values as shown,

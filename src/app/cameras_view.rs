@@ -274,7 +274,8 @@ fn camera_ui(
     if response.dragged() && zoom.scale > 1.0 {
         zoom.pan += response.drag_delta();
     }
-    let zoom = *zoom;
+    let zoom_state = zoom;
+    let zoom = *zoom_state;
     let to_screen = |p: &Vector2<f64>| -> Pos2 {
         let u = ((p - offset) / extent).map(|v| v as f32);
         zoom.apply(square.center(), square.min + egui::vec2(u.x, u.y) * side)
@@ -300,10 +301,29 @@ fn camera_ui(
     }
     // Which joints this view gives the estimator (every detected one, weighted by confidence)
     // and the heatmap's scale; a label, so it can be read back.
+    // A zoomed view has a button at the title's right end that shows all of it again.
+    let reset_width = if zoom.scale > 1.0 { 36.0 } else { 0.0 };
     let title_rect = Rect::from_min_size(
         rect.min + egui::vec2(4.0, 0.0),
-        egui::vec2(rect.width() - 8.0, title_height),
+        egui::vec2(rect.width() - 8.0 - reset_width, title_height),
     );
+    if reset_width > 0.0 {
+        let button_rect = Rect::from_min_size(
+            egui::pos2(title_rect.max.x + 2.0, rect.min.y),
+            egui::vec2(reset_width - 2.0, title_height),
+        );
+        let reset = ui
+            .put(
+                button_rect,
+                egui::Button::new(egui::RichText::new("1:1").size(11.0))
+                    .small()
+                    .wrap_mode(egui::TextWrapMode::Extend),
+            )
+            .on_hover_text("Unzoomed: the whole view");
+        if reset.clicked() {
+            *zoom_state = ViewZoom::default();
+        }
+    }
     ui.scope_builder(egui::UiBuilder::new().max_rect(title_rect), |ui| {
         ui.add(
             egui::Label::new(
