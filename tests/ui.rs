@@ -1630,3 +1630,57 @@ fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
         .failures;
     assert_eq!(here, 1);
 }
+
+/// The clip's table can be evaluated in 20-frame windows too: its title says so, its failures
+/// are windows, and clicking one opens that window, as the clip estimated it.
+#[test]
+fn the_clip_is_evaluated_in_windows_and_a_failed_window_opens() {
+    let synthetic = SceneSource::Synthetic(triscope::scene::synthetic::SyntheticOptions {
+        frames: 24,
+        ..Default::default()
+    });
+    let Some(mut h) = harness(
+        AppConfig {
+            source: synthetic,
+            evaluate_clip: true,
+            ..config(Tab::Table)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    h.get_by_label("Whole clip, per frame");
+    assert_eq!(h.state().clip().unwrap().methods[0].estimates, 24);
+    h.get_by_label("in 20-frame windows").click();
+    settle(&mut h);
+    assert_eq!(h.state().clip_window(), 20);
+    h.get_by_label("Whole clip, 20-frame windows");
+    let clip = h.state().clip().expect("the clip evaluated again").clone();
+    let ba = clip.methods.iter().find(|m| m.name == "ba").unwrap();
+    assert_eq!(ba.estimates, 2, "frames 0–19 and 20–23");
+    assert_eq!(ba.failed_windows.len(), ba.failures);
+    let failed = ba
+        .failed_windows
+        .iter()
+        .find(|f| f.first_frame == 20)
+        .unwrap_or_else(|| panic!("bundle adjustment from the identity fails on the second window: {ba:?}"))
+        .clone();
+    h.get_by_label_contains("Failed 20-frame windows");
+    let frames = &h.state().scene().unwrap().frames;
+    let name = format!("{}–{}", frames[20].number, frames[23].number);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, &name).click();
+    settle(&mut h);
+    assert_eq!(h.state().settings().first_frame, 20);
+    assert_eq!(h.state().analysis().unwrap().frames, 20..24);
+    let here = h
+        .state()
+        .analysis()
+        .unwrap()
+        .report
+        .methods
+        .iter()
+        .find(|m| m.name == "ba")
+        .unwrap();
+    assert_eq!(here.failures, 1, "ba fails there too: {}", failed.why);
+}

@@ -180,6 +180,8 @@ pub struct TriscopeApp {
     /// Bumped for every new analysis (texture and draw caches key on it).
     analysis_key: u64,
     clip: Option<EvalReport>,
+    /// Frames per window of the clip's table (one of [`model::CLIP_WINDOWS`]).
+    clip_window: usize,
     landscape: Option<Landscape>,
     scene_job: Option<Job<(SceneSource, Result<Scene, String>)>>,
     analysis_job: Option<Job<FrameAnalysis>>,
@@ -256,6 +258,7 @@ impl TriscopeApp {
             heatmaps_job: None,
             pending_heatmaps: config.heatmaps.clone(),
             clip_job: None,
+            clip_window: 1,
             landscape_job: None,
             export_job: None,
             dialogs: None,
@@ -320,6 +323,23 @@ impl TriscopeApp {
     /// The whole clip's per-frame report, once evaluated.
     pub fn clip(&self) -> Option<&EvalReport> {
         self.clip.as_ref()
+    }
+
+    /// Frames per window of the clip's table.
+    pub fn clip_window(&self) -> usize {
+        self.clip_window
+    }
+
+    /// Evaluates the clip's table again on windows of `window` frames (where it changes).
+    pub fn set_clip_window(&mut self, window: usize) {
+        if window == self.clip_window || window == 0 {
+            return;
+        }
+        self.clip_window = window;
+        self.clip = None;
+        self.clip_job = None;
+        self.config.evaluate_clip = true;
+        self.start_clip();
     }
 
     /// What is selected (clicked) in the views, if anything.
@@ -478,9 +498,14 @@ impl TriscopeApp {
         let settings = self.settings.clone();
         let heatmaps = self.user_heatmaps.clone();
         let blocking = self.config.blocking;
+        let window = self.clip_window;
         self.clip_job = Some(Job::spawn(
-            "evaluating every frame",
-            evaluate_clip_steps(&scene),
+            if window == 1 {
+                "evaluating every frame"
+            } else {
+                "evaluating every window of the clip"
+            },
+            evaluate_clip_steps(&scene, window),
             self.wake(),
             move |tick| {
                 // Its own pool, so that the analysis the user waits for is not queued behind
@@ -488,8 +513,8 @@ impl TriscopeApp {
                 let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
                 let threads = if blocking { cores } else { (cores / 2).max(1) };
                 match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, heatmaps.as_deref(), tick)),
-                    Err(_) => evaluate_clip(&scene, &settings, heatmaps.as_deref(), tick),
+                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), tick)),
+                    Err(_) => evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), tick),
                 }
             },
         ));

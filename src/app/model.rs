@@ -453,14 +453,19 @@ pub fn analyse_steps(scene: &Scene) -> usize {
     default_methods(scene).len()
 }
 
-/// Every method on every frame of the clip (the paper's per-frame setting).
+/// The windows the clip's table can be evaluated on: frame by frame (the paper's setting), or
+/// in windows of 20 frames.
+pub const CLIP_WINDOWS: [usize; 2] = [1, 20];
+
+/// Every method on every window of `window` frames of the clip.
 pub fn evaluate_clip(
     scene: &Scene,
     settings: &RunSettings,
+    window: usize,
     heatmaps: Option<&UserHeatmaps>,
     progress: &(dyn Fn() + Sync),
 ) -> EvalReport {
-    let mut options = EvalOptions::new(default_methods(scene), Window::Frames(1), settings.seed);
+    let mut options = EvalOptions::new(default_methods(scene), Window::Frames(window.max(1)), settings.seed);
     options.pt = PtOptions {
         record_sample_volumes: false,
         ..settings.pt
@@ -469,8 +474,11 @@ pub fn evaluate_clip(
     evaluate(scene, &options, progress)
 }
 
-pub fn evaluate_clip_steps(scene: &Scene) -> usize {
-    run_count(scene, &EvalOptions::new(default_methods(scene), Window::Frames(1), 0))
+pub fn evaluate_clip_steps(scene: &Scene, window: usize) -> usize {
+    run_count(
+        scene,
+        &EvalOptions::new(default_methods(scene), Window::Frames(window.max(1)), 0),
+    )
 }
 
 /// Which sweep the landscape view shows.

@@ -7,7 +7,7 @@ use egui::RichText;
 
 use super::cameras_view::{camera_numbers_ui, cameras_ui, CamerasEvent, CamerasOptions};
 use super::model::Job;
-use super::model::{FrameAnalysis, WindowChoice};
+use super::model::{FrameAnalysis, WindowChoice, CLIP_WINDOWS};
 use super::plots::EmbeddingKind;
 use super::table::Columns;
 use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
@@ -341,17 +341,30 @@ impl TriscopeApp {
                 self.window_table_ui(ui, &analysis, Columns::All);
                 table::stage_times_ui(ui, &analysis.runs, self.config.hide_timings);
                 ui.add_space(10.0);
+                let mut window = self.clip_window;
+                ui.horizontal(|ui| {
+                    ui.label("Clip evaluated");
+                    for w in CLIP_WINDOWS {
+                        let name = if w == 1 {
+                            "per frame".to_string()
+                        } else {
+                            format!("in {w}-frame windows")
+                        };
+                        ui.selectable_value(&mut window, w, name);
+                    }
+                });
+                self.set_clip_window(window);
                 self.clip_table_ui(ui, Columns::All);
                 let (Some(clip), Some(scene)) = (&self.clip, &self.scene) else {
                     return None;
                 };
                 ui.add_space(6.0);
-                table::failed_frames_ui(ui, clip, &scene.frames)
+                table::failed_frames_ui(ui, clip, &scene.frames, self.clip_window)
             })
             .inner;
-        // The clip is evaluated frame by frame: open the frame alone, as it was estimated there.
+        // Open the failed window as the clip estimated it: the same frames, the same window.
         if let Some(index) = opened {
-            self.settings.window = WindowChoice::Frames(1);
+            self.settings.window = WindowChoice::Frames(self.clip_window);
             self.settings.first_frame = index;
             self.start_analysis();
         }
@@ -368,11 +381,20 @@ impl TriscopeApp {
     /// The whole clip's table, its progress, or how to start it; the table's width (0 without one).
     fn clip_table_ui(&self, ui: &mut egui::Ui, columns: Columns) -> f32 {
         let copyable = self.clip.as_ref().filter(|_| columns == Columns::All);
-        table::table_title_ui(ui, "Whole clip, per frame", copyable, self.config.hide_timings);
+        let title = match self.clip_window {
+            1 => "Whole clip, per frame".to_string(),
+            w => format!("Whole clip, {w}-frame windows"),
+        };
+        table::table_title_ui(ui, &title, copyable, self.config.hide_timings);
         match (&self.clip, &self.clip_job) {
             (Some(clip), _) => table::table_ui(ui, "clip-table", clip, self.config.hide_timings, columns),
             (None, Some(job)) => {
-                ui.add(egui::ProgressBar::new(job.fraction()).text("evaluating every frame…"));
+                let what = if self.clip_window == 1 {
+                    "every frame"
+                } else {
+                    "every window"
+                };
+                ui.add(egui::ProgressBar::new(job.fraction()).text(format!("evaluating {what}…")));
                 0.0
             }
             (None, None) => {

@@ -242,10 +242,15 @@ pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport
     });
 }
 
-/// Each method's failed estimates as buttons named by their first frame's number (of
-/// `frames`, the report's scene's), why on hover, at most `SHOWN` a method; returns the index of
-/// the frame clicked.
-pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frames: &[crate::scene::Frame]) -> Option<usize> {
+/// Each method's failed estimates as buttons named by their frames' numbers (of `frames`, the
+/// report's scene's: the first and last of a window), why on hover, at most `SHOWN` a method; returns the index of
+/// the first frame of the window clicked. `window`: the report's frames per window.
+pub fn failed_frames_ui(
+    ui: &mut egui::Ui,
+    report: &EvalReport,
+    frames: &[crate::scene::Frame],
+    window: usize,
+) -> Option<usize> {
     const SHOWN: usize = 24;
     let failing: Vec<&MethodReport> = report.methods.iter().filter(|m| !m.failed_windows.is_empty()).collect();
     if failing.is_empty() {
@@ -253,9 +258,13 @@ pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frames: &[crate:
     }
     let mut clicked = None;
     ui.label(
-        RichText::new(format!(
-            "Failed frames (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
-        ))
+        RichText::new(if window > 1 {
+            format!(
+                "Failed {window}-frame windows (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
+            )
+        } else {
+            format!("Failed frames (no answer or a camera over {FAILURE_DEG}° off); click one to open it")
+        })
         .small(),
     );
     // A wrapped row per method (in a grid's cell a wrapped row has no width to wrap in).
@@ -265,8 +274,15 @@ pub fn failed_frames_ui(ui: &mut egui::Ui, report: &EvalReport, frames: &[crate:
             ui.label(RichText::new(&m.name).small().color(color));
             for failed in m.failed_windows.iter().take(SHOWN) {
                 let index = failed.first_frame;
-                let number = frames.get(index).map_or(index as i64, |f| f.number);
-                if ui.small_button(number.to_string()).on_hover_text(&failed.why).clicked() {
+                let number = |i: usize| frames.get(i).map_or(i as i64, |f| f.number);
+                // A window is named by its frames' range, a frame by its number.
+                let last = (index + window.max(1)).min(frames.len().max(index + 1)) - 1;
+                let name = if last > index {
+                    format!("{}–{}", number(index), number(last))
+                } else {
+                    number(index).to_string()
+                };
+                if ui.small_button(name).on_hover_text(&failed.why).clicked() {
                     clicked = Some(index);
                 }
             }
