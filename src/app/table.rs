@@ -115,9 +115,12 @@ pub(super) fn method_of(name: &str) -> Option<Method> {
     Method::ALL.into_iter().find(|m| m.name() == name)
 }
 
-/// `v` with `digits` decimals, "n/a" where it is not finite.
+/// `v` with `digits` decimals (from 10⁷ on, in scientific notation), "n/a" where it is not finite.
 pub(super) fn number_text(v: f64, digits: usize) -> String {
-    if v.is_finite() {
+    // A failed method's errors run to 10¹⁴ px: in full they would widen the column for nothing.
+    if v.is_finite() && v.abs() >= 1e7 {
+        format!("{v:.1e}")
+    } else if v.is_finite() {
         format!("{v:.digits$}")
     } else {
         "n/a".to_string()
@@ -334,5 +337,19 @@ fn estimates_text(report: &EvalReport) -> String {
         (n, "1") => format!("{n} frames, one estimate each"),
         (n, "all") => format!("{n} frames, one estimate"),
         (n, w) => format!("{n} frames in windows of {w}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_figures_are_written_in_scientific_notation_and_the_rest_in_full() {
+        assert_eq!(number_text(236252583323117.8, 1), "2.4e14");
+        assert_eq!(number_text(-1.5e9, 0), "-1.5e9");
+        assert_eq!(number_text(9_999_999.0, 0), "9999999");
+        assert_eq!(number_text(12447.14, 1), "12447.1");
+        assert_eq!(number_text(f64::NAN, 2), "n/a");
     }
 }
