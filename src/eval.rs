@@ -60,6 +60,9 @@ pub struct EvalOptions {
     pub trace_window: Option<usize>,
     /// A user's heatmaps, `[frame][camera]`, for the PT methods.
     pub heatmaps: Option<std::sync::Arc<crate::scene::heatmap::FrameHeatmaps>>,
+    /// Set, the runs not yet started are skipped (each an [`EstimateError::Cancelled`]): the app
+    /// drops an evaluation it no longer shows without waiting for it.
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl EvalOptions {
@@ -72,6 +75,7 @@ impl EvalOptions {
             pt: PtOptions::default(),
             trace_window: None,
             heatmaps: None,
+            cancel: None,
         }
     }
 }
@@ -226,6 +230,20 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                 .par_iter()
                 .enumerate()
                 .map(|(w, range)| {
+                    if options
+                        .cancel
+                        .as_ref()
+                        .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+                    {
+                        progress();
+                        return WindowResult {
+                            result: Err(EstimateError::Cancelled),
+                            seconds: 0.0,
+                            volume_joints: None,
+                            trace: None,
+                            stages: None,
+                        };
+                    }
                     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
                     rng.set_stream((w as u64) * 64 + method.stream());
                     let frames = &scene.frames[range.clone()];

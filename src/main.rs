@@ -590,6 +590,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         pt,
         trace_window: args.trace.as_ref().map(|_| args.trace_window),
         heatmaps: args.pt.heatmaps(&scene)?,
+        cancel: None,
     };
     let bar = indicatif::ProgressBar::new(run_count(&scene, &options) as u64);
     bar.set_style(

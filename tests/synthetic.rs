@@ -341,3 +341,37 @@ fn the_markdown_report_carries_the_tables_numbers() {
         }
     }
 }
+
+#[test]
+fn a_cancelled_evaluation_runs_nothing_and_says_so() {
+    let scene = generate(&SyntheticOptions {
+        frames: 6,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut options = options(&[Method::Ransac8, Method::PtPoints], Window::Frames(1));
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    options.cancel = Some(cancel.clone());
+    let ticks = std::sync::atomic::AtomicUsize::new(0);
+    let tick = || {
+        ticks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    let report = evaluate(&scene, &options, &tick);
+    assert!(
+        report.methods.iter().all(|m| m.failures < m.estimates),
+        "not cancelled: runs"
+    );
+    cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+    let report = evaluate(&scene, &options, &tick);
+    for m in &report.methods {
+        assert_eq!((m.estimates, m.failures), (6, 6), "{}", m.name);
+        assert!(
+            m.notes.iter().any(|n| n.contains("cancelled")),
+            "{}: {:?}",
+            m.name,
+            m.notes
+        );
+    }
+    // The progress bar still reaches its end.
+    assert_eq!(ticks.load(std::sync::atomic::Ordering::Relaxed), 2 * 12);
+}

@@ -182,6 +182,8 @@ pub struct TriscopeApp {
     clip: Option<EvalReport>,
     /// Frames per window of the clip's table (one of [`model::CLIP_WINDOWS`]).
     clip_window: usize,
+    /// Set when the clip's evaluation in flight is no longer wanted.
+    clip_cancel: Arc<std::sync::atomic::AtomicBool>,
     landscape: Option<Landscape>,
     scene_job: Option<Job<(SceneSource, Result<Scene, String>)>>,
     analysis_job: Option<Job<FrameAnalysis>>,
@@ -259,6 +261,7 @@ impl TriscopeApp {
             pending_heatmaps: config.heatmaps.clone(),
             clip_job: None,
             clip_window: 1,
+            clip_cancel: Arc::default(),
             landscape_job: None,
             export_job: None,
             dialogs: None,
@@ -336,8 +339,7 @@ impl TriscopeApp {
             return;
         }
         self.clip_window = window;
-        self.clip = None;
-        self.clip_job = None;
+        self.drop_clip();
         self.config.evaluate_clip = true;
         self.start_clip();
     }
@@ -480,9 +482,16 @@ impl TriscopeApp {
 
     /// New heatmaps: the analysis and the clip's table are of the old ones.
     fn restart_after_heatmaps(&mut self) {
+        self.drop_clip();
+        self.start_analysis();
+    }
+
+    /// Forgets the clip's table and cancels its evaluation in flight (the runs it has not
+    /// started), so that a new one has the cores.
+    fn drop_clip(&mut self) {
+        self.clip_cancel.store(true, std::sync::atomic::Ordering::Relaxed);
         self.clip = None;
         self.clip_job = None;
-        self.start_analysis();
     }
 
     /// The folder of the user's heatmaps in use, if any.
@@ -499,6 +508,10 @@ impl TriscopeApp {
         let heatmaps = self.user_heatmaps.clone();
         let blocking = self.config.blocking;
         let window = self.clip_window;
+        // A new evaluation replaces one in flight.
+        self.clip_cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.clip_cancel = Arc::default();
+        let cancel = self.clip_cancel.clone();
         self.clip_job = Some(Job::spawn(
             if window == 1 {
                 "evaluating every frame"
@@ -513,8 +526,10 @@ impl TriscopeApp {
                 let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
                 let threads = if blocking { cores } else { (cores / 2).max(1) };
                 match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-                    Ok(pool) => pool.install(|| evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), tick)),
-                    Err(_) => evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), tick),
+                    Ok(pool) => {
+                        pool.install(|| evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), cancel, tick))
+                    }
+                    Err(_) => evaluate_clip(&scene, &settings, window, heatmaps.as_deref(), cancel, tick),
                 }
             },
         ));
@@ -559,11 +574,10 @@ impl TriscopeApp {
                 self.settings.first_frame = self.settings.first_frame.min(scene.frames.len().saturating_sub(1));
                 self.scene = Some(Arc::new(scene));
                 self.analysis = None;
-                self.clip = None;
+                self.drop_clip();
                 self.landscape = None;
                 self.view.eye = None;
                 self.view.selection = None;
-                self.clip_job = None;
                 // Maps being read are for the previous scene.
                 self.heatmaps_job = None;
                 if let Some(old) = self.user_heatmaps.take() {

@@ -457,15 +457,18 @@ pub fn analyse_steps(scene: &Scene) -> usize {
 /// in windows of 20 frames.
 pub const CLIP_WINDOWS: [usize; 2] = [1, 20];
 
-/// Every method on every window of `window` frames of the clip.
+/// Every method on every window of `window` frames of the clip; the runs not yet started when
+/// `cancel` is set are skipped.
 pub fn evaluate_clip(
     scene: &Scene,
     settings: &RunSettings,
     window: usize,
     heatmaps: Option<&UserHeatmaps>,
+    cancel: Arc<std::sync::atomic::AtomicBool>,
     progress: &(dyn Fn() + Sync),
 ) -> EvalReport {
     let mut options = EvalOptions::new(default_methods(scene), Window::Frames(window.max(1)), settings.seed);
+    options.cancel = Some(cancel);
     options.pt = PtOptions {
         record_sample_volumes: false,
         ..settings.pt

@@ -91,6 +91,9 @@ pub enum EstimateError {
     NoValidHypothesis,
     #[error("{0}")]
     Geometry(#[from] GeometryError),
+    /// The evaluation this run belonged to was cancelled before it started.
+    #[error("not run: the evaluation was cancelled")]
+    Cancelled,
 }
 
 #[cfg(test)]
