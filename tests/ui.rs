@@ -1570,25 +1570,31 @@ fn clicking_a_point_of_the_scatter_selects_its_sample() {
     h.get_by_label_contains(&format!("sample {sample} of iteration {last}"));
 }
 
-/// The Table page lists each method's failed frames of the whole clip; clicking one opens that
-/// frame alone, as the clip estimated it.
-#[test]
-fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
+/// The Table page on a synthetic clip of `frames` frames, its clip evaluated (per frame).
+fn table_page_on_synthetic(frames: usize) -> Option<egui_kittest::Harness<'static, triscope::app::TriscopeApp>> {
     let synthetic = SceneSource::Synthetic(triscope::scene::synthetic::SyntheticOptions {
-        frames: 6,
+        frames,
         ..Default::default()
     });
-    let Some(mut h) = harness(
+    let mut h = harness(
         AppConfig {
             source: synthetic,
             evaluate_clip: true,
             ..config(Tab::Table)
         },
         SIZE,
-    ) else {
+    )?;
+    settle(&mut h);
+    Some(h)
+}
+
+/// The Table page lists each method's failed frames of the whole clip; clicking one opens that
+/// frame alone, as the clip estimated it.
+#[test]
+fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
+    let Some(mut h) = table_page_on_synthetic(6) else {
         return;
     };
-    settle(&mut h);
     let clip = h.state().clip().expect("blocking mode evaluates the clip").clone();
     // Bundle adjustment from the identity fails on synthetic h36m (the paper's Table 4).
     let ba = clip.methods.iter().find(|m| m.name == "ba").unwrap();
@@ -1635,21 +1641,9 @@ fn a_failed_frame_of_the_clip_opens_from_the_table_page() {
 /// are windows, and clicking one opens that window, as the clip estimated it.
 #[test]
 fn the_clip_is_evaluated_in_windows_and_a_failed_window_opens() {
-    let synthetic = SceneSource::Synthetic(triscope::scene::synthetic::SyntheticOptions {
-        frames: 24,
-        ..Default::default()
-    });
-    let Some(mut h) = harness(
-        AppConfig {
-            source: synthetic,
-            evaluate_clip: true,
-            ..config(Tab::Table)
-        },
-        SIZE,
-    ) else {
+    let Some(mut h) = table_page_on_synthetic(24) else {
         return;
     };
-    settle(&mut h);
     h.get_by_label("Whole clip, per frame");
     assert_eq!(h.state().clip().unwrap().methods[0].estimates, 24);
     h.get_by_label("in 20-frame windows").click();
