@@ -1678,3 +1678,33 @@ fn the_clip_is_evaluated_in_windows_and_a_failed_window_opens() {
         .unwrap();
     assert_eq!(here.failures, 1, "ba fails there too: {}", failed.why);
 }
+
+/// The clip's table is evaluated once: when the window shown was run with other settings, the
+/// table says so until the clip is evaluated with them.
+#[test]
+fn the_clip_table_says_when_it_was_run_with_other_settings() {
+    let Some(mut h) = table_page_on_synthetic(4) else {
+        return;
+    };
+    let warning = "evaluated with other run settings";
+    assert!(h.query_by_label_contains(warning).is_none());
+    // Another initialisation chosen, then Run (marked "Run *" until then): the window's settings
+    // change, the clip's do not.
+    h.get_by_label("Init").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "mixture")
+        .click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings().pt.init, triscope::estimate::probtri::Init::Mixture);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Run *").click();
+    h.run_steps(2);
+    settle(&mut h);
+    assert_eq!(
+        h.state().analysis().unwrap().settings.pt.init,
+        triscope::estimate::probtri::Init::Mixture
+    );
+    h.get_by_label_contains(warning);
+    h.get_by_label("Evaluate clip").click();
+    settle(&mut h);
+    assert!(h.query_by_label_contains(warning).is_none());
+}

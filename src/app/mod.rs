@@ -184,6 +184,8 @@ pub struct TriscopeApp {
     clip_window: usize,
     /// Set when the clip's evaluation in flight is no longer wanted.
     clip_cancel: Arc<std::sync::atomic::AtomicBool>,
+    /// The run settings the clip's table was (or is being) evaluated with.
+    clip_settings: RunSettings,
     landscape: Option<Landscape>,
     scene_job: Option<Job<(SceneSource, Result<Scene, String>)>>,
     analysis_job: Option<Job<FrameAnalysis>>,
@@ -262,6 +264,7 @@ impl TriscopeApp {
             clip_job: None,
             clip_window: 1,
             clip_cancel: Arc::default(),
+            clip_settings: RunSettings::default(),
             landscape_job: None,
             export_job: None,
             dialogs: None,
@@ -505,6 +508,7 @@ impl TriscopeApp {
             return;
         }
         let settings = self.settings.clone();
+        self.clip_settings = settings.clone();
         let heatmaps = self.user_heatmaps.clone();
         let blocking = self.config.blocking;
         let window = self.clip_window;

@@ -386,6 +386,19 @@ impl TriscopeApp {
             w => format!("Whole clip, {w}-frame windows"),
         };
         table::table_title_ui(ui, &title, copyable, self.config.hide_timings);
+        // The clip is evaluated once, with the settings of its time: say so when the window
+        // shown was run with others, rather than compare the two tables silently.
+        let differs = self
+            .analysis
+            .as_ref()
+            .is_some_and(|a| (a.settings.seed, &a.settings.pt) != (self.clip_settings.seed, &self.clip_settings.pt));
+        if differs && (self.clip.is_some() || self.clip_job.is_some()) {
+            ui.label(
+                RichText::new("evaluated with other run settings than this window's: press “Evaluate clip” for these")
+                    .small()
+                    .color(ui.visuals().warn_fg_color),
+            );
+        }
         match (&self.clip, &self.clip_job) {
             (Some(clip), _) => table::table_ui(ui, "clip-table", clip, self.config.hide_timings, columns),
             (None, Some(job)) => {
