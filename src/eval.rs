@@ -575,16 +575,22 @@ fn summary_cells(m: &MethodReport) -> [String; 10] {
     ]
 }
 
-/// The report as Markdown (for a paper or an issue): the columns of [`format_table`] in one
-/// table, then each camera's rotation and reprojection error (mean / median) in another.
-pub fn format_markdown(report: &EvalReport) -> String {
-    let mut out = format!(
-        "{}: {}, window {}, 3D reference: {}\n\n",
+/// The line that opens [`format_table`] and [`format_markdown`]: dataset, frames, window, 3D
+/// reference.
+fn report_heading(report: &EvalReport) -> String {
+    format!(
+        "{}: {}, window {}, 3D reference: {}\n",
         report.dataset,
         crate::counted(report.frames, "frame"),
         report.window,
         report.reference_3d.describe()
-    );
+    )
+}
+
+/// The report as Markdown (for a paper or an issue): the columns of [`format_table`] in one
+/// table, then each camera's rotation and reprojection error (mean / median) in another.
+pub fn format_markdown(report: &EvalReport) -> String {
+    let mut out = report_heading(report) + "\n";
     out += &format!(
         "| method | {} | fail |\n",
         SUMMARY_COLUMNS.map(|(title, _)| title).join(" | ")
@@ -627,14 +633,8 @@ pub fn format_markdown(report: &EvalReport) -> String {
 
 /// The report as an aligned table, one method per row, then per-camera rows.
 pub fn format_table(report: &EvalReport) -> String {
-    let mut out = format!(
-        "{}: {}, window {}, 3D reference: {}\n",
-        report.dataset,
-        crate::counted(report.frames, "frame"),
-        report.window,
-        report.reference_3d.describe()
-    );
-    let right = |cells: Vec<String>| -> String {
+    let mut out = report_heading(report);
+    let right = |cells: &[String]| -> String {
         cells
             .iter()
             .zip(SUMMARY_COLUMNS)
@@ -644,14 +644,14 @@ pub fn format_table(report: &EvalReport) -> String {
     out += &format!(
         "{:<11}{} {:>8}\n",
         "method",
-        right(SUMMARY_COLUMNS.map(|(title, _)| title.to_string()).to_vec()),
+        right(&SUMMARY_COLUMNS.map(|(title, _)| title.to_string())),
         "fail"
     );
     for m in &report.methods {
         out += &format!(
             "{:<11}{} {:>4}/{:<3}\n",
             m.name,
-            right(summary_cells(m).to_vec()),
+            right(&summary_cells(m)),
             m.failures,
             m.estimates,
         );

@@ -11,7 +11,7 @@ use triscope::estimate::probtri::likelihood::{LikelihoodKind, LikelihoodOptions}
 use triscope::estimate::probtri::search::SearchOptions;
 use triscope::estimate::probtri::{Init, Output, ProposalKind, PtOptions, Strategy};
 use triscope::estimate::{BaselineOptions, Method};
-use triscope::eval::{evaluate_traced, format_table, run_count, EvalOptions, Window};
+use triscope::eval::{evaluate_traced, format_markdown, format_table, run_count, EvalOptions, Window};
 use triscope::scene::heatmap::{FrameHeatmaps, HeatmapOptions};
 use triscope::scene::io::dataset::load_pose2sim_with;
 use triscope::scene::skeleton::SourceLayout;
@@ -607,7 +607,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     match args.format {
         Format::Table => print!("{}", format_table(&report)),
         Format::Json => println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?),
-        Format::Markdown => print!("{}", triscope::eval::format_markdown(&report)),
+        Format::Markdown => print!("{}", format_markdown(&report)),
     }
     for m in &report.methods {
         for n in &m.notes {

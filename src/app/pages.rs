@@ -402,12 +402,7 @@ impl TriscopeApp {
         match (&self.clip, &self.clip_job) {
             (Some(clip), _) => table::table_ui(ui, "clip-table", clip, self.config.hide_timings, columns),
             (None, Some(job)) => {
-                let what = if self.clip_window == 1 {
-                    "every frame"
-                } else {
-                    "every window"
-                };
-                ui.add(egui::ProgressBar::new(job.fraction()).text(format!("evaluating {what}…")));
+                ui.add(egui::ProgressBar::new(job.fraction()).text(format!("{}…", job.label)));
                 0.0
             }
             (None, None) => {

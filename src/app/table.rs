@@ -246,8 +246,9 @@ pub fn table_title_ui(ui: &mut egui::Ui, title: &str, report: Option<&EvalReport
 }
 
 /// Each method's failed estimates as buttons named by their frames' numbers (of `frames`, the
-/// report's scene's: the first and last of a window), why on hover, at most `SHOWN` a method; returns the index of
-/// the first frame of the window clicked. `window`: the report's frames per window.
+/// report's scene's: the first and last of a window), why on hover, at most `SHOWN` a method;
+/// returns the index of the first frame of the window clicked. `window`: the report's frames
+/// per window.
 pub fn failed_frames_ui(
     ui: &mut egui::Ui,
     report: &EvalReport,
@@ -260,16 +261,18 @@ pub fn failed_frames_ui(
         return None;
     }
     let mut clicked = None;
+    let what = if window > 1 {
+        format!("{window}-frame windows")
+    } else {
+        "frames".to_string()
+    };
     ui.label(
-        RichText::new(if window > 1 {
-            format!(
-                "Failed {window}-frame windows (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
-            )
-        } else {
-            format!("Failed frames (no answer or a camera over {FAILURE_DEG}° off); click one to open it")
-        })
+        RichText::new(format!(
+            "Failed {what} (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
+        ))
         .small(),
     );
+    let number = |i: usize| frames.get(i).map_or(i as i64, |f| f.number);
     // A wrapped row per method (in a grid's cell a wrapped row has no width to wrap in).
     for m in failing {
         ui.horizontal_wrapped(|ui| {
@@ -277,9 +280,9 @@ pub fn failed_frames_ui(
             ui.label(RichText::new(&m.name).small().color(color));
             for failed in m.failed_windows.iter().take(SHOWN) {
                 let index = failed.first_frame;
-                let number = |i: usize| frames.get(i).map_or(i as i64, |f| f.number);
-                // A window is named by its frames' range, a frame by its number.
-                let last = (index + window.max(1)).min(frames.len().max(index + 1)) - 1;
+                // A window is named by its frames' range (cut at the clip's end), a frame by its
+                // number.
+                let last = (index + window.max(1)).min(frames.len()).max(index + 1) - 1;
                 let name = if last > index {
                     format!("{}–{}", number(index), number(last))
                 } else {
