@@ -201,6 +201,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 max_iterations: 0,
                 robust: Robust::None,
                 robust_scale: 1.0,
+                ..BundleOptions::default()
             },
         );
         let covariance = at_truth

@@ -244,6 +244,7 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
         max_iterations: iterations,
         robust: Robust::None,
         robust_scale: 1.0,
+        ..BundleOptions::default()
     };
     let mut at_truth = scene.frames.clone();
     weighted(&mut at_truth, 1.0 / (sigma_px * sigma_px));
@@ -399,4 +400,84 @@ fn a_report_of_pt_names_its_options() {
     );
     assert_eq!(report.pt.map(|p| p.samples), Some(64));
     assert_eq!(report.seed, Some(3));
+}
+
+/// The start's looser stop of bundle adjustment (`min_relative_decrease` 10⁻⁶, `pt`'s start
+/// refinement) ends sooner than the baselines' 10⁻¹⁰ and, on noisy single frames with outliers
+/// started 3° off, at nearly the same cost and cameras.
+#[test]
+fn a_looser_stop_of_bundle_adjustment_ends_sooner_at_nearly_the_same_cameras() {
+    use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+    use rand::{Rng, SeedableRng};
+    use triscope::estimate::baselines::{triangulate_frames, BaselineOptions};
+    use triscope::estimate::bundle::{bundle_adjust, BundleOptions};
+    use triscope::geometry::align::normalize_poses;
+
+    let scene = generate(&SyntheticOptions {
+        frames: 12,
+        noise: NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.05,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let focal = scene.cameras[0].intrinsics.mean_focal();
+    let stop = |min_relative_decrease| BundleOptions {
+        max_iterations: 50,
+        robust_scale: BaselineOptions::default().robust_scale_px / focal,
+        min_relative_decrease,
+        ..BundleOptions::default()
+    };
+    let (mut tight_iterations, mut loose_iterations) = (0, 0);
+    for frame in scene.frames.chunks(1) {
+        let start: Vec<Isometry3<f64>> = truth
+            .iter()
+            .enumerate()
+            .map(|(k, pose)| {
+                if k == 0 {
+                    return *pose;
+                }
+                let axis = Vector3::new(
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                );
+                let turn = UnitQuaternion::from_scaled_axis(axis.normalize() * 3f64.to_radians());
+                Isometry3::from_parts(pose.translation, turn * pose.rotation)
+            })
+            .collect();
+        let joints = triangulate_frames(frame, &start);
+        let tight = bundle_adjust(frame, &start, &joints, &stop(1e-10));
+        let loose = bundle_adjust(frame, &start, &joints, &stop(1e-6));
+        tight_iterations += tight.iterations;
+        loose_iterations += loose.iterations;
+        // The same steps until the looser stop: the tight run only goes on descending.
+        assert!(loose.iterations <= tight.iterations);
+        assert!(tight.final_cost <= loose.final_cost);
+        // A stop at a step under 10⁻⁶ of the cost leaves under 10⁻⁵ to gain unless the steps
+        // shrink by less than 0.9 each.
+        let excess = loose.final_cost / tight.final_cost - 1.0;
+        assert!(
+            excess < 1e-5,
+            "the looser stop's cost is {excess:.1e} above the tight one's"
+        );
+        let apart = (1..truth.len())
+            .map(|k| {
+                loose.camera_from_cam0[k]
+                    .rotation
+                    .angle_to(&tight.camera_from_cam0[k].rotation)
+                    .to_degrees()
+            })
+            .fold(0.0, f64::max);
+        assert!(apart < 0.05, "the stops' cameras are {apart:.3}° apart");
+    }
+    // Measured: 133 iterations against 232.
+    assert!(
+        4 * loose_iterations < 3 * tight_iterations,
+        "{loose_iterations} iterations against {tight_iterations}"
+    );
 }

@@ -1502,9 +1502,19 @@ fn the_table_page_copies_a_table_as_markdown() {
         assert_eq!(cells[9], "—", "{line}");
     }
     assert_eq!(lines.len(), 2 + report.methods.len() + 2, "{text}");
-    // As the screen stars it: ba has the window's best worst-camera error (the demo's frame 0).
-    let ba = lines.iter().find(|l| l.starts_with("| ba |")).unwrap();
-    assert!(ba.split('|').nth(3).unwrap().contains("**"), "{ba}");
+    // As the screen stars it: the rotation error is bold on the row of the least among the
+    // methods that use no ground truth, and on no other.
+    let best = report
+        .methods
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.name != "calibrated" && m.name != "ba-gt")
+        .min_by(|a, b| a.1.rot_err_deg.total_cmp(&b.1.rot_err_deg))
+        .map(|(i, _)| i)
+        .expect("the demo's table has estimators");
+    for (i, line) in lines[2..2 + report.methods.len()].iter().enumerate() {
+        assert_eq!(line.split('|').nth(3).unwrap().contains("**"), i == best, "{text}");
+    }
     assert!(
         lines
             .last()

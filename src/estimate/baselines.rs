@@ -175,6 +175,7 @@ fn bundle(
         max_iterations: options.bundle_iterations,
         robust: options.robust,
         robust_scale: options.robust_scale_px / mean_focal,
+        ..BundleOptions::default()
     };
     let result = bundle_adjust(frames, start, joints, &bundle_options);
     Estimate {

@@ -45,6 +45,13 @@ pub struct BundleOptions {
     pub robust: Robust,
     /// The robust loss's scale, normalised units.
     pub robust_scale: f64,
+    /// Stop once an accepted step lowers the cost by less than this fraction of it.
+    #[serde(default = "default_min_relative_decrease")]
+    pub min_relative_decrease: f64,
+}
+
+fn default_min_relative_decrease() -> f64 {
+    1e-10
 }
 
 impl Default for BundleOptions {
@@ -53,6 +60,7 @@ impl Default for BundleOptions {
             max_iterations: 100,
             robust: Robust::Cauchy,
             robust_scale: 0.01,
+            min_relative_decrease: default_min_relative_decrease(),
         }
     }
 }
@@ -283,7 +291,7 @@ pub fn bundle_adjust(
                     points = new_points;
                     cost = new_cost;
                     lambda = (lambda / 3.0).max(1e-12);
-                    accepted = relative > 1e-10;
+                    accepted = relative > options.min_relative_decrease;
                     break;
                 }
                 lambda *= 4.0;

@@ -863,6 +863,11 @@ fn refine_candidates(
         max_iterations: 50,
         robust: baseline.robust,
         robust_scale: baseline.robust_scale_px / mean_focal,
+        // A start only centres the proposal and competes with its samples. Its last steps, each
+        // lowering the cost by less than 10⁻⁶ of it (a slow, linear approach: 50 iterations
+        // for a third of the starts), took about 0.5 ms of a frame's 11 and changed the
+        // failures on synthetic h36m (seeds 0–15) and on the demo (seeds 0–7) by at most one.
+        min_relative_decrease: 1e-6,
     };
     let refine = |c: &Hypothesis| -> Refined {
         let joints = triangulate_frames(frames, c);

@@ -16,7 +16,8 @@
 //! balances the views' weighted errors, or either ray's point where the robust cost prefers
 //! one view to carry all the error) and in `f32`, eight placements per AVX2 register: about a
 //! fifth of the cost of the robust DLT's three reweighted passes. Of the ~9 200 placements a
-//! single frame's search scores, that was the difference between 10 ms and 2 ms.
+//! single frame's search then scored, that was the difference between 10 ms and 2 ms; it now
+//! scores about half as many ([`SearchOptions::per_camera`]).
 //!
 //! # Pitfalls
 //! - The two-view score ranks placements; it is not the likelihood (whose robust DLT may put a
@@ -59,7 +60,12 @@ fn default_candidates() -> usize {
 impl Default for SearchOptions {
     fn default() -> Self {
         Self {
-            per_camera: 2048,
+            // 1 024 rather than 2 048 (the second stage scales with it): since the mirror and
+            // resected alternatives of the start, twice the draws change little. On synthetic
+            // h36m per frame (5 % outliers, seeds 0–15) `pt-points` failed on 66 of 800 frames
+            // against 68, on the demo (seeds 0–7) on 114 of 800 against 110, and the frame
+            // took about 1 ms less of its 11.
+            per_camera: 1024,
             // 12 kept with one pass of the combination costs what 8 with two did, and on
             // synthetic h36m per frame (5 % outliers) `pt-points` failed on 58 of 400 frames
             // against 74 (seeds 0–7), 51 against 57 (seeds 8–15), 30 against 40 without outliers.
