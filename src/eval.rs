@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::estimate::probtri::likelihood::LikelihoodKind;
-use crate::estimate::probtri::{run_pt, PtOptions, StageTimes};
+use crate::estimate::probtri::{run_pt, Init, PtOptions, StageTimes};
 use crate::estimate::{run_baseline, BaselineOptions, Estimate, EstimateError, Method};
 use crate::geometry::metrics::{camera_error, procrustes_errors, CameraError};
 use crate::geometry::Gauge;
@@ -626,8 +626,17 @@ pub fn describe_pt(pt: &PtOptions, with_points: bool) -> String {
     } else {
         format!("{} (pt-points: points)", value_name(&kind))
     };
+    // The person search's size only where it runs (its default changed on 2026-12-23).
+    let search = if pt.init == Init::Search {
+        format!(
+            ", search draws {}, search candidates {}",
+            pt.search.per_camera, pt.search.candidates
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "init {}, {} samples × {} iterations, likelihood {likelihood}, strategy {}, proposal {}, output {}",
+        "init {}, {} samples × {} iterations, likelihood {likelihood}, strategy {}, proposal {}, output {}{search}",
         value_name(&pt.init),
         pt.samples,
         pt.iterations,

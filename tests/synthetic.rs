@@ -400,6 +400,14 @@ fn a_report_of_pt_names_its_options() {
     );
     assert_eq!(report.pt.map(|p| p.samples), Some(64));
     assert_eq!(report.seed, Some(3));
+    // The search's size is named only where the search runs.
+    assert!(!text.contains("search draws"), "{text}");
+    options.pt.init = triscope::estimate::probtri::Init::Search;
+    let text = triscope::eval::format_table(&evaluate(&scene, &options, &|| {}));
+    assert!(
+        text.contains("output map, search draws 1024, search candidates 1"),
+        "{text}"
+    );
 }
 
 /// The start's looser stop of bundle adjustment (`min_relative_decrease` 10⁻⁶, `pt`'s start
