@@ -45,7 +45,8 @@ pub struct BundleOptions {
     pub robust: Robust,
     /// The robust loss's scale, normalised units.
     pub robust_scale: f64,
-    /// Stop once an accepted step lowers the cost by less than this fraction of it.
+    /// Stop once an accepted step lowers the cost by less than this fraction of it (10⁻¹⁰ by
+    /// default; `pt`'s start refinement uses 10⁻⁶).
     #[serde(default = "default_min_relative_decrease")]
     pub min_relative_decrease: f64,
 }
