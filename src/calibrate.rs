@@ -417,12 +417,7 @@ pub fn export_comments(
         ),
     ];
     // What makes the same cameras again, beside the method and the seed.
-    let pt = match method {
-        Method::Pt => Some(options.pt),
-        Method::PtPoints => Some(options.pt.with_point_likelihood()),
-        _ => None,
-    };
-    if let Some(pt) = pt {
+    if let Some(pt) = options.pt_of(method) {
         lines.insert(1, format!("PT: {}.", crate::eval::describe_pt(&pt, false)));
     }
     match spread {

@@ -79,6 +79,16 @@ impl EvalOptions {
             cancel: None,
         }
     }
+
+    /// The PT options `method` runs with (`pt-points` scores with the points likelihood);
+    /// `None` for a baseline.
+    pub fn pt_of(&self, method: Method) -> Option<PtOptions> {
+        match method {
+            Method::Pt => Some(self.pt),
+            Method::PtPoints => Some(self.pt.with_point_likelihood()),
+            _ => None,
+        }
+    }
 }
 
 /// A camera rotation error above this counts the estimate as a failure.
@@ -259,11 +269,7 @@ pub fn run_methods(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + 
                     let start = Instant::now();
                     let (result, volume_joints, trace, stages) = match method {
                         Method::Pt | Method::PtPoints => {
-                            let pt = if method == Method::Pt {
-                                options.pt
-                            } else {
-                                options.pt.with_point_likelihood()
-                            };
+                            let pt = options.pt_of(method).expect("PT methods have PT options");
                             match run_pt(
                                 frames,
                                 &scene.cameras,
@@ -381,13 +387,11 @@ pub fn evaluate_runs(
         options.methods.iter().copied().zip(results.iter().map(Vec::as_slice)),
     );
     report.seed = Some(options.seed);
-    report.pt = if options.methods.contains(&Method::Pt) {
-        Some(options.pt)
-    } else if options.methods.contains(&Method::PtPoints) {
-        Some(options.pt.with_point_likelihood())
-    } else {
-        None
-    };
+    // `pt`'s where it ran, else `pt-points`'.
+    report.pt = [Method::Pt, Method::PtPoints]
+        .into_iter()
+        .filter(|m| options.methods.contains(m))
+        .find_map(|m| options.pt_of(m));
     (report, results)
 }
 

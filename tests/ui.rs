@@ -1508,7 +1508,11 @@ fn the_table_page_copies_a_table_as_markdown() {
         .methods
         .iter()
         .enumerate()
-        .filter(|(_, m)| m.name != "calibrated" && m.name != "ba-gt")
+        .filter(|(_, m)| {
+            !triscope::estimate::Method::ALL
+                .into_iter()
+                .any(|method| method.name() == m.name && method.needs_ground_truth())
+        })
         .min_by(|a, b| a.1.rot_err_deg.total_cmp(&b.1.rot_err_deg))
         .map(|(i, _)| i)
         .expect("the demo's table has estimators");

@@ -324,11 +324,8 @@ pub fn analysis_from_trace_file(
     };
     // The likelihood's shape the traces recorded (`pt`'s first: it is the one with heatmaps),
     // so that the heatmaps and sweeps shown are the ones the run scored with.
-    let recorded = |m: Method| {
-        runs.iter()
-            .find(|r| r.method == m)
-            .and_then(|r| r.trace.as_ref()?.likelihood)
-    };
+    let trace_of = |m: Method| runs.iter().find(|r| r.method == m).and_then(|r| r.trace.as_ref());
+    let recorded = |m: Method| trace_of(m)?.likelihood;
     match (recorded(Method::Pt), recorded(Method::PtPoints)) {
         (Some(l), _) => settings.pt.likelihood = l,
         // `pt-points` scores with the points likelihood whatever `pt`'s kind is.
@@ -342,12 +339,10 @@ pub fn analysis_from_trace_file(
     }
     // The run's options and seed as recorded, so that the controls say how the shown runs were
     // made (and Run uses them); what the app records besides stays the app's.
-    let options = |m: Method| {
-        runs.iter()
-            .find(|r| r.method == m)
-            .and_then(|r| r.trace.as_ref()?.options)
-    };
-    if let Some(o) = options(Method::Pt).or_else(|| options(Method::PtPoints)) {
+    let options = [Method::Pt, Method::PtPoints]
+        .into_iter()
+        .find_map(|m| trace_of(m)?.options);
+    if let Some(o) = options {
         settings.pt = PtOptions {
             likelihood: settings.pt.likelihood,
             record_all_volumes: settings.pt.record_all_volumes,
@@ -361,7 +356,7 @@ pub fn analysis_from_trace_file(
     }
     // The table says how its runs were made, as one computed here does.
     report.seed = seed;
-    report.pt = options(Method::Pt).or_else(|| options(Method::PtPoints));
+    report.pt = options;
     // Show the maps the traces were scored on: the user's only if the runs used some.
     let used_users = runs
         .iter()

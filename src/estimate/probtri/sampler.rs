@@ -453,19 +453,6 @@ pub fn run_pt_from(
                 "person search and eight-point found nothing",
             )
         }
-        (Init::MixtureBa, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
-            Ok(e) => refined_start(
-                &[("eight-point", e.camera_from_cam0)],
-                "eight-point",
-                "the eight-point estimate and its alternatives put the person behind a camera",
-            ),
-            Err(e) => (
-                None,
-                Some(format!(
-                    "closed-form estimate failed ({e}); initialised from the broad prior"
-                )),
-            ),
-        },
         (Init::UniformBa, None) => refined_start(
             &uniform_starts(evidence, options, rng)
                 .into_iter()
@@ -474,7 +461,12 @@ pub fn run_pt_from(
             "uniform-prior",
             "no draw of the uniform prior put the person in front of the cameras",
         ),
-        (Init::Mixture, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+        (Init::Mixture | Init::MixtureBa, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
+            Ok(e) if options.init == Init::MixtureBa => refined_start(
+                &[("eight-point", e.camera_from_cam0)],
+                "eight-point",
+                "the eight-point estimate and its alternatives put the person behind a camera",
+            ),
             Ok(e) => (Some(e.camera_from_cam0), None),
             Err(e) => (
                 None,
