@@ -41,6 +41,7 @@ pub struct Coupled {
     basis: (Vector3<f64>, Vector3<f64>),
     mean: DVector<f64>,
     chol: DMatrix<f64>,
+    /// Σ⁻¹ of the Gaussian sampled (`chol chol`ᵀ = Σ).
     inverse: DMatrix<f64>,
     log_norm: f64,
     eigenvalues: Vec<f64>,
@@ -100,6 +101,23 @@ fn log_sum_exp(a: f64, b: f64) -> f64 {
     m + ((a - m).exp() + (b - m).exp()).ln()
 }
 
+/// The rotation vector ω of `q` (`q = Exp(ω)`, ‖ω‖ ≤ π) and the factor `2θ² / (1 − cos θ)`
+/// (θ = ‖ω‖) from a density on ω to one on S³. With `q = (cos θ/2, sin θ/2 · u)`,
+/// `1 − cos θ = 2 sin²(θ/2)` and the factor is `(θ / sin(θ/2))²`: 4 at θ = 0, π² at θ = π.
+fn log_map(q: &UnitQuaternion<f64>) -> (Vector3<f64>, f64) {
+    let (w, v) = (q.scalar(), q.vector().into_owned());
+    // q and −q are one rotation: take the half with w ≥ 0 (θ ≤ π).
+    let (w, v) = if w < 0.0 { (-w, -v) } else { (w, v) };
+    let s = v.norm();
+    if s < 1e-12 {
+        // θ ≈ 2s: ω ≈ 2v, factor → 4.
+        return (v * 2.0, 4.0);
+    }
+    let theta = 2.0 * s.atan2(w);
+    let ratio = theta / s;
+    (v * ratio, ratio * ratio)
+}
+
 impl Coupled {
     pub fn dimension(cameras: usize) -> usize {
         6 * (cameras - 1) - 1
@@ -120,11 +138,16 @@ impl Coupled {
     /// [`Self::new`] for a symmetric covariance whose eigenvalues are known.
     fn with_eigenvalues(center: Hypothesis, mean: DVector<f64>, sym: DMatrix<f64>, eigenvalues: Vec<f64>) -> Self {
         let d = mean.len();
-        let chol = Cholesky::new(sym.clone())
-            .map(|c| c.l())
-            .unwrap_or_else(|| DMatrix::identity(d, d) * 1e-3);
-        let inverse = sym.try_inverse().unwrap_or_else(|| DMatrix::identity(d, d));
-        let log_det: f64 = eigenvalues.iter().map(|v| v.max(1e-300).ln()).sum();
+        // Where Σ is not positive definite (a singular Laplace covariance) the proposal is the
+        // narrow isotropic Gaussian it samples, and its density is that one's.
+        let (chol, log_det) = match Cholesky::new(sym) {
+            Some(c) => (c.l(), eigenvalues.iter().map(|v| v.max(1e-300).ln()).sum()),
+            None => (DMatrix::identity(d, d) * 1e-3, d as f64 * 1e-6f64.ln()),
+        };
+        let inverse_chol = chol
+            .solve_lower_triangular(&DMatrix::identity(d, d))
+            .expect("a Cholesky factor has a positive diagonal");
+        let inverse = inverse_chol.tr_mul(&inverse_chol);
         let log_norm = -0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det);
         let basis = tangent_basis(&center[1].translation.vector);
         Self {
@@ -179,17 +202,12 @@ impl Coupled {
     /// `None` where `y` has no preimage.
     fn local(&self, y: &Hypothesis) -> Option<Tangent> {
         let mut delta = DVector::zeros(self.mean.len());
-        let mut log_jacobian = 0.0;
+        // The product of the Jacobian factors: one `ln` per hypothesis, not one per camera.
+        let mut jacobian = 1.0;
         let mut o = 0;
         for (k, (c, yk)) in self.center.iter().zip(y).enumerate().skip(1) {
-            let omega = (yk.rotation * c.rotation.inverse()).scaled_axis();
-            let theta = omega.norm();
-            // p_S3 = p_ω · 2θ²/(1 − cos θ); at θ → 0 the factor tends to 4.
-            log_jacobian += if theta > 1e-6 {
-                (2.0 * theta * theta / (1.0 - theta.cos())).ln()
-            } else {
-                4f64.ln()
-            };
+            let (omega, factor) = log_map(&(yk.rotation * c.rotation.inverse()));
+            jacobian *= factor;
             delta.fixed_rows_mut::<3>(o).copy_from(&omega);
             o += 3;
             if k == 1 {
@@ -201,7 +219,9 @@ impl Coupled {
                 }
                 let g = d / along - tc;
                 let (a, b) = (g.dot(&self.basis.0), g.dot(&self.basis.1));
-                log_jacobian += 1.5 * (1.0 + a * a + b * b).ln();
+                // (1 + ‖δ‖²)^(3/2), at most about 10²⁷ (`along` > 10⁻⁹).
+                let r2 = 1.0 + a * a + b * b;
+                jacobian *= r2 * r2.sqrt();
                 delta[o] = a;
                 delta[o + 1] = b;
                 o += 2;
@@ -211,7 +231,7 @@ impl Coupled {
                 o += 3;
             }
         }
-        Some((delta, log_jacobian))
+        Some((delta, jacobian.ln()))
     }
 
     fn log_density(&self, y: &Hypothesis) -> f64 {
@@ -224,9 +244,22 @@ impl Coupled {
         let Some((delta, log_jacobian)) = local else {
             return f64::NEG_INFINITY;
         };
-        // (δ − μ)ᵀ Σ⁻¹ (δ − μ), by columns of the symmetric Σ⁻¹ (contiguous).
-        let d = delta - &self.mean;
-        let quadratic: f64 = (0..d.len()).map(|i| d[i] * self.inverse.column(i).dot(&d)).sum();
+        // (δ − μ)ᵀ Σ⁻¹ (δ − μ), by columns of the symmetric Σ⁻¹ (contiguous), δ − μ on the
+        // stack (no allocation per density for up to 11 cameras).
+        let n = delta.len();
+        let mut stack = [0.0; 64];
+        let mut heap = Vec::new();
+        let d: &mut [f64] = if n <= stack.len() {
+            &mut stack[..n]
+        } else {
+            heap.resize(n, 0.0);
+            &mut heap
+        };
+        for ((di, x), m) in d.iter_mut().zip(delta.as_slice()).zip(self.mean.as_slice()) {
+            *di = x - m;
+        }
+        let d = nalgebra::DVectorView::from_slice(d, n);
+        let quadratic: f64 = (0..n).map(|i| d[i] * self.inverse.column(i).dot(&d)).sum();
         self.log_norm - 0.5 * quadratic + log_jacobian
     }
 
@@ -528,5 +561,58 @@ mod tests {
         for v in &fit.eigenvalues {
             assert!((v.sqrt() - sigma).abs() < 0.1 * sigma, "{}", v.sqrt());
         }
+    }
+
+    #[test]
+    fn the_rotation_vector_and_its_jacobian_match_the_exponential_chart() {
+        // Against nalgebra's rotation vector and the factor 2θ²/(1 − cos θ) written out, for
+        // rotations from 10⁻⁸ rad to nearly π, each with both quaternion signs.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for angle in [1e-8, 1e-4, 0.3, 1.5, 2.9, std::f64::consts::PI - 1e-6] {
+            for _ in 0..20 {
+                let axis = nalgebra::Unit::new_normalize(Vector3::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal)));
+                let q = UnitQuaternion::from_axis_angle(&axis, angle);
+                let want_factor = if angle > 1e-6 {
+                    2.0 * angle * angle / (1.0 - angle.cos())
+                } else {
+                    4.0
+                };
+                for q in [q, UnitQuaternion::new_unchecked(-q.into_inner())] {
+                    let (omega, factor) = log_map(&q);
+                    assert!(
+                        (omega - q.scaled_axis()).norm() < 1e-9 * angle.max(1.0),
+                        "{angle}: {omega}"
+                    );
+                    assert!((omega.norm() - angle).abs() < 1e-9, "{angle}: {}", omega.norm());
+                    assert!(
+                        (factor - want_factor).abs() < 1e-6 * want_factor,
+                        "{angle}: {factor} against {want_factor}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_covariance_that_is_not_positive_definite_gives_the_density_of_what_is_sampled() {
+        // A Laplace covariance can be singular; the proposal then samples a narrow isotropic
+        // Gaussian (σ = 10⁻³), and its density must be that Gaussian's, not one of a matrix it
+        // does not sample.
+        let c = centre();
+        let d = Coupled::dimension(3);
+        let mut covariance = DMatrix::identity(d, d) * 1e-4;
+        covariance[(0, 0)] = -1e-4;
+        let g = Coupled::gaussian(c.clone(), covariance);
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let spread: f64 = (0..200)
+            .map(|_| g.sample(&mut rng)[2].translation.vector - c[2].translation.vector)
+            .map(|t| t.norm_squared() / 3.0)
+            .sum::<f64>()
+            / 200.0;
+        assert!((spread.sqrt() - 1e-3).abs() < 2e-4, "σ sampled {}", spread.sqrt());
+        // At the centre: the Gaussian's normaliser and the rotations' factor 4 per camera.
+        let want = -0.5 * d as f64 * (2.0 * std::f64::consts::PI * 1e-6).ln() + 2.0 * 4f64.ln();
+        let got = Proposal::Coupled(g).log_density(&c);
+        assert!((got - want).abs() < 1e-9, "{got} against {want}");
     }
 }
