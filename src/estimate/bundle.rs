@@ -407,15 +407,20 @@ fn eliminate_point<'a>(
             }
         }
     }
-    for (row, rows, _, wv) in scratch.iter() {
-        for (col, cols, w, _) in scratch.iter() {
+    // Block (W V⁻¹)ᵢ Wⱼᵀ entry by entry into S's columns (column-major slices: no index
+    // checks per entry), each a running sum in the order of nalgebra's product.
+    let n = s.nrows();
+    let data = s.as_mut_slice();
+    for &(row, rows, _, ref wv) in scratch.iter() {
+        for &(col, cols, ref w, _) in scratch.iter() {
             if lower_only && col > row {
                 continue;
             }
-            let block = wv * w.transpose();
-            for c in 0..*cols {
-                for r in 0..*rows {
-                    s[(row + r, col + c)] -= block[(r, c)];
+            for c in 0..cols {
+                let start = (col + c) * n + row;
+                let (w0, w1, w2) = (w[(c, 0)], w[(c, 1)], w[(c, 2)]);
+                for (r, entry) in data[start..start + rows].iter_mut().enumerate() {
+                    *entry -= wv[(r, 0)] * w0 + wv[(r, 1)] * w1 + wv[(r, 2)] * w2;
                 }
             }
         }

@@ -71,13 +71,32 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
     }
     let t0 = hartley(usable.iter().map(|c| c.x0));
     let t1 = hartley(usable.iter().map(|c| c.x1));
+    let row_of = |c: &Correspondence| {
+        let p0 = t0 * homogeneous(c.x0);
+        let p1 = t1 * homogeneous(c.x1);
+        nalgebra::SVector::<f64, 9>::from_fn(|k, _| c.weight * p1[k / 3] * p0[k % 3])
+    };
+    let map_back = |e: &[f64]| {
+        let normalized = Matrix3::new(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8]);
+        let e = t1.transpose() * normalized * t0;
+        closest_essential(&e).ok_or(GeometryError::Degenerate("essential projection SVD failed"))
+    };
+    // A minimal sample (RANSAC's): the exact null vector of the 8×9 system by elimination,
+    // about a tenth of the eigen-decomposition below.
+    if usable.len() == 8 {
+        let mut a = nalgebra::SMatrix::<f64, 8, 9>::zeros();
+        for (r, c) in usable.iter().enumerate() {
+            a.set_row(r, &row_of(c).transpose());
+        }
+        if let Some(e) = null_vector_8x9(a) {
+            return map_back(e.as_slice());
+        }
+    }
     // Normal equations AᵀA (9×9) rather than the SVD of the n×9 A: the same null vector,
     // a fixed-size eigen-decomposition, and no allocation.
     let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
     for c in &usable {
-        let p0 = t0 * homogeneous(c.x0);
-        let p1 = t1 * homogeneous(c.x1);
-        let row = nalgebra::SVector::<f64, 9>::from_fn(|k, _| c.weight * p1[k / 3] * p0[k % 3]);
+        let row = row_of(c);
         ata += row * row.transpose();
     }
     let eigen = nalgebra::SymmetricEigen::new(ata);
@@ -87,10 +106,51 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
         .ok_or(GeometryError::Degenerate("eight-point eigen-decomposition empty"))?;
-    let e = eigen.eigenvectors.column(smallest);
-    let normalized = Matrix3::new(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8]);
-    let e = t1.transpose() * normalized * t0;
-    closest_essential(&e).ok_or(GeometryError::Degenerate("essential projection SVD failed"))
+    map_back(eigen.eigenvectors.column(smallest).as_slice())
+}
+
+/// The unit null vector of an 8×9 matrix of rank 8, by Gaussian elimination with full pivoting
+/// and back-substitution with the last (free) unknown set to 1; `None` where a pivot is below
+/// 10⁻¹² of the first (rank below 8: the null space is not a line).
+fn null_vector_8x9(mut a: nalgebra::SMatrix<f64, 8, 9>) -> Option<nalgebra::SVector<f64, 9>> {
+    let mut columns: [usize; 9] = std::array::from_fn(|k| k);
+    let mut first_pivot = 0.0;
+    for k in 0..8 {
+        let (mut pr, mut pc, mut best) = (k, k, 0.0);
+        for c in k..9 {
+            for r in k..8 {
+                if a[(r, c)].abs() > best {
+                    (pr, pc, best) = (r, c, a[(r, c)].abs());
+                }
+            }
+        }
+        if k == 0 {
+            first_pivot = best;
+        }
+        if best <= 1e-12 * first_pivot || best == 0.0 {
+            return None;
+        }
+        a.swap_rows(k, pr);
+        a.swap_columns(k, pc);
+        columns.swap(k, pc);
+        for r in k + 1..8 {
+            let f = a[(r, k)] / a[(k, k)];
+            for c in k..9 {
+                a[(r, c)] -= f * a[(k, c)];
+            }
+        }
+    }
+    let mut y = [0.0; 9];
+    y[8] = 1.0;
+    for k in (0..8).rev() {
+        let tail: f64 = (k + 1..9).map(|c| a[(k, c)] * y[c]).sum();
+        y[k] = -tail / a[(k, k)];
+    }
+    let mut x = nalgebra::SVector::<f64, 9>::zeros();
+    for (k, &c) in columns.iter().enumerate() {
+        x[c] = y[k];
+    }
+    Some(x.normalize())
 }
 
 /// Eight-point on all correspondences, iteratively re-weighted: each pass multiplies the
@@ -520,6 +580,38 @@ mod tests {
         for c in &corr {
             assert!(sampson_distance(&e, c) < 1e-10);
         }
+    }
+
+    #[test]
+    fn a_minimal_sample_gives_the_pose_and_the_least_squares_null_vector() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let (pose, points) = scene(&mut rng);
+        let corr: Vec<_> = points
+            .iter()
+            .take(8)
+            .map(|p| Correspondence {
+                x0: project(&Isometry3::identity(), p).unwrap(),
+                x1: project(&pose, p).unwrap(),
+                weight: rng.random_range(0.3..1.0),
+            })
+            .collect();
+        let e = eight_point(&corr).unwrap();
+        let got = pose_from_essential(&e, &corr).unwrap();
+        assert!(rotation_angle(&got, &pose) < 1e-8, "{}", rotation_angle(&got, &pose));
+        assert!((got.translation.vector - pose.translation.vector).norm() < 1e-8);
+        // Noisy rows: elimination finds the vector that AᵀA's eigen-decomposition does.
+        let a = nalgebra::SMatrix::<f64, 8, 9>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let x = null_vector_8x9(a).unwrap();
+        assert!((a * x).norm() < 1e-12, "|Ax| = {}", (a * x).norm());
+        let eigen = nalgebra::SymmetricEigen::new(a.transpose() * a);
+        let smallest = eigen.eigenvalues.imin();
+        let want = eigen.eigenvectors.column(smallest);
+        assert!(x.dot(&want).abs() > 1.0 - 1e-10, "{}", x.dot(&want));
+        // Rank 7: no single null vector, and no answer from elimination.
+        let mut deficient = a;
+        let copy = deficient.row(0) * 2.0 - deficient.row(3);
+        deficient.set_row(7, &copy);
+        assert!(null_vector_8x9(deficient).is_none());
     }
 
     #[test]

@@ -69,14 +69,7 @@ pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, Geom
         }
         ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
-    let eigen = nalgebra::SymmetricEigen::new(ata);
-    let (smallest, _) = eigen
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .ok_or(GeometryError::Degenerate("PnP eigen-decomposition empty"))?;
-    let p = eigen.eigenvectors.column(smallest);
+    let p = smallest_eigenvector(&ata);
     let p_normalized = nalgebra::Matrix3x4::from_fn(|r, c| p[4 * r + c]);
     let mut p = p_normalized * t3;
     let mut m: Matrix3<f64> = p.fixed_view::<3, 3>(0, 0).into_owned();
@@ -102,6 +95,35 @@ pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, Geom
         return Err(GeometryError::Degenerate("PnP puts most points behind the camera"));
     }
     Ok(pose)
+}
+
+/// The unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite
+/// 12×12 matrix. By inverse iteration on `M + εI` (ε = 10⁻¹² of the trace: the same
+/// eigenvectors, and positive definite where `M` is singular, as for noise-free points),
+/// a tenth of the full eigen-decomposition's work; that decomposition where the two smallest
+/// eigenvalues are too close for the iteration to settle in 40 steps.
+fn smallest_eigenvector(m: &nalgebra::SMatrix<f64, 12, 12>) -> nalgebra::SVector<f64, 12> {
+    let shift = 1e-12 * m.trace().max(f64::MIN_POSITIVE);
+    let shifted = m + nalgebra::SMatrix::<f64, 12, 12>::identity() * shift;
+    if let Some(cholesky) = shifted.cholesky() {
+        let mut x = nalgebra::SVector::<f64, 12>::repeat(1.0 / 12f64.sqrt());
+        for _ in 0..40 {
+            let y = cholesky.solve(&x);
+            let norm = y.norm();
+            if !norm.is_finite() || norm == 0.0 {
+                break;
+            }
+            // Inverse iteration keeps the direction up to sign: align it to compare steps.
+            let y = if y.dot(&x) < 0.0 { -y / norm } else { y / norm };
+            let change = (y - x).norm();
+            x = y;
+            if change < 1e-13 {
+                return x;
+            }
+        }
+    }
+    let eigen = nalgebra::SymmetricEigen::new(*m);
+    eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned()
 }
 
 /// Weighted squared reprojection error, the refinement's cost.
@@ -345,6 +367,49 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    #[test]
+    fn inverse_iteration_finds_the_smallest_eigenvector_of_the_decomposition() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let eigen_of = |m: &nalgebra::SMatrix<f64, 12, 12>| {
+            let e = nalgebra::SymmetricEigen::new(*m);
+            e.eigenvectors.column(e.eigenvalues.imin()).into_owned()
+        };
+        for case in 0..30 {
+            let mut a = nalgebra::SMatrix::<f64, 12, 12>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            if case % 3 == 1 {
+                // Rank 11, as for six noise-free points: M is singular.
+                let copy = a.row(0) * 0.5 + a.row(5);
+                a.set_row(11, &copy);
+            }
+            let mut m = a.transpose() * a;
+            if case % 3 == 2 {
+                // Two nearly equal smallest eigenvalues: the iteration cannot settle and
+                // hands over to the full decomposition.
+                let e = nalgebra::SymmetricEigen::new(m);
+                let mut values = e.eigenvalues;
+                let order: Vec<usize> = {
+                    let mut o: Vec<usize> = (0..12).collect();
+                    o.sort_by(|x, y| values[*x].total_cmp(&values[*y]));
+                    o
+                };
+                values[order[1]] = values[order[0]] * (1.0 + 1e-9);
+                m = e.eigenvectors
+                    * nalgebra::SMatrix::<f64, 12, 12>::from_diagonal(&values)
+                    * e.eigenvectors.transpose();
+            }
+            let got = smallest_eigenvector(&m);
+            let want = eigen_of(&m);
+            assert!((got.norm() - 1.0).abs() < 1e-12);
+            if case % 3 == 2 {
+                // Any unit vector of the two-dimensional eigenspace is an answer.
+                let residual = (m * got - got * (got.transpose() * m * got)[0]).norm();
+                assert!(residual < 1e-9 * m.norm(), "case {case}: residual {residual}");
+            } else {
+                assert!(got.dot(&want).abs() > 1.0 - 1e-10, "case {case}: {}", got.dot(&want));
+            }
+        }
     }
 
     #[test]
