@@ -5,7 +5,8 @@
 //! `X₁ = R X₀ + t`, the epipolar constraint is `x₁ᵀ E x₀ = 0` with `E = [t]ₓ R`.
 //! Each correspondence gives one linear equation in the nine entries of `E`; with ≥ 8 of them
 //! the least-squares solution is the right singular vector of the smallest singular value
-//! (rows weighted by confidence). Points are first translated and scaled (Hartley) so that the
+//! (rows weighted by confidence); for exactly 8 (RANSAC's minimal samples) the 8×9 system's
+//! exact null vector, by elimination with full pivoting. Points are first translated and scaled (Hartley) so that the
 //! system is well conditioned; the solution is mapped back and projected onto the essential
 //! manifold by setting its singular values to `(1, 1, 0)`.
 //!
@@ -20,7 +21,9 @@
 //! - `U` and `V` from an SVD may have determinant −1; their sign must be flipped before
 //!   building rotations, or `R` is a reflection.
 //! - A person is close to planar in some frames; the eight-point algorithm then has a
-//!   one-parameter family of solutions. RANSAC cannot fix that, more frames can.
+//!   one-parameter family of solutions. RANSAC cannot fix that, more frames can. A minimal
+//!   sample whose rows are dependent has no single null vector: elimination says so (a pivot
+//!   below 10⁻¹² of the first) and the least-squares path answers instead.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::seq::index::sample;

@@ -3,7 +3,9 @@
 //! Linear step: the 3×4 matrix `P ≃ [R | t]` satisfies, per point `X` with image `(x, y)`,
 //! `x (p₃·X̃) − p₁·X̃ = 0` and `y (p₃·X̃) − p₂·X̃ = 0` (`X̃` homogeneous). With ≥ 6 points the
 //! least-squares `P` is the smallest right singular vector (after Hartley normalisation of the
-//! 3D points). `P`'s left 3×3 block is `s R`; its sign is chosen so that `det > 0`, `R` is the
+//! 3D points): the eigenvector of `AᵀA`'s smallest eigenvalue, found by inverse iteration
+//! (about 15 steps of a Cholesky solve) rather than a full eigen-decomposition, which is the
+//! fallback where the two smallest eigenvalues are too close. `P`'s left 3×3 block is `s R`; its sign is chosen so that `det > 0`, `R` is the
 //! nearest rotation (`U Vᵀ` of its SVD) and `s` the mean singular value.
 //!
 //! Refinement: Levenberg–Marquardt on the weighted reprojection error in normalised
