@@ -6,9 +6,9 @@
 //! Each correspondence gives one linear equation in the nine entries of `E`; with ≥ 8 of them
 //! the least-squares solution is the right singular vector of the smallest singular value
 //! (rows weighted by confidence); for exactly 8 (RANSAC's minimal samples) the 8×9 system's
-//! exact null vector, by elimination with full pivoting. Points are first translated and scaled (Hartley) so that the
-//! system is well conditioned; the solution is mapped back and projected onto the essential
-//! manifold by setting its singular values to `(1, 1, 0)`.
+//! exact null vector, by elimination with full pivoting. Points are first translated and
+//! scaled (Hartley) so that the system is well conditioned; the solution is mapped back and
+//! projected onto the essential manifold by setting its singular values to `(1, 1, 0)`.
 //!
 //! `E = U diag(1,1,0) Vᵀ` has four decompositions `(U W Vᵀ | U Wᵀ Vᵀ) × (±u₃)`; only one puts
 //! the triangulated points in front of both cameras (cheirality).
@@ -85,7 +85,7 @@ pub fn eight_point(correspondences: &[Correspondence]) -> Result<Matrix3<f64>, G
         closest_essential(&e).ok_or(GeometryError::Degenerate("essential projection SVD failed"))
     };
     // A minimal sample (RANSAC's): the exact null vector of the 8×9 system by elimination,
-    // about a tenth of the eigen-decomposition below.
+    // not the eigen-decomposition below: RANSAC's eight-point in a third of the instructions.
     if usable.len() == 8 {
         let mut a = nalgebra::SMatrix::<f64, 8, 9>::zeros();
         for (r, c) in usable.iter().enumerate() {

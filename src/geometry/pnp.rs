@@ -5,8 +5,9 @@
 //! least-squares `P` is the smallest right singular vector (after Hartley normalisation of the
 //! 3D points): the eigenvector of `AᵀA`'s smallest eigenvalue, found by inverse iteration
 //! (about 15 steps of a Cholesky solve) rather than a full eigen-decomposition, which is the
-//! fallback where the two smallest eigenvalues are too close. `P`'s left 3×3 block is `s R`; its sign is chosen so that `det > 0`, `R` is the
-//! nearest rotation (`U Vᵀ` of its SVD) and `s` the mean singular value.
+//! fallback where the two smallest eigenvalues are too close. `P`'s left 3×3 block is `s R`;
+//! its sign is chosen so that `det > 0`, `R` is the nearest rotation (`U Vᵀ` of its SVD) and
+//! `s` the mean singular value.
 //!
 //! Refinement: Levenberg–Marquardt on the weighted reprojection error in normalised
 //! coordinates, with the update `R ← Exp(ω) R`, `t ← t + δ`. For `X_c = R X + t`,
@@ -102,8 +103,8 @@ pub fn pnp_linear(points: &[PointCorrespondence]) -> Result<Isometry3<f64>, Geom
 /// The unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite
 /// 12×12 matrix. By inverse iteration on `M + εI` (ε = 10⁻¹² of the trace: the same
 /// eigenvectors, and positive definite where `M` is singular, as for noise-free points),
-/// a tenth of the full eigen-decomposition's work; that decomposition where the two smallest
-/// eigenvalues are too close for the iteration to settle in 40 steps.
+/// about a third of the full eigen-decomposition's instructions; that decomposition where the
+/// two smallest eigenvalues are too close for the iteration to settle in 40 steps.
 fn smallest_eigenvector(m: &nalgebra::SMatrix<f64, 12, 12>) -> nalgebra::SVector<f64, 12> {
     let shift = 1e-12 * m.trace().max(f64::MIN_POSITIVE);
     let shifted = m + nalgebra::SMatrix::<f64, 12, 12>::identity() * shift;
@@ -391,11 +392,8 @@ mod tests {
                 // hands over to the full decomposition.
                 let e = nalgebra::SymmetricEigen::new(m);
                 let mut values = e.eigenvalues;
-                let order: Vec<usize> = {
-                    let mut o: Vec<usize> = (0..12).collect();
-                    o.sort_by(|x, y| values[*x].total_cmp(&values[*y]));
-                    o
-                };
+                let mut order: Vec<usize> = (0..12).collect();
+                order.sort_by(|x, y| values[*x].total_cmp(&values[*y]));
                 values[order[1]] = values[order[0]] * (1.0 + 1e-9);
                 m = e.eigenvectors
                     * nalgebra::SMatrix::<f64, 12, 12>::from_diagonal(&values)
