@@ -239,35 +239,6 @@ impl ViewHeatmaps {
         }
     }
 
-    /// For every point `i`: `product[i] *= ε + (1 − ε) v`, with `v` joint `j`'s value at
-    /// normalised `(xs[i], ys[i])` as [`Self::value`] reads it, or 0 where `front[i]` is false;
-    /// bit for bit the same products as a loop over [`Self::value`], but with no branch that
-    /// depends on the point (its read is at a clamped index and discarded by a select), so a
-    /// cube whose points straddle the window's edge runs at full speed.
-    pub fn multiply_values(&self, j: usize, xs: &[f32], ys: &[f32], front: &[bool], product: &mut [f32], eps: f32) {
-        let (max_x, max_y) = ((self.width - 1) as f32, (self.height - 1) as f32);
-        let window = &self.windows[j];
-        let ([ox, oy], w, h) = (window.origin, window.width, window.height);
-        if w < 2 || h < 2 {
-            // No bilinear square fits in the window: every value is 0.
-            product.iter_mut().for_each(|p| *p *= eps + (1.0 - eps) * 0.0);
-            return;
-        }
-        for (i, p) in product.iter_mut().enumerate() {
-            let (cx, cy) = self.cell(xs[i], ys[i]);
-            let on_grid = (cx >= 0.0) & (cy >= 0.0) & (cx < max_x) & (cy < max_y);
-            let (x0, y0) = (cx as u32 as usize, cy as u32 as usize);
-            let (fx, fy) = (cx - x0 as f32, cy - y0 as f32);
-            let in_window = (x0 >= ox) & (y0 >= oy) & (x0 + 1 < ox + w) & (y0 + 1 < oy + h);
-            let inside = front[i] & on_grid & in_window;
-            // In the window a square at (x0, y0) has all four cells; outside, read the first.
-            let k = y0.wrapping_sub(oy).wrapping_mul(w).wrapping_add(x0.wrapping_sub(ox));
-            let value = window.interpolate(if inside { k } else { 0 }, fx, fy);
-            let value = if inside { value } else { 0.0 };
-            *p *= eps + (1.0 - eps) * value;
-        }
-    }
-
     /// Heatmap-cell coordinates of normalised `(x, y)`.
     #[inline(always)]
     fn cell(&self, x: f32, y: f32) -> (f32, f32) {
@@ -618,6 +589,69 @@ fn cube_product_fixed<const P: usize, const AVX2: bool>(cube: &[CubeView], n: us
     )
 }
 
+/// [`cube_products_with`] on the CPU's best build (as [`cube_product`] chooses).
+fn cube_products(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        unsafe { cube_products_avx2(cube, n, eps, s) };
+        return;
+    }
+    cube_products_with::<false>(cube, n, eps, s)
+}
+
+/// [`cube_products_with`] compiled for AVX2, as [`cube_product_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn cube_products_avx2(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) {
+    cube_products_with::<true>(cube, n, eps, s)
+}
+
+/// The product form of one joint's cube, one hypothesis at a time: the readout's volumes
+/// (`volume::average_volume`), computed by the likelihood's own cube walk, so that the
+/// volumes a trace shows are those values. Its working arrays are made once and reused.
+pub(super) struct CubeReadout {
+    n: usize,
+    floats: Vec<f32>,
+    cells: Vec<u32>,
+}
+
+impl CubeReadout {
+    /// For cubes of `n³` points.
+    pub(super) fn new(n: usize) -> Self {
+        let points = n * n * n;
+        Self {
+            n,
+            floats: vec![0.0; 7 * points],
+            cells: vec![0; points],
+        }
+    }
+
+    /// `Πₖ (ε + (1−ε) Hₖⱼ(proj(z, yₖ)))` over `views` (each a pose `camera_from_cam0` and its
+    /// maps) at the points `z = centre − side/2 + (a, b, c) · side/(n − 1)` of joint `j`'s cube,
+    /// point `(a, b, c)` at index `c·n² + a·n + b`.
+    pub(super) fn products(
+        &mut self,
+        views: &[(&Isometry3<f64>, &ViewHeatmaps)],
+        j: usize,
+        centre: Point3<f64>,
+        side: f64,
+        eps: f32,
+    ) -> &[f32] {
+        let poses: Vec<ViewF32> = views.iter().map(|(pose, _)| ViewF32::new(pose)).collect();
+        let cube = cube_views(
+            poses.iter().zip(views.iter().map(|(_, maps)| *maps)),
+            j,
+            centre,
+            side,
+            self.n,
+        );
+        let mut s = CubeSlices::new(&mut self.floats, &mut self.cells);
+        cube_products(&cube, self.n, eps, &mut s);
+        s.product
+    }
+}
+
 /// Per-point working arrays of [`cube_product`], point `c·n² + a·n + b`.
 struct CubeSlices<'s> {
     /// Homogeneous cell coordinates of the points; then, with `w`, the four cells each reads
@@ -663,6 +697,20 @@ impl<'s> CubeSlices<'s> {
 
 #[inline(always)]
 fn cube_product_with<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) -> f64 {
+    cube_products_with::<AVX2>(cube, n, eps, s);
+    // The walk's order: lines (a, b), each summed along c.
+    let lines = n * n;
+    let mut sum = 0f64;
+    for line in 0..lines {
+        sum += (0..n).map(|c| s.product[c * lines + line] as f64).sum::<f64>();
+    }
+    sum / (n * n * n) as f64
+}
+
+/// `s.product[c·n² + a·n + b] *= Πₖ (ε + (1−ε) Hₖⱼ)` at every point of the cube: the body of
+/// [`cube_product`], which the readout's volumes share ([`CubeReadout`]).
+#[inline(always)]
+fn cube_products_with<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices) {
     let one_minus = 1.0 - eps;
     let lines = n * n;
     for v in cube {
@@ -745,12 +793,6 @@ fn cube_product_with<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, s:
             s.product[i] *= eps + one_minus * value;
         }
     }
-    // The walk's order: lines (a, b), each summed along c.
-    let mut sum = 0f64;
-    for line in 0..lines {
-        sum += (0..n).map(|c| s.product[c * lines + line] as f64).sum::<f64>();
-    }
-    sum / (n * n * n) as f64
 }
 
 /// The bilinear reads and the product update of [`cube_product_with`] for its points in
@@ -1220,79 +1262,96 @@ mod tests {
     }
 
     #[test]
-    fn multiply_values_equals_a_loop_over_value() {
+    fn the_readout_volume_is_the_likelihood_cube_walk_point_by_point() {
+        use crate::geometry::look_at;
+        use nalgebra::Vector3;
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let (width, height) = (16, 12);
         let dense: Vec<f32> = (0..width * height).map(|_| rng.random::<f32>()).collect();
-        // A blob at cells (9, 6) and (9, 7): its window is 3 × 4 cells, crossed by the reads.
+        // A blob around cell (8, 6): its window is a few cells, which the cube's reads cross.
         let blob: Vec<f32> = (0..width * height)
             .map(|i| {
-                if i % width == 9 && (6..8).contains(&(i / width)) {
-                    0.5 + rng.random::<f32>()
+                let (x, y) = ((i % width) as f32, (i / width) as f32);
+                let d2 = (x - 8.0).powi(2) + (y - 6.0).powi(2);
+                if d2 < 2.5 {
+                    1.0 - 0.3 * d2 + 0.1 * rng.random::<f32>()
                 } else {
                     0.0
                 }
             })
             .collect();
-        let zero = vec![0.0f32; width * height];
-        // Non-zero on the first row only: a window of two rows, read near the top.
-        let thin: Vec<f32> = (0..width * height)
-            .map(|i| if i / width == 0 { 1.0 } else { 0.0 })
-            .collect();
-        let windows: Vec<MapWindow> = [&dense, &blob, &zero, &thin]
-            .iter()
-            .map(|m| MapWindow::of(m, width, height))
-            .collect();
-        assert_eq!((windows[1].width, windows[1].height), (3, 4));
-        assert_eq!(
-            windows[3].height, 2,
-            "the thin map's window is its row and the one below"
-        );
-        // A window one cell high, where no bilinear square fits: every read is 0.
-        let thin_row = MapWindow::of(&thin[..width], width, 1);
-        let mut windows = windows;
-        windows.push(thin_row);
         let maps = ViewHeatmaps {
-            // cell = 20·x + 8, 18·y + 6 (plus a little shear): normalised [-0.6, 0.6] spans the grid and more.
+            // cell = 20·x + 8, 18·y + 6 (plus a little shear).
             cell_from_normalized: [20.0, 0.3, 8.0, -0.2, 18.0, 6.0],
             width,
             height,
-            windows,
+            windows: vec![
+                MapWindow::of(&dense, width, height),
+                MapWindow::of(&blob, width, height),
+            ],
         };
-        let points = 4000;
-        let mut xs: Vec<f32> = (0..points).map(|_| rng.random_range(-0.6f32..0.6)).collect();
-        let mut ys: Vec<f32> = (0..points).map(|_| rng.random_range(-0.6f32..0.6)).collect();
-        // Around the blob's window, on its edges, and values no read can use.
-        for i in 0..1000 {
-            xs[i] = (9.0 + rng.random_range(-2.5f32..2.5) - 8.0) / 20.0;
-            ys[i] = (6.5 + rng.random_range(-3.0f32..3.0) - 6.0) / 18.0;
-        }
-        for (i, v) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1e30, 1e30]
-            .into_iter()
-            .enumerate()
-        {
-            (xs[1000 + i], ys[1000 + 2 * i]) = (v, v);
-        }
-        let front: Vec<bool> = (0..points).map(|_| rng.random::<f32>() < 0.9).collect();
-        let eps = 0.01f32;
-        for j in 0..maps.windows.len() {
-            let start: Vec<f32> = (0..points).map(|_| rng.random_range(0.1f32..1.0)).collect();
-            let mut fast = start.clone();
-            maps.multiply_values(j, &xs, &ys, &front, &mut fast, eps);
-            let mut nonzero = 0;
-            for i in 0..points {
-                let v = if front[i] { maps.value(j, xs[i], ys[i]) } else { 0.0 };
-                nonzero += usize::from(v != 0.0);
-                let plain = start[i] * (eps + (1.0 - eps) * v);
-                assert_eq!(
-                    fast[i].to_bits(),
-                    plain.to_bits(),
-                    "map {j}, point {i}: {} against {plain}",
-                    fast[i]
-                );
+        let centre = Point3::new(0.05, -0.02, 0.1);
+        // Three views: one that sees the whole cube on the grid, one that sees it run off the
+        // grid's right edge, one turned about its axis.
+        let poses = [
+            look_at(Point3::new(0.0, -0.3, -3.0), centre, -Vector3::y()),
+            look_at(
+                Point3::new(-2.0, 0.1, -2.5),
+                centre + Vector3::new(1.3, 0.0, 0.0),
+                -Vector3::y(),
+            ),
+            look_at(Point3::new(1.0, 0.5, -3.2), centre, Vector3::x()),
+        ];
+        let (side, eps) = (0.8, 0.01f32);
+        for (n, j) in [(5, 0), (7, 1), (13, 0), (13, 1)] {
+            let views: Vec<(&Isometry3<f64>, &ViewHeatmaps)> = poses.iter().map(|p| (p, &maps)).collect();
+            let mut readout = CubeReadout::new(n);
+            let products = readout.products(&views, j, centre, side, eps).to_vec();
+            // The likelihood's own cube of the same views: its mean is the products' mean.
+            let f32_views: Vec<ViewF32> = poses.iter().map(ViewF32::new).collect();
+            let cube = cube_views(f32_views.iter().zip(std::iter::repeat(&maps)), j, centre, side, n);
+            let lines = n * n;
+            let mut sum = 0f64;
+            for line in 0..lines {
+                sum += (0..n).map(|c| products[c * lines + line] as f64).sum::<f64>();
             }
-            // Every map but the zero one and the one-row window is read where it is non-zero.
-            assert_eq!(nonzero > 0, j != 2 && j != 4, "map {j}: {nonzero} non-zero reads");
+            let mean = sum / (n * n * n) as f64;
+            let likelihood = cube_product(&cube, n, eps);
+            assert_eq!(
+                mean.to_bits(),
+                likelihood.to_bits(),
+                "n = {n}: {mean} against {likelihood}"
+            );
+            // Each point against its own projection in f64 (the walk steps in f32: close, not
+            // equal), which also checks that point (a, b, c) is at c·n² + a·n + b.
+            let step = side / (n - 1) as f64;
+            let corner = centre - Vector3::repeat(side / 2.0);
+            let (mut off, mut top) = (0, 0f32);
+            for a in 0..n {
+                for b in 0..n {
+                    for c in 0..n {
+                        let z = corner + Vector3::new(a as f64, b as f64, c as f64) * step;
+                        let mut expected = 1f32;
+                        for pose in &poses {
+                            let p = pose * z;
+                            let v = maps.value(j, (p.x / p.z) as f32, (p.y / p.z) as f32);
+                            off += usize::from(v == 0.0);
+                            top = top.max(v);
+                            expected *= eps + (1.0 - eps) * v;
+                        }
+                        let got = products[c * lines + a * n + b];
+                        assert!(
+                            (got - expected).abs() < 1e-4,
+                            "n = {n}, joint {j}, point ({a}, {b}, {c}): {got} against {expected}"
+                        );
+                    }
+                }
+            }
+            // The cube reaches off the grid (or off the blob), and some reads are high.
+            assert!(
+                off > 0 && top > 0.5,
+                "n = {n}, joint {j}: {off} reads of 0, highest {top}"
+            );
         }
     }
 }
