@@ -46,41 +46,45 @@ pub fn average_volume(
     // Joints in parallel (each alone, collected in order: the same values whatever the threads).
     let per_joint: Vec<Option<(Point3<f64>, Option<JointVolume>)>> = (0..JOINT_COUNT)
         .into_par_iter()
-        .map(|j| {
-            let centre = centres[j]?;
-            let corner = centre - Vector3::repeat(side / 2.0);
-            let points = n * n * n;
-            let mut values = vec![0f32; points];
-            // The views that see joint `j` with heatmaps: the same for every hypothesis.
-            let views: Vec<_> = (0..evidence.cameras)
-                .filter(|&k| frame.observations[k][j].is_some())
-                .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (k, m)))
-                .collect();
-            // With no view, no hypothesis adds to the volume (it stays flat).
-            let scored = if views.is_empty() { &[][..] } else { hypotheses };
-            let mut readout = CubeReadout::new(n);
-            for (y, w) in scored {
-                let posed: Vec<_> = views.iter().map(|&(k, maps)| (&y[k], maps)).collect();
-                let product = readout.products(&posed, j, centre, side, eps);
-                let w = *w as f32;
-                // `values` is ordered (a, b, c), the walk's products (c, a, b).
-                for (line, values) in values.chunks_exact_mut(n).enumerate() {
-                    for (c, value) in values.iter_mut().enumerate() {
-                        *value += w * product[c * n * n + line];
+        // One set of working arrays per thread: every value in them is written before it is
+        // read, so which joints share one does not change a bit.
+        .map_init(
+            || CubeReadout::new(n),
+            |readout, j| {
+                let centre = centres[j]?;
+                let corner = centre - Vector3::repeat(side / 2.0);
+                let points = n * n * n;
+                let mut values = vec![0f32; points];
+                // The views that see joint `j` with heatmaps: the same for every hypothesis.
+                let views: Vec<_> = (0..evidence.cameras)
+                    .filter(|&k| frame.observations[k][j].is_some())
+                    .filter_map(|k| frame.heatmaps[k].as_ref().map(|m| (k, m)))
+                    .collect();
+                // With no view, no hypothesis adds to the volume (it stays flat).
+                let scored = if views.is_empty() { &[][..] } else { hypotheses };
+                for (y, w) in scored {
+                    let posed: Vec<_> = views.iter().map(|&(k, maps)| (&y[k], maps)).collect();
+                    let product = readout.products(&posed, j, centre, side, eps);
+                    let w = *w as f32;
+                    // `values` is ordered (a, b, c), the walk's products (c, a, b).
+                    for (line, values) in values.chunks_exact_mut(n).enumerate() {
+                        for (c, value) in values.iter_mut().enumerate() {
+                            *value += w * product[c * n * n + line];
+                        }
                     }
                 }
-            }
-            let argmax = soft_argmax(&corner, side, n, &values);
-            let volume = record.then_some(JointVolume {
-                joint: j,
-                corner,
-                side,
-                n,
-                values,
-                soft_argmax: argmax,
-            });
-            Some((argmax, volume))
-        })
+                let argmax = soft_argmax(&corner, side, n, &values);
+                let volume = record.then_some(JointVolume {
+                    joint: j,
+                    corner,
+                    side,
+                    n,
+                    values,
+                    soft_argmax: argmax,
+                });
+                Some((argmax, volume))
+            },
+        )
         .collect();
     let mut joints: Skeleton3 = [None; JOINT_COUNT];
     let mut volumes = Vec::new();
