@@ -538,13 +538,13 @@ pub fn hot_loop_build() -> &'static str {
 /// hand eight at a time ([`bilinear_reads_avx2`]). The arithmetic of each point is the scalar
 /// walk's (positions stepped along c from each line's start, the same products in view order,
 /// the same sum order), so results do not depend on how the loops are vectorised.
-fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
+fn cube_product(cube: &[CubeView], n: usize, eps: f32, scratch: &mut CubeScratch) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked on the line above).
-        return unsafe { cube_product_avx2(cube, n, eps) };
+        return unsafe { cube_product_avx2(cube, n, eps, scratch) };
     }
-    cube_product_sized::<false>(cube, n, eps)
+    cube_product_sized::<false>(cube, n, eps, scratch)
 }
 
 /// [`cube_product_sized`] compiled for AVX2: eight lanes instead of four, and the reads by
@@ -553,40 +553,74 @@ fn cube_product(cube: &[CubeView], n: usize, eps: f32) -> f64 {
 /// to the portable build's.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn cube_product_avx2(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    cube_product_sized::<true>(cube, n, eps)
+fn cube_product_avx2(cube: &[CubeView], n: usize, eps: f32, scratch: &mut CubeScratch) -> f64 {
+    cube_product_sized::<true>(cube, n, eps, scratch)
 }
 
 /// `AVX2`: compiled inside [`cube_product_avx2`], so the hand-written reads may run.
 #[inline(always)]
-fn cube_product_sized<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    // Cubes of up to 8³ get working arrays of their exact size on the stack.
+fn cube_product_sized<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, scratch: &mut CubeScratch) -> f64 {
+    // Cubes of up to 8³ get working arrays of their exact size (the loops know their length).
     match n {
-        1 => cube_product_fixed::<1, AVX2>(cube, n, eps),
-        2 => cube_product_fixed::<8, AVX2>(cube, n, eps),
-        3 => cube_product_fixed::<27, AVX2>(cube, n, eps),
-        4 => cube_product_fixed::<64, AVX2>(cube, n, eps),
-        5 => cube_product_fixed::<125, AVX2>(cube, n, eps),
-        6 => cube_product_fixed::<216, AVX2>(cube, n, eps),
-        7 => cube_product_fixed::<343, AVX2>(cube, n, eps),
-        8 => cube_product_fixed::<512, AVX2>(cube, n, eps),
+        1 => cube_product_fixed::<1, AVX2>(cube, n, eps, scratch),
+        2 => cube_product_fixed::<8, AVX2>(cube, n, eps, scratch),
+        3 => cube_product_fixed::<27, AVX2>(cube, n, eps, scratch),
+        4 => cube_product_fixed::<64, AVX2>(cube, n, eps, scratch),
+        5 => cube_product_fixed::<125, AVX2>(cube, n, eps, scratch),
+        6 => cube_product_fixed::<216, AVX2>(cube, n, eps, scratch),
+        7 => cube_product_fixed::<343, AVX2>(cube, n, eps, scratch),
+        8 => cube_product_fixed::<512, AVX2>(cube, n, eps, scratch),
         _ => {
-            let points = n * n * n;
-            let (mut floats, mut cells) = (vec![0f32; 7 * points], vec![0u32; points]);
-            cube_product_with::<AVX2>(cube, n, eps, &mut CubeSlices::new(&mut floats, &mut cells))
+            let (floats, cells) = scratch.slices(n * n * n);
+            cube_product_with::<AVX2>(cube, n, eps, &mut CubeSlices::new(floats, cells))
         }
     }
 }
 
 #[inline(always)]
-fn cube_product_fixed<const P: usize, const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32) -> f64 {
-    let (mut floats, mut cells) = ([[0f32; P]; 7], [0u32; P]);
-    cube_product_with::<AVX2>(
-        cube,
-        n,
-        eps,
-        &mut CubeSlices::new(floats.as_flattened_mut(), &mut cells),
-    )
+fn cube_product_fixed<const P: usize, const AVX2: bool>(
+    cube: &[CubeView],
+    n: usize,
+    eps: f32,
+    scratch: &mut CubeScratch,
+) -> f64 {
+    let (floats, cells) = scratch.arrays::<P>();
+    cube_product_with::<AVX2>(cube, n, eps, &mut CubeSlices::of_arrays(floats, cells))
+}
+
+/// Working memory of [`cube_product`], made once for many cubes: zeroing a cube's arrays took
+/// about as long as a quarter of its walk. What it holds between cubes does not matter: the
+/// walk writes every value before it reads it.
+#[derive(Default)]
+pub(super) struct CubeScratch {
+    floats: Vec<f32>,
+    cells: Vec<u32>,
+}
+
+impl CubeScratch {
+    /// Seven float arrays and the cells, of `points` each.
+    fn slices(&mut self, points: usize) -> (&mut [f32], &mut [u32]) {
+        if self.cells.len() < points {
+            self.floats.resize(7 * points, 0.0);
+            self.cells.resize(points, 0);
+        }
+        (&mut self.floats[..7 * points], &mut self.cells[..points])
+    }
+
+    /// [`Self::slices`] as arrays of `P`.
+    #[inline(always)]
+    fn arrays<const P: usize>(&mut self) -> ([&mut [f32; P]; 7], &mut [u32; P]) {
+        let (mut floats, cells) = self.slices(P);
+        let arrays = std::array::from_fn(|_| {
+            let (array, rest) = std::mem::take(&mut floats)
+                .split_first_chunk_mut::<P>()
+                .expect("slices holds seven arrays of P");
+            floats = rest;
+            array
+        });
+        let (cells, _) = cells.split_first_chunk_mut::<P>().expect("slices holds P cells");
+        (arrays, cells)
+    }
 }
 
 /// [`cube_products_with`] on the CPU's best build (as [`cube_product`] chooses).
@@ -669,6 +703,23 @@ struct CubeSlices<'s> {
 }
 
 impl<'s> CubeSlices<'s> {
+    /// [`Self::new`] from arrays of a size the compiler knows.
+    #[inline(always)]
+    fn of_arrays<const P: usize>(floats: [&'s mut [f32; P]; 7], cell: &'s mut [u32; P]) -> Self {
+        let [x, y, z, w, fx, fy, product] = floats;
+        product.fill(1.0);
+        Self {
+            x,
+            y,
+            z,
+            w,
+            fx,
+            fy,
+            cell,
+            product,
+        }
+    }
+
     /// Seven float arrays cut from `floats` (seven times the length of `cells`), products at 1.
     // Inlined so that the hot loop knows every array's length (a call here costs its
     // vectorisation).
@@ -966,11 +1017,20 @@ fn heatmap_log_likelihoods(
         .collect();
     let mut totals = vec![0.0; hypotheses.len()];
     let mut alive = vec![true; hypotheses.len()];
+    let mut scratch = CubeScratch::default();
     for frame in &evidence.frames {
         for (h, poses) in hypotheses.iter().enumerate() {
             if alive[h] {
                 let (views_f32, projections) = &views[h];
-                alive[h] = heatmap_frame_terms(evidence, frame, poses, views_f32, projections, options, &mut totals[h]);
+                alive[h] = heatmap_frame_terms(
+                    evidence,
+                    frame,
+                    poses,
+                    (views_f32, projections),
+                    options,
+                    &mut scratch,
+                    &mut totals[h],
+                );
             }
         }
     }
@@ -986,9 +1046,9 @@ fn heatmap_frame_terms(
     evidence: &Evidence,
     frame: &FrameEvidence,
     poses: &[Isometry3<f64>],
-    views_f32: &[ViewF32],
-    projections: &[Matrix3x4<f64>],
+    (views_f32, projections): (&[ViewF32], &[Matrix3x4<f64>]),
     options: &LikelihoodOptions,
+    scratch: &mut CubeScratch,
     total: &mut f64,
 ) -> bool {
     let eps = options.epsilon as f32;
@@ -1041,7 +1101,7 @@ fn heatmap_frame_terms(
                 continue;
             }
             if options.kind == LikelihoodKind::Product {
-                *total += cube_product(&cube, n, eps).max(1e-300).ln();
+                *total += cube_product(&cube, n, eps, scratch).max(1e-300).ln();
             } else {
                 let mut f = vec![0f64; cube.len()];
                 for_each_cube_point(&cube, n, |values| {
@@ -1181,6 +1241,7 @@ mod tests {
         assert_eq!((sparse_windows[0].width, sparse_windows[0].height), (3, 4));
         assert!(sparse_windows[2].values.is_empty());
         let cases = [(&maps, &full_windows, "dense"), (&sparse, &sparse_windows, "sparse")];
+        let mut scratch = CubeScratch::default();
         for (n, (maps, windows, kind)) in [3, 5, 6, 7, 9].into_iter().flat_map(|n| cases.map(|c| (n, c))) {
             let cube: Vec<CubeView> = steps
                 .iter()
@@ -1223,7 +1284,8 @@ mod tests {
             }
             let full: Vec<&[f32]> = maps.iter().map(|m| m.as_slice()).collect();
             let plain = reference_product(&cube, &full, width, n, 0.01);
-            let portable = cube_product_sized::<false>(&cube, n, 0.01);
+            // One scratch for every case, so each cube starts on what the last one left.
+            let portable = cube_product_sized::<false>(&cube, n, 0.01, &mut scratch);
             assert_eq!(
                 portable.to_bits(),
                 plain.to_bits(),
@@ -1232,7 +1294,7 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked on the line above).
-                let avx2 = unsafe { cube_product_avx2(&cube, n, 0.01) };
+                let avx2 = unsafe { cube_product_avx2(&cube, n, 0.01, &mut scratch) };
                 assert_eq!(
                     avx2.to_bits(),
                     plain.to_bits(),
@@ -1254,7 +1316,7 @@ mod tests {
         };
         let flat = [flat];
         let (fast, plain) = (
-            cube_product(&flat, 3, 0.01),
+            cube_product(&flat, 3, 0.01, &mut CubeScratch::default()),
             reference_product(&flat, &[&row], width, 3, 0.01),
         );
         assert_eq!(fast.to_bits(), plain.to_bits());
@@ -1316,7 +1378,7 @@ mod tests {
                 sum += (0..n).map(|c| products[c * lines + line] as f64).sum::<f64>();
             }
             let mean = sum / (n * n * n) as f64;
-            let likelihood = cube_product(&cube, n, eps);
+            let likelihood = cube_product(&cube, n, eps, &mut CubeScratch::default());
             assert_eq!(
                 mean.to_bits(),
                 likelihood.to_bits(),
