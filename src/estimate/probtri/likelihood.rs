@@ -588,11 +588,11 @@ fn cube_product_fixed<const P: usize, const AVX2: bool>(
     cube_product_with::<AVX2>(cube, n, eps, &mut CubeSlices::of_arrays(floats, cells))
 }
 
-/// Working memory of [`cube_product`], made once for many cubes: zeroing a cube's arrays took
-/// about as long as a quarter of its walk. What it holds between cubes does not matter: the
-/// walk writes every value before it reads it.
+/// Working memory of the cube walk, made once for many cubes: zeroing a cube's arrays cost
+/// about 8 % of its walk's instructions. What it holds between cubes does not matter: the walk
+/// writes every value before it reads it.
 #[derive(Default)]
-pub(super) struct CubeScratch {
+struct CubeScratch {
     floats: Vec<f32>,
     cells: Vec<u32>,
 }
@@ -646,18 +646,15 @@ fn cube_products_avx2(cube: &[CubeView], n: usize, eps: f32, s: &mut CubeSlices)
 /// volumes a trace shows are those values. Its working arrays are made once and reused.
 pub(super) struct CubeReadout {
     n: usize,
-    floats: Vec<f32>,
-    cells: Vec<u32>,
+    scratch: CubeScratch,
 }
 
 impl CubeReadout {
     /// For cubes of `n³` points.
     pub(super) fn new(n: usize) -> Self {
-        let points = n * n * n;
         Self {
             n,
-            floats: vec![0.0; 7 * points],
-            cells: vec![0; points],
+            scratch: CubeScratch::default(),
         }
     }
 
@@ -680,7 +677,8 @@ impl CubeReadout {
             side,
             self.n,
         );
-        let mut s = CubeSlices::new(&mut self.floats, &mut self.cells);
+        let (floats, cells) = self.scratch.slices(self.n * self.n * self.n);
+        let mut s = CubeSlices::new(floats, cells);
         cube_products(&cube, self.n, eps, &mut s);
         s.product
     }
