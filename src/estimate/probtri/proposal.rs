@@ -18,6 +18,8 @@
 //! - A hypothesis with `t₁` on the far hemisphere of the centre has no gnomonic preimage: its
 //!   coupled density is 0.
 
+use std::sync::Arc;
+
 use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -39,12 +41,115 @@ pub struct CameraProposal {
 pub struct Coupled {
     pub center: Hypothesis,
     basis: (Vector3<f64>, Vector3<f64>),
-    mean: DVector<f64>,
     chol: DMatrix<f64>,
-    /// Σ⁻¹ of the Gaussian sampled (`chol chol`ᵀ = Σ).
-    inverse: DMatrix<f64>,
+    /// μ and Σ⁻¹ of the Gaussian sampled (`chol chol`ᵀ = Σ) are `precision.mean` and
+    /// `precision.inverse / precision_scale`: Gaussians that differ only in scale (the Laplace
+    /// scales of `--init search`) share one, and their densities one quadratic form.
+    precision: Arc<Precision>,
+    precision_scale: f64,
     log_norm: f64,
     eigenvalues: Vec<f64>,
+}
+
+#[derive(Debug)]
+struct Precision {
+    mean: DVector<f64>,
+    /// Σ⁻¹ by columns, each padded with zeros to whole blocks of four rows.
+    columns: Vec<[f64; 4]>,
+    blocks: usize,
+}
+
+impl Precision {
+    fn new(mean: DVector<f64>, inverse: &DMatrix<f64>) -> Self {
+        let n = inverse.nrows();
+        let blocks = n.div_ceil(4);
+        let mut columns = vec![[0.0; 4]; n * blocks];
+        for (j, column) in inverse.column_iter().enumerate() {
+            for (i, v) in column.iter().enumerate() {
+                columns[j * blocks + i / 4][i % 4] = *v;
+            }
+        }
+        Self { mean, columns, blocks }
+    }
+
+    /// `(δ − μ)ᵀ Σ⁻¹ (δ − μ)` as `(δ − μ) · Σ⁻¹(δ − μ)`, the product by columns of `Σ⁻¹` added
+    /// four rows at a time: it vectorises, where a dot product per column is a serial sum.
+    fn quadratic_form(&self, delta: &[f64]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.blocks <= 8 && std::arch::is_x86_feature_detected!("avx2") {
+            macro_rules! blocks {
+                ($($b:literal)*) => {
+                    match self.blocks {
+                        // SAFETY: the CPU has AVX2 (checked above).
+                        $($b => return unsafe { self.quadratic_form_avx2::<$b>(delta) },)*
+                        _ => {}
+                    }
+                };
+            }
+            blocks!(1 2 3 4 5 6 7 8);
+        }
+        self.quadratic_form_portable(delta)
+    }
+
+    /// [`Self::quadratic_form_portable`] with `B` blocks of four rows held in AVX2 registers
+    /// (up to 6 cameras: dimension 6(K − 1) − 1 ≤ 29 < 32). The same operations in the same
+    /// order, no FMA: bit-identical to it.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn quadratic_form_avx2<const B: usize>(&self, delta: &[f64]) -> f64 {
+        use std::arch::x86_64::*;
+        let mut e = [[0.0; 4]; B];
+        for (i, (x, m)) in delta.iter().zip(self.mean.as_slice()).enumerate() {
+            e[i / 4][i % 4] = x - m;
+        }
+        let mut product = [_mm256_setzero_pd(); B];
+        let centred = delta.iter().zip(self.mean.as_slice()).map(|(x, m)| x - m);
+        for (column, ej) in self.columns.chunks_exact(B).zip(centred) {
+            let ej = _mm256_set1_pd(ej);
+            for (p, c) in product.iter_mut().zip(column) {
+                // SAFETY: `c` is four f64 (an unaligned load).
+                let c = unsafe { _mm256_loadu_pd(c.as_ptr()) };
+                *p = _mm256_add_pd(*p, _mm256_mul_pd(c, ej));
+            }
+        }
+        let mut sum = _mm256_setzero_pd();
+        for (a, p) in e.iter().zip(&product) {
+            // SAFETY: `a` is four f64 (an unaligned load).
+            let a = unsafe { _mm256_loadu_pd(a.as_ptr()) };
+            sum = _mm256_add_pd(sum, _mm256_mul_pd(a, *p));
+        }
+        let mut lanes = [0.0; 4];
+        // SAFETY: `lanes` is four f64 (an unaligned store).
+        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), sum) };
+        (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+    }
+
+    /// Any number of blocks, on any CPU.
+    fn quadratic_form_portable(&self, delta: &[f64]) -> f64 {
+        let mut e = vec![[0.0; 4]; self.blocks];
+        for (i, (x, m)) in delta.iter().zip(self.mean.as_slice()).enumerate() {
+            e[i / 4][i % 4] = x - m;
+        }
+        let mut product = vec![[0.0; 4]; self.blocks];
+        let centred = delta.iter().zip(self.mean.as_slice()).map(|(x, m)| x - m);
+        for (column, ej) in self.columns.chunks_exact(self.blocks).zip(centred) {
+            for (p, c) in product.iter_mut().zip(column) {
+                for l in 0..4 {
+                    p[l] += c[l] * ej;
+                }
+            }
+        }
+        let mut sum = [0.0; 4];
+        for (a, p) in e.iter().zip(&product) {
+            for l in 0..4 {
+                sum[l] += a[l] * p[l];
+            }
+        }
+        (sum[0] + sum[1]) + (sum[2] + sum[3])
+    }
 }
 
 /// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
@@ -118,6 +223,10 @@ fn log_map(q: &UnitQuaternion<f64>) -> (Vector3<f64>, f64) {
     (v * ratio, ratio * ratio)
 }
 
+fn symmetric(m: &DMatrix<f64>) -> DMatrix<f64> {
+    (m + m.transpose()) * 0.5
+}
+
 impl Coupled {
     pub fn dimension(cameras: usize) -> usize {
         6 * (cameras - 1) - 1
@@ -130,7 +239,7 @@ impl Coupled {
     }
 
     fn new(center: Hypothesis, mean: DVector<f64>, covariance: DMatrix<f64>) -> Self {
-        let sym = (&covariance + covariance.transpose()) * 0.5;
+        let sym = symmetric(&covariance);
         let eigenvalues: Vec<f64> = sym.clone().symmetric_eigen().eigenvalues.iter().copied().collect();
         Self::with_eigenvalues(center, mean, sym, eigenvalues)
     }
@@ -153,12 +262,32 @@ impl Coupled {
         Self {
             center,
             basis,
-            mean,
             chol,
-            inverse,
+            precision: Arc::new(Precision::new(mean, &inverse)),
+            precision_scale: 1.0,
             log_norm,
             eigenvalues,
         }
+    }
+
+    /// Zero-mean Gaussians at `center` with covariances `covariance · s²` for each scale `s`.
+    /// Each samples by its own Cholesky factor, as [`Self::gaussian`] would; where the
+    /// covariance is positive definite they share one `Σ⁻¹`, so that a mixture of them computes
+    /// one quadratic form per hypothesis.
+    pub fn gaussians_at_scales(center: &Hypothesis, covariance: &DMatrix<f64>, scales: &[f64]) -> Vec<Self> {
+        let scaled: Vec<DMatrix<f64>> = scales.iter().map(|s| covariance * (s * s)).collect();
+        let positive = std::iter::once(covariance)
+            .chain(&scaled)
+            .all(|c| Cholesky::new(symmetric(c)).is_some());
+        let mut family: Vec<Self> = scaled.into_iter().map(|c| Self::gaussian(center.clone(), c)).collect();
+        if positive {
+            let shared = Self::gaussian(center.clone(), covariance.clone());
+            for (g, s) in family.iter_mut().zip(scales) {
+                g.precision = Arc::clone(&shared.precision);
+                g.precision_scale = s * s;
+            }
+        }
+        family
     }
 
     /// Only the chart at `center` (tangent coordinates and back): no density.
@@ -168,9 +297,9 @@ impl Coupled {
         Self {
             center,
             basis,
-            mean: DVector::zeros(d),
             chol: DMatrix::identity(d, d),
-            inverse: DMatrix::identity(d, d),
+            precision: Arc::new(Precision::new(DVector::zeros(d), &DMatrix::identity(d, d))),
+            precision_scale: 1.0,
             log_norm: 0.0,
             eigenvalues: vec![1.0; d],
         }
@@ -201,7 +330,7 @@ impl Coupled {
     /// Tangent coordinates of `y` at the centre and the log Jacobian to the base measure;
     /// `None` where `y` has no preimage.
     fn local(&self, y: &Hypothesis) -> Option<Tangent> {
-        let mut delta = DVector::zeros(self.mean.len());
+        let mut delta = DVector::zeros(self.chol.nrows());
         // The product of the Jacobian factors: one `ln` per hypothesis, not one per camera.
         let mut jacobian = 1.0;
         let mut o = 0;
@@ -235,37 +364,26 @@ impl Coupled {
     }
 
     fn log_density(&self, y: &Hypothesis) -> f64 {
-        self.log_density_at(self.local(y).as_ref())
+        let local = self.local(y);
+        let quadratic = local
+            .as_ref()
+            .map(|(delta, _)| self.precision.quadratic_form(delta.as_slice()));
+        self.log_density_from(local.as_ref(), quadratic)
     }
 
     /// The log-density from `y`'s tangent coordinates ([`Self::local`]), which Gaussians with
-    /// one centre share.
-    fn log_density_at(&self, local: Option<&Tangent>) -> f64 {
-        let Some((delta, log_jacobian)) = local else {
+    /// one centre share, and the quadratic form of its [`Precision`], which Gaussians of one
+    /// family ([`Self::gaussians_at_scales`]) share.
+    fn log_density_from(&self, local: Option<&Tangent>, quadratic: Option<f64>) -> f64 {
+        let (Some((_, log_jacobian)), Some(quadratic)) = (local, quadratic) else {
             return f64::NEG_INFINITY;
         };
-        // (δ − μ)ᵀ Σ⁻¹ (δ − μ), by columns of the symmetric Σ⁻¹ (contiguous), δ − μ on the
-        // stack (no allocation per density for up to 11 cameras).
-        let n = delta.len();
-        let mut stack = [0.0; 64];
-        let mut heap = Vec::new();
-        let d: &mut [f64] = if n <= stack.len() {
-            &mut stack[..n]
-        } else {
-            heap.resize(n, 0.0);
-            &mut heap
-        };
-        for ((di, x), m) in d.iter_mut().zip(delta.as_slice()).zip(self.mean.as_slice()) {
-            *di = x - m;
-        }
-        let d = nalgebra::DVectorView::from_slice(d, n);
-        let quadratic: f64 = (0..n).map(|i| d[i] * self.inverse.column(i).dot(&d)).sum();
-        self.log_norm - 0.5 * quadratic + log_jacobian
+        self.log_norm - 0.5 * quadratic / self.precision_scale + log_jacobian
     }
 
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
-        let z = DVector::from_fn(self.mean.len(), |_, _| rng.sample::<f64, _>(StandardNormal));
-        self.retract(&(&self.mean + &self.chol * z))
+        let z = DVector::from_fn(self.chol.nrows(), |_, _| rng.sample::<f64, _>(StandardNormal));
+        self.retract(&(&self.precision.mean + &self.chol * z))
     }
 
     /// Weighted refit: centre at the weighted mean, covariance of the tangent coordinates.
@@ -368,15 +486,22 @@ impl Proposal {
                 // The local components often share a centre (the Laplace Gaussians of
                 // `--init search` are one covariance at several scales): tangent coordinates
                 // are computed once per centre.
+                // So is the quadratic form within a family of one precision.
                 let mut shared: Option<(&Hypothesis, Option<Tangent>)> = None;
+                let mut shared_quadratic: Option<(&Arc<Precision>, Option<f64>)> = None;
                 for c in local {
                     let log_q = match c {
                         Self::Coupled(g) => {
                             if !matches!(&shared, Some((centre, _)) if *centre == &g.center) {
                                 shared = Some((&g.center, g.local(y)));
+                                shared_quadratic = None;
                             }
                             let at = shared.as_ref().and_then(|(_, l)| l.as_ref());
-                            g.log_density_at(at)
+                            if !matches!(&shared_quadratic, Some((p, _)) if Arc::ptr_eq(p, &g.precision)) {
+                                let quadratic = at.map(|(delta, _)| g.precision.quadratic_form(delta.as_slice()));
+                                shared_quadratic = Some((&g.precision, quadratic));
+                            }
+                            g.log_density_from(at, shared_quadratic.as_ref().and_then(|(_, q)| *q))
                         }
                         _ => c.log_density(y),
                     };
@@ -614,5 +739,72 @@ mod tests {
         let want = -0.5 * d as f64 * (2.0 * std::f64::consts::PI * 1e-6).ln() + 2.0 * 4f64.ln();
         let got = Proposal::Coupled(g).log_density(&c);
         assert!((got - want).abs() < 1e-9, "{got} against {want}");
+    }
+
+    fn random_covariance(d: usize, rng: &mut ChaCha8Rng) -> DMatrix<f64> {
+        let a = DMatrix::from_fn(d, d, |_, _| rng.sample::<f64, _>(StandardNormal) * 0.01);
+        &a * a.transpose() + DMatrix::identity(d, d) * 1e-5
+    }
+
+    #[test]
+    fn the_quadratic_form_is_the_same_on_every_path() {
+        // Dimensions 1–40: every block count of the AVX2 path (1–8) and the portable loop past
+        // it. Against nalgebra's product to rounding, and the two paths to the bit.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for d in 1..=40 {
+            let inverse = random_covariance(d, &mut rng);
+            let mean = DVector::from_fn(d, |_, _| rng.sample::<f64, _>(StandardNormal));
+            let precision = Precision::new(mean.clone(), &inverse);
+            for _ in 0..5 {
+                let delta = DVector::from_fn(d, |_, _| rng.sample::<f64, _>(StandardNormal));
+                let e = &delta - &mean;
+                let want = (e.transpose() * &inverse * &e)[0];
+                let got = precision.quadratic_form(delta.as_slice());
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs(),
+                    "d = {d}: {got} against {want}"
+                );
+                let portable = precision.quadratic_form_portable(delta.as_slice());
+                assert_eq!(got.to_bits(), portable.to_bits(), "d = {d}: {got} against {portable}");
+            }
+        }
+    }
+
+    #[test]
+    fn gaussians_of_one_family_have_the_densities_of_their_own_covariances() {
+        // The Laplace scales share one Σ⁻¹; each member's density, alone and in a mixture,
+        // must be that of the Gaussian with its own covariance Σ·s², and it must sample the same.
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let c = centre();
+        let d = Coupled::dimension(3);
+        let covariance = random_covariance(d, &mut rng);
+        let scales = [1.0, 3.0, 10.0];
+        let family = Coupled::gaussians_at_scales(&c, &covariance, &scales);
+        assert!(family.iter().all(|g| Arc::ptr_eq(&g.precision, &family[0].precision)));
+        let alone: Vec<Coupled> = scales
+            .iter()
+            .map(|s| Coupled::gaussian(c.clone(), &covariance * (s * s)))
+            .collect();
+        let mixture = |local: Vec<Coupled>| Proposal::Mixture {
+            local_fraction: 0.5,
+            local: local.into_iter().map(Proposal::Coupled).collect(),
+            broad: Proposal::broad(3),
+        };
+        let (shared, separate) = (mixture(family.clone()), mixture(alone.clone()));
+        for g in &alone {
+            for _ in 0..50 {
+                let y = g.sample(&mut rng);
+                for (f, a) in family.iter().zip(&alone) {
+                    let (got, want) = (f.log_density(&y), a.log_density(&y));
+                    assert!((got - want).abs() < 1e-9 * want.abs().max(1.0), "{got} against {want}");
+                }
+                let (got, want) = (shared.log_density(&y), separate.log_density(&y));
+                assert!((got - want).abs() < 1e-9 * want.abs().max(1.0), "{got} against {want}");
+            }
+        }
+        for (f, a) in family.iter().zip(&alone) {
+            let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+            assert_eq!(f.sample(&mut r1), a.sample(&mut r2));
+        }
     }
 }

@@ -478,9 +478,9 @@ pub fn run_pt_from(
     };
     let broad = Proposal::broad(k);
     let local: Vec<Proposal> = match (&closed_form, &laplace) {
-        (Some(c), Some(covariance)) => LAPLACE_SCALES
-            .iter()
-            .map(|s| Proposal::Coupled(Coupled::gaussian(c.clone(), covariance * (s * s))))
+        (Some(c), Some(covariance)) => Coupled::gaussians_at_scales(c, covariance, &LAPLACE_SCALES)
+            .into_iter()
+            .map(Proposal::Coupled)
             .collect(),
         (Some(c), None) => options
             .local_scales
