@@ -155,6 +155,17 @@ impl Precision {
 /// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
 type Tangent = (DVector<f64>, f64);
 
+/// `f` on a zeroed buffer of length `n`: on the stack for up to 11 cameras (dimension
+/// 6(K − 1) − 1 ≤ 59), one is needed for every density.
+fn with_tangent_buffer<R>(n: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    let mut stack = [0.0; 64];
+    if n <= stack.len() {
+        f(&mut stack[..n])
+    } else {
+        f(&mut vec![0.0; n])
+    }
+}
+
 #[derive(Clone, Debug)]
 pub enum Proposal {
     Independent(Vec<CameraProposal>),
@@ -169,7 +180,9 @@ pub enum Proposal {
 }
 
 fn sample_independent(cameras: &[CameraProposal], rng: &mut impl Rng) -> Hypothesis {
-    let mut poses = vec![Isometry3::identity()];
+    // Sized once: a hypothesis is made for every draw.
+    let mut poses = Vec::with_capacity(cameras.len() + 1);
+    poses.push(Isometry3::identity());
     for (i, c) in cameras.iter().enumerate() {
         let rotation = c.rotation.sample(rng);
         let mut t = c.translation.sample(rng);
@@ -196,6 +209,44 @@ fn log_density_independent(cameras: &[CameraProposal], y: &Hypothesis) -> f64 {
                 }
         })
         .sum()
+}
+
+/// `log(exp(total) + Σ_c share · q_c(y))` over a mixture's local components. They often share
+/// a centre (the Laplace Gaussians of `--init search` are one covariance at several scales):
+/// tangent coordinates are computed once per centre, and quadratic forms once per precision.
+fn log_sum_exp_local(mut total: f64, share: f64, local: &[Proposal], y: &Hypothesis) -> f64 {
+    let dimension = local.iter().find_map(|c| match c {
+        Proposal::Coupled(g) => Some(g.chol.nrows()),
+        _ => None,
+    });
+    with_tangent_buffer(dimension.unwrap_or(0), |delta| {
+        let mut centre: Option<(&Hypothesis, Option<f64>)> = None;
+        let mut quadratic: Option<(&Arc<Precision>, f64)> = None;
+        for c in local {
+            let log_q = match c {
+                Proposal::Coupled(g) if g.chol.nrows() == delta.len() => {
+                    if !matches!(centre, Some((at, _)) if at == &g.center) {
+                        centre = Some((&g.center, g.local_into(y, delta)));
+                        quadratic = None;
+                    }
+                    match centre.and_then(|(_, log_jacobian)| log_jacobian) {
+                        Some(log_jacobian) => {
+                            let q = match quadratic {
+                                Some((p, q)) if Arc::ptr_eq(p, &g.precision) => q,
+                                _ => g.precision.quadratic_form(delta),
+                            };
+                            quadratic = Some((&g.precision, q));
+                            g.log_density_from(log_jacobian, q)
+                        }
+                        None => f64::NEG_INFINITY,
+                    }
+                }
+                _ => c.log_density(y),
+            };
+            total = log_sum_exp(total, share + log_q);
+        }
+        total
+    })
 }
 
 fn log_sum_exp(a: f64, b: f64) -> f64 {
@@ -306,7 +357,9 @@ impl Coupled {
     }
 
     fn retract(&self, delta: &DVector<f64>) -> Hypothesis {
-        let mut out = vec![Isometry3::identity()];
+        // Sized once: a hypothesis is made for every draw.
+        let mut out = Vec::with_capacity(self.center.len());
+        out.push(Isometry3::identity());
         let mut o = 0;
         for k in 1..self.center.len() {
             let c = &self.center[k];
@@ -331,13 +384,21 @@ impl Coupled {
     /// `None` where `y` has no preimage.
     fn local(&self, y: &Hypothesis) -> Option<Tangent> {
         let mut delta = DVector::zeros(self.chol.nrows());
+        self.local_into(y, delta.as_mut_slice())
+            .map(|log_jacobian| (delta, log_jacobian))
+    }
+
+    /// [`Self::local`] into `delta` (of the proposal's dimension), returning the log Jacobian:
+    /// a density needs the coordinates only while it is computed, so they need not be on the
+    /// heap.
+    fn local_into(&self, y: &Hypothesis, delta: &mut [f64]) -> Option<f64> {
         // The product of the Jacobian factors: one `ln` per hypothesis, not one per camera.
         let mut jacobian = 1.0;
         let mut o = 0;
         for (k, (c, yk)) in self.center.iter().zip(y).enumerate().skip(1) {
             let (omega, factor) = log_map(&(yk.rotation * c.rotation.inverse()));
             jacobian *= factor;
-            delta.fixed_rows_mut::<3>(o).copy_from(&omega);
+            delta[o..o + 3].copy_from_slice(omega.as_slice());
             o += 3;
             if k == 1 {
                 let tc = c.translation.vector.normalize();
@@ -356,28 +417,24 @@ impl Coupled {
                 o += 2;
             } else {
                 let dt = yk.translation.vector - c.translation.vector;
-                delta.fixed_rows_mut::<3>(o).copy_from(&dt);
+                delta[o..o + 3].copy_from_slice(dt.as_slice());
                 o += 3;
             }
         }
-        Some((delta, jacobian.ln()))
+        Some(jacobian.ln())
     }
 
     fn log_density(&self, y: &Hypothesis) -> f64 {
-        let local = self.local(y);
-        let quadratic = local
-            .as_ref()
-            .map(|(delta, _)| self.precision.quadratic_form(delta.as_slice()));
-        self.log_density_from(local.as_ref(), quadratic)
+        with_tangent_buffer(self.chol.nrows(), |delta| match self.local_into(y, delta) {
+            Some(log_jacobian) => self.log_density_from(log_jacobian, self.precision.quadratic_form(delta)),
+            None => f64::NEG_INFINITY,
+        })
     }
 
-    /// The log-density from `y`'s tangent coordinates ([`Self::local`]), which Gaussians with
-    /// one centre share, and the quadratic form of its [`Precision`], which Gaussians of one
-    /// family ([`Self::gaussians_at_scales`]) share.
-    fn log_density_from(&self, local: Option<&Tangent>, quadratic: Option<f64>) -> f64 {
-        let (Some((_, log_jacobian)), Some(quadratic)) = (local, quadratic) else {
-            return f64::NEG_INFINITY;
-        };
+    /// The log-density from the log Jacobian of `y`'s tangent coordinates ([`Self::local`]),
+    /// which Gaussians with one centre share, and the quadratic form of its [`Precision`],
+    /// which Gaussians of one family ([`Self::gaussians_at_scales`]) share.
+    fn log_density_from(&self, log_jacobian: f64, quadratic: f64) -> f64 {
         self.log_norm - 0.5 * quadratic / self.precision_scale + log_jacobian
     }
 
@@ -478,36 +535,12 @@ impl Proposal {
                     return log_density_independent(broad, y);
                 }
                 let share = (local_fraction / local.len() as f64).ln();
-                let mut total = if *local_fraction < 1.0 {
+                let total = if *local_fraction < 1.0 {
                     (1.0 - local_fraction).ln() + log_density_independent(broad, y)
                 } else {
                     f64::NEG_INFINITY
                 };
-                // The local components often share a centre (the Laplace Gaussians of
-                // `--init search` are one covariance at several scales): tangent coordinates
-                // are computed once per centre.
-                // So is the quadratic form within a family of one precision.
-                let mut shared: Option<(&Hypothesis, Option<Tangent>)> = None;
-                let mut shared_quadratic: Option<(&Arc<Precision>, Option<f64>)> = None;
-                for c in local {
-                    let log_q = match c {
-                        Self::Coupled(g) => {
-                            if !matches!(&shared, Some((centre, _)) if *centre == &g.center) {
-                                shared = Some((&g.center, g.local(y)));
-                                shared_quadratic = None;
-                            }
-                            let at = shared.as_ref().and_then(|(_, l)| l.as_ref());
-                            if !matches!(&shared_quadratic, Some((p, _)) if Arc::ptr_eq(p, &g.precision)) {
-                                let quadratic = at.map(|(delta, _)| g.precision.quadratic_form(delta.as_slice()));
-                                shared_quadratic = Some((&g.precision, quadratic));
-                            }
-                            g.log_density_from(at, shared_quadratic.as_ref().and_then(|(_, q)| *q))
-                        }
-                        _ => c.log_density(y),
-                    };
-                    total = log_sum_exp(total, share + log_q);
-                }
-                total
+                log_sum_exp_local(total, share, local, y)
             }
             Self::Coupled(c) => c.log_density(y),
         }

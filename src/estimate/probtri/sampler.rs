@@ -514,7 +514,8 @@ pub fn run_pt_from(
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
     stages.start = lap(&mut clock);
-    for i in 0..options.iterations.max(1) {
+    let iterations = options.iterations.max(1);
+    for i in 0..iterations {
         let proposal = &proposals[i];
         let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
         stages.drawing += lap(&mut clock);
@@ -529,10 +530,10 @@ pub fn run_pt_from(
         let new: Vec<(Vec<f64>, f64)> = batch
             .par_iter()
             .map(|y| {
-                (
-                    proposals.iter().map(|p| p.log_density(y)).collect(),
-                    prior.log_density(y),
-                )
+                // Room for the later proposals' densities, which are pushed as they come.
+                let mut q = Vec::with_capacity(iterations);
+                q.extend(proposals.iter().map(|p| p.log_density(y)));
+                (q, prior.log_density(y))
             })
             .collect();
         for (q, p) in new {
@@ -548,7 +549,7 @@ pub fn run_pt_from(
             .map(|(q, p)| log_mean_exp(q) - p)
             .collect();
         stages.densities += lap(&mut clock);
-        let last = i + 1 == options.iterations.max(1);
+        let last = i + 1 == iterations;
         let start = i * m;
         let (temperature, weights) = match options.strategy {
             Strategy::Is => {
