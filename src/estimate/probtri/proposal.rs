@@ -42,9 +42,10 @@ pub struct Coupled {
     pub center: Hypothesis,
     basis: (Vector3<f64>, Vector3<f64>),
     chol: DMatrix<f64>,
-    /// μ and Σ⁻¹ of the Gaussian sampled (`chol chol`ᵀ = Σ) are `precision.mean` and
-    /// `precision.inverse / precision_scale`: Gaussians that differ only in scale (the Laplace
-    /// scales of `--init search`) share one, and their densities one quadratic form.
+    /// The Gaussian sampled (`chol chol`ᵀ = Σ) has mean `precision.mean` and Σ⁻¹ equal to the
+    /// precision's matrix divided by `precision_scale`: Gaussians that differ only in scale (the
+    /// Laplace scales of `--init search`) share one precision, and their densities one
+    /// quadratic form.
     precision: Arc<Precision>,
     precision_scale: f64,
     log_norm: f64,
