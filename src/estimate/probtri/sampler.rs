@@ -521,33 +521,44 @@ pub fn run_pt_from(
         stages.drawing += lap(&mut clock);
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
         stages.likelihood += lap(&mut clock);
-        // Densities: new samples under every proposal, old samples under the new one (in
-        // parallel, collected in order: each value is computed alone, so threads do not change it).
-        let old: Vec<f64> = samples.par_iter().map(|y| proposal.log_density(y)).collect();
-        for (q, v) in log_q.iter_mut().zip(old) {
-            q.push(v);
-        }
-        let new: Vec<(Vec<f64>, f64)> = batch
-            .par_iter()
-            .map(|y| {
-                // Room for the later proposals' densities, which are pushed as they come.
-                let mut q = Vec::with_capacity(iterations);
-                q.extend(proposals.iter().map(|p| p.log_density(y)));
-                (q, prior.log_density(y))
-            })
-            .collect();
-        for (q, p) in new {
+        // Densities: old samples under the new proposal, new samples under every proposal, and
+        // each sample's log q̄ − log π (π the broad prior: proper, flat at the scale of any
+        // posterior), in one parallel region (on this host each costs tens of µs to start);
+        // collected in order, and each value is computed alone, so threads do not change it.
+        let (old_mixture, new) = rayon::join(
+            || {
+                log_q
+                    .par_iter_mut()
+                    .zip(&samples)
+                    .zip(&log_prior)
+                    .map(|((q, y), p)| {
+                        q.push(proposal.log_density(y));
+                        log_mean_exp(q) - p
+                    })
+                    .collect::<Vec<f64>>()
+            },
+            || {
+                batch
+                    .par_iter()
+                    .map(|y| {
+                        // Room for the later proposals' densities, which are pushed as they come.
+                        let mut q = Vec::with_capacity(iterations);
+                        q.extend(proposals.iter().map(|p| p.log_density(y)));
+                        let p = prior.log_density(y);
+                        let mixture = log_mean_exp(&q) - p;
+                        (q, p, mixture)
+                    })
+                    .collect::<Vec<_>>()
+            },
+        );
+        let mut mixture = old_mixture;
+        for (q, p, m) in new {
             log_q.push(q);
             log_prior.push(p);
+            mixture.push(m);
         }
         samples.extend(batch);
         log_l.extend(batch_l);
-        // log q̄ − log π, with π the broad prior (proper, flat at the scale of any posterior).
-        let mixture: Vec<f64> = log_q
-            .par_iter()
-            .zip(&log_prior)
-            .map(|(q, p)| log_mean_exp(q) - p)
-            .collect();
         stages.densities += lap(&mut clock);
         let last = i + 1 == iterations;
         let start = i * m;
