@@ -552,10 +552,10 @@ pub fn run_pt_from(
             },
         );
         let mut mixture = old_mixture;
-        for (q, p, m) in new {
+        for (q, p, sample_mixture) in new {
             log_q.push(q);
             log_prior.push(p);
-            mixture.push(m);
+            mixture.push(sample_mixture);
         }
         samples.extend(batch);
         log_l.extend(batch_l);
