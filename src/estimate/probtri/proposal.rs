@@ -107,8 +107,7 @@ impl Precision {
             e[i / 4][i % 4] = x - m;
         }
         let mut product = [_mm256_setzero_pd(); B];
-        let centred = delta.iter().zip(self.mean.as_slice()).map(|(x, m)| x - m);
-        for (column, ej) in self.columns.chunks_exact(B).zip(centred) {
+        for (column, &ej) in self.columns.chunks_exact(B).zip(e.as_flattened()) {
             let ej = _mm256_set1_pd(ej);
             for (p, c) in product.iter_mut().zip(column) {
                 // SAFETY: `c` is four f64 (an unaligned load).
@@ -135,8 +134,7 @@ impl Precision {
             e[i / 4][i % 4] = x - m;
         }
         let mut product = vec![[0.0; 4]; self.blocks];
-        let centred = delta.iter().zip(self.mean.as_slice()).map(|(x, m)| x - m);
-        for (column, ej) in self.columns.chunks_exact(self.blocks).zip(centred) {
+        for (column, &ej) in self.columns.chunks_exact(self.blocks).zip(e.as_flattened()) {
             for (p, c) in product.iter_mut().zip(column) {
                 for l in 0..4 {
                     p[l] += c[l] * ej;
