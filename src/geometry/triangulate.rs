@@ -215,8 +215,9 @@ pub fn triangulate_lanes(
     triangulate_lanes_portable(projections, observations, cauchy_scale, passes)
 }
 
-/// [`triangulate_lanes_portable`] compiled for AVX2 (the four lanes in one register). No fused
-/// multiply-adds (Rust never contracts `a * b + c`): bit-identical to the portable build.
+/// [`triangulate_lanes`] compiled for AVX2 (the four lanes in one register), its re-weighting
+/// in intrinsics. No fused multiply-adds (Rust never contracts `a * b + c`): bit-identical to
+/// [`triangulate_lanes_portable`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn triangulate_lanes_avx2(
@@ -225,11 +226,23 @@ fn triangulate_lanes_avx2(
     cauchy_scale: f64,
     passes: usize,
 ) -> [Option<TriangulatedPoint>; LANES] {
-    triangulate_lanes_portable(projections, observations, cauchy_scale, passes)
+    triangulate_lanes_with::<true>(projections, observations, cauchy_scale, passes)
 }
 
-#[inline(always)]
+/// [`triangulate_lanes`] on any CPU.
 fn triangulate_lanes_portable(
+    projections: &[Matrix3x4<f64>],
+    observations: &[LaneObservations],
+    cauchy_scale: f64,
+    passes: usize,
+) -> [Option<TriangulatedPoint>; LANES] {
+    triangulate_lanes_with::<false>(projections, observations, cauchy_scale, passes)
+}
+
+/// [`triangulate_lanes`] with the re-weighting in AVX2 intrinsics (`AVX2`, only on a CPU that
+/// has it) or in portable code; the two give the same bits.
+#[inline(always)]
+fn triangulate_lanes_with<const AVX2: bool>(
     projections: &[Matrix3x4<f64>],
     observations: &[LaneObservations],
     cauchy_scale: f64,
@@ -238,9 +251,9 @@ fn triangulate_lanes_portable(
     let views = projections.len().min(observations.len());
     // Working arrays sized to the rig (they are zeroed on every call).
     match views {
-        0..=4 => lanes_with::<4>(projections, observations, cauchy_scale, passes),
-        5..=8 => lanes_with::<8>(projections, observations, cauchy_scale, passes),
-        9..=INLINE_RAYS => lanes_with::<INLINE_RAYS>(projections, observations, cauchy_scale, passes),
+        0..=4 => lanes_with::<4, AVX2>(projections, observations, cauchy_scale, passes),
+        5..=8 => lanes_with::<8, AVX2>(projections, observations, cauchy_scale, passes),
+        9..=INLINE_RAYS => lanes_with::<INLINE_RAYS, AVX2>(projections, observations, cauchy_scale, passes),
         _ => std::array::from_fn(|l| {
             triangulate_rays_robust(&lane_rays(projections, observations, l), cauchy_scale, passes)
         }),
@@ -264,7 +277,7 @@ fn lane_rays(projections: &[Matrix3x4<f64>], observations: &[LaneObservations], 
 
 /// [`triangulate_lanes`] for at most `V` views.
 #[inline(always)]
-fn lanes_with<const V: usize>(
+fn lanes_with<const V: usize, const AVX2: bool>(
     projections: &[Matrix3x4<f64>],
     observations: &[LaneObservations],
     cauchy_scale: f64,
@@ -290,7 +303,9 @@ fn lanes_with<const V: usize>(
     });
     // rows[i][r][c][l]: row r, column c of view view_of[i]'s DLT rows for point l, before weighting.
     let mut rows = [[[[0.0; LANES]; 4]; 2]; V];
-    let mut seen = [[false; LANES]; V];
+    // All ones where view i sees point l, else zero: a mask, so that unseen lanes' weights are
+    // zeroed by a bitwise and rather than a branch per lane.
+    let mut seen = [[0u64; LANES]; V];
     let mut base = [[0.0; LANES]; V];
     let mut observed = [[[0.0; LANES]; 2]; V];
     for i in 0..views {
@@ -309,7 +324,7 @@ fn lanes_with<const V: usize>(
                     column[l] = value;
                 }
             }
-            seen[i][l] = true;
+            seen[i][l] = u64::MAX;
             base[i][l] = weight;
             (observed[i][0][l], observed[i][1][l]) = (normalized.x, normalized.y);
         }
@@ -329,17 +344,7 @@ fn lanes_with<const V: usize>(
         }
         for k in 0..views {
             let p = project_lanes(&projections[k], &point);
-            for l in 0..LANES {
-                weights[k][l] = if !seen[k][l] {
-                    0.0
-                } else if p[2][l] <= 0.0 {
-                    base[k][l] * 1e-3
-                } else {
-                    let dx = p[0][l] / p[2][l] - observed[k][0][l];
-                    let dy = p[1][l] / p[2][l] - observed[k][1][l];
-                    base[k][l] / (1.0 + (dx * dx + dy * dy) / c2)
-                };
-            }
+            weights[k] = reweight::<AVX2>(&p, &observed[k], &base[k], &seen[k], c2);
         }
         let (next, ok) = solve_lanes(rows, &weights[..views]);
         for l in 0..LANES {
@@ -356,7 +361,7 @@ fn lanes_with<const V: usize>(
     for k in 0..views {
         let p = project_lanes(&projections[k], &point);
         for l in 0..LANES {
-            if seen[k][l] && base[k][l] > 0.0 {
+            if seen[k][l] != 0 && base[k][l] > 0.0 {
                 min_depth[l] = min_depth[l].min(p[2][l]);
             }
         }
@@ -367,6 +372,87 @@ fn lanes_with<const V: usize>(
             min_depth: min_depth[l],
         })
     })
+}
+
+/// [`reweight_portable`], in AVX2 registers where `AVX2` says the CPU has them.
+#[inline(always)]
+fn reweight<const AVX2: bool>(
+    p: &[[f64; LANES]; 3],
+    observed: &[[f64; LANES]; 2],
+    base: &[f64; LANES],
+    seen: &[u64; LANES],
+    c2: f64,
+) -> [f64; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: `AVX2` is true only under `triangulate_lanes_avx2`, which runs on CPUs with AVX2.
+        return unsafe { reweight_avx2(p, observed, base, seen, c2) };
+    }
+    reweight_portable(p, observed, base, seen, c2)
+}
+
+/// One view's re-weighting pass over the lanes: `base / (1 + e²/c²)` for a point in front of
+/// the camera (`e` its reprojection error), `base · 10⁻³` behind it, 0 where the view does not
+/// see the point (`seen` all ones where it does). Both weights are computed in every lane and
+/// one chosen, without a branch, as [`robust_with`] computes the one it needs.
+#[inline(always)]
+fn reweight_portable(
+    p: &[[f64; LANES]; 3],
+    observed: &[[f64; LANES]; 2],
+    base: &[f64; LANES],
+    seen: &[u64; LANES],
+    c2: f64,
+) -> [f64; LANES] {
+    std::array::from_fn(|l| {
+        let dx = p[0][l] / p[2][l] - observed[0][l];
+        let dy = p[1][l] / p[2][l] - observed[1][l];
+        let robust = base[l] / (1.0 + (dx * dx + dy * dy) / c2);
+        let behind = base[l] * 1e-3;
+        let weight = if p[2][l] <= 0.0 { behind } else { robust };
+        f64::from_bits(weight.to_bits() & seen[l])
+    })
+}
+
+/// [`reweight_portable`] in AVX2 registers: LLVM left it scalar (a division at a time), and
+/// these divisions are the re-weighting's chain. The same operations, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn reweight_avx2(
+    p: &[[f64; LANES]; 3],
+    observed: &[[f64; LANES]; 2],
+    base: &[f64; LANES],
+    seen: &[u64; LANES],
+    c2: f64,
+) -> [f64; LANES] {
+    use std::arch::x86_64::*;
+    // SAFETY: each is four f64 or u64 (unaligned loads).
+    let (x, y, z, ox, oy, b, mask) = unsafe {
+        (
+            _mm256_loadu_pd(p[0].as_ptr()),
+            _mm256_loadu_pd(p[1].as_ptr()),
+            _mm256_loadu_pd(p[2].as_ptr()),
+            _mm256_loadu_pd(observed[0].as_ptr()),
+            _mm256_loadu_pd(observed[1].as_ptr()),
+            _mm256_loadu_pd(base.as_ptr()),
+            _mm256_loadu_si256(seen.as_ptr().cast()),
+        )
+    };
+    let dx = _mm256_sub_pd(_mm256_div_pd(x, z), ox);
+    let dy = _mm256_sub_pd(_mm256_div_pd(y, z), oy);
+    let e2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+    let robust = _mm256_div_pd(
+        b,
+        _mm256_add_pd(_mm256_set1_pd(1.0), _mm256_div_pd(e2, _mm256_set1_pd(c2))),
+    );
+    let behind = _mm256_mul_pd(b, _mm256_set1_pd(1e-3));
+    // `z ≤ 0`, false for NaN as the portable comparison is.
+    let is_behind = _mm256_cmp_pd::<_CMP_LE_OQ>(z, _mm256_setzero_pd());
+    let weight = _mm256_and_pd(_mm256_blendv_pd(robust, behind, is_behind), _mm256_castsi256_pd(mask));
+    let mut lanes = [0.0; LANES];
+    // SAFETY: `lanes` is four f64 (an unaligned store).
+    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), weight) };
+    lanes
 }
 
 /// `P · (X, 1)` for each lane, in the order nalgebra's matrix-vector product sums (column by
@@ -410,6 +496,8 @@ fn solve_lanes(rows: &[[[[f64; LANES]; 4]; 2]], weights: &[[f64; LANES]]) -> ([[
             }
         }
     }
+    // Every lane solved, then the unsolvable ones discarded: branch-free, so that the lanes run
+    // in one register (the values kept are [`solve_rows`]'s).
     let mut point = [z; 3];
     let mut ok = [false; LANES];
     for l in 0..LANES {
@@ -420,9 +508,6 @@ fn solve_lanes(rows: &[[[[f64; LANES]; 4]; 2]], weights: &[[f64; LANES]]) -> ([[
         let c01 = a02 * a12 - a01 * a22;
         let c02 = a01 * a12 - a02 * a11;
         let det = a00 * c00 - a01 * (a01 * a22 - a02 * a12) + a02 * c02;
-        if used[l] < 2 || scale.is_nan() || scale <= 0.0 || det <= 1e-15 * scale * scale * scale {
-            continue;
-        }
         let c11 = a00 * a22 - a02 * a02;
         let c12 = a01 * a02 - a00 * a12;
         let c22 = a00 * a11 - a01 * a01;
@@ -431,10 +516,11 @@ fn solve_lanes(rows: &[[[[f64; LANES]; 4]; 2]], weights: &[[f64; LANES]]) -> ([[
             (c01 * b0 + c11 * b1 + c12 * b2) / det,
             (c02 * b0 + c12 * b1 + c22 * b2) / det,
         ];
-        if p.iter().all(|v| v.is_finite()) {
-            (0..3).for_each(|i| point[i][l] = p[i]);
-            ok[l] = true;
-        }
+        // Non-short-circuit `|` and `&` keep it branch-free.
+        let degenerate = (used[l] < 2) | scale.is_nan() | (scale <= 0.0) | (det <= 1e-15 * scale * scale * scale);
+        let solved = !degenerate & p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+        (0..3).for_each(|i| point[i][l] = if solved { p[i] } else { 0.0 });
+        ok[l] = solved;
     }
     (point, ok)
 }
