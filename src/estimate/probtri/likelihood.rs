@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
+use super::ln::ln4_with;
 use super::proposal::Hypothesis;
 use crate::geometry::triangulate::{projection_matrix, triangulate_lanes, LaneObservations, LANES};
 use crate::geometry::Camera;
@@ -947,6 +948,26 @@ pub(super) fn behind_camera_point_term() -> f64 {
 
 /// `−Σⱼ Σₖ cₖⱼ log(1 + ‖proj(Xⱼ, yₖ) − xₖⱼ‖² / s²)`, joint by joint, stopping below `floor`.
 fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        return unsafe { point_log_likelihood_avx2(evidence, poses, floor) };
+    }
+    point_log_likelihood_with::<false>(evidence, poses, floor)
+}
+
+/// [`point_log_likelihood`] compiled for AVX2, so that its logarithms inline there. No fused
+/// multiply-adds: the portable build's bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn point_log_likelihood_avx2(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
+    point_log_likelihood_with::<true>(evidence, poses, floor)
+}
+
+/// [`point_log_likelihood`], its logarithms in AVX2 registers if `AVX2` (only on a CPU that has
+/// it).
+#[inline(always)]
+fn point_log_likelihood_with<const AVX2: bool>(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
     let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
     let s2 = evidence.robust_scale * evidence.robust_scale;
     let mut observations = Vec::with_capacity(projections.len());
@@ -968,6 +989,16 @@ fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f6
                 total += observing.count() as f64 * behind_camera_point_term();
             } else {
                 in_front += 1;
+                // The views' logarithms four at a time, their terms added in view order.
+                let (mut weights, mut arguments, mut pending) = ([0.0; 4], [1.0; 4], 0);
+                let mut add_pending = |weights: &[f64; 4], arguments: &mut [f64; 4], pending: usize| {
+                    // SAFETY: `AVX2` is true only under `point_log_likelihood_avx2`, on CPUs with AVX2.
+                    let logs = unsafe { ln4_with::<AVX2>(*arguments) };
+                    for (c, log) in weights.iter().zip(logs).take(pending) {
+                        total -= c * log;
+                    }
+                    *arguments = [1.0; 4];
+                };
                 for (k, (n, c)) in observing {
                     let p = poses[k] * point;
                     let e2 = if p.z > 0.0 {
@@ -975,7 +1006,15 @@ fn point_log_likelihood(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f6
                     } else {
                         1e4 * s2
                     };
-                    total -= c * (1.0 + e2 / s2).ln();
+                    (weights[pending], arguments[pending]) = (c, 1.0 + e2 / s2);
+                    pending += 1;
+                    if pending == 4 {
+                        add_pending(&weights, &mut arguments, pending);
+                        pending = 0;
+                    }
+                }
+                if pending > 0 {
+                    add_pending(&weights, &mut arguments, pending);
                 }
             }
             if total < floor {

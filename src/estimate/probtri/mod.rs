@@ -3,6 +3,7 @@
 pub mod ambiguity;
 pub mod distribution;
 pub mod likelihood;
+pub mod ln;
 pub mod proposal;
 pub mod sampler;
 pub mod search;
