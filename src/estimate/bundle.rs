@@ -399,6 +399,34 @@ fn eliminate_point<'a>(
 ) {
     scratch.clear();
     scratch.extend(blocks.map(|(offset, size, w)| (offset, size, *w, w * v_inv)));
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked on the line above).
+        return unsafe { subtract_blocks_avx2(s, lower_only, rhs, scratch) };
+    }
+    subtract_blocks(s, lower_only, rhs, scratch)
+}
+
+/// [`subtract_blocks`] compiled for AVX2 (no fused multiply-adds: the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn subtract_blocks_avx2(
+    s: &mut DMatrix<f64>,
+    lower_only: bool,
+    rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
+    scratch: &[(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)],
+) {
+    subtract_blocks(s, lower_only, rhs, scratch)
+}
+
+/// The subtraction of [`eliminate_point`], from its blocks `(offset, size, W, W V⁻¹)`.
+#[inline(always)]
+fn subtract_blocks(
+    s: &mut DMatrix<f64>,
+    lower_only: bool,
+    rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
+    scratch: &[(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)],
+) {
     if let Some((rhs, g)) = rhs {
         for (offset, size, _, wv) in scratch.iter() {
             let add = wv * g;
