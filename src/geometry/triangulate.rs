@@ -344,7 +344,13 @@ fn lanes_with<const V: usize, const AVX2: bool>(
         }
         for k in 0..views {
             let p = project_lanes(&projections[k], &point);
-            weights[k] = reweight::<AVX2>(&p, &observed[k], &base[k], &seen[k], c2);
+            let view = ViewLanes {
+                projected: &p,
+                observed: &observed[k],
+                base: &base[k],
+                seen: &seen[k],
+            };
+            weights[k] = reweight::<AVX2>(&view, c2);
         }
         let (next, ok) = solve_lanes(rows, &weights[..views]);
         for l in 0..LANES {
@@ -374,35 +380,41 @@ fn lanes_with<const V: usize, const AVX2: bool>(
     })
 }
 
+/// One view's lanes as a re-weighting pass reads them.
+struct ViewLanes<'a> {
+    /// `P · (X, 1)` of each lane's current point.
+    projected: &'a [[f64; LANES]; 3],
+    /// The observed normalised coordinates.
+    observed: &'a [[f64; LANES]; 2],
+    /// The observations' own weights.
+    base: &'a [f64; LANES],
+    /// All ones where the view sees the lane's point, else zero.
+    seen: &'a [u64; LANES],
+}
+
 /// [`reweight_portable`], in AVX2 registers where `AVX2` says the CPU has them.
 #[inline(always)]
-fn reweight<const AVX2: bool>(
-    p: &[[f64; LANES]; 3],
-    observed: &[[f64; LANES]; 2],
-    base: &[f64; LANES],
-    seen: &[u64; LANES],
-    c2: f64,
-) -> [f64; LANES] {
+fn reweight<const AVX2: bool>(view: &ViewLanes, c2: f64) -> [f64; LANES] {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: `AVX2` is true only under `triangulate_lanes_avx2`, which runs on CPUs with AVX2.
-        return unsafe { reweight_avx2(p, observed, base, seen, c2) };
+        return unsafe { reweight_avx2(view, c2) };
     }
-    reweight_portable(p, observed, base, seen, c2)
+    reweight_portable(view, c2)
 }
 
 /// One view's re-weighting pass over the lanes: `base / (1 + e²/c²)` for a point in front of
 /// the camera (`e` its reprojection error), `base · 10⁻³` behind it, 0 where the view does not
-/// see the point (`seen` all ones where it does). Both weights are computed in every lane and
-/// one chosen, without a branch, as [`robust_with`] computes the one it needs.
+/// see the point. Both weights are computed in every lane and one chosen, without a branch, as
+/// [`robust_with`] computes the one it needs.
 #[inline(always)]
-fn reweight_portable(
-    p: &[[f64; LANES]; 3],
-    observed: &[[f64; LANES]; 2],
-    base: &[f64; LANES],
-    seen: &[u64; LANES],
-    c2: f64,
-) -> [f64; LANES] {
+fn reweight_portable(view: &ViewLanes, c2: f64) -> [f64; LANES] {
+    let ViewLanes {
+        projected: p,
+        observed,
+        base,
+        seen,
+    } = view;
     std::array::from_fn(|l| {
         let dx = p[0][l] / p[2][l] - observed[0][l];
         let dy = p[1][l] / p[2][l] - observed[1][l];
@@ -418,14 +430,14 @@ fn reweight_portable(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn reweight_avx2(
-    p: &[[f64; LANES]; 3],
-    observed: &[[f64; LANES]; 2],
-    base: &[f64; LANES],
-    seen: &[u64; LANES],
-    c2: f64,
-) -> [f64; LANES] {
+unsafe fn reweight_avx2(view: &ViewLanes, c2: f64) -> [f64; LANES] {
     use std::arch::x86_64::*;
+    let ViewLanes {
+        projected: p,
+        observed,
+        base,
+        seen,
+    } = view;
     // SAFETY: each is four f64 or u64 (unaligned loads).
     let (x, y, z, ox, oy, b, mask) = unsafe {
         (
