@@ -4,7 +4,8 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use triscope::estimate::probtri::likelihood::{
-    log_likelihood, log_likelihood_above, log_likelihoods, Evidence, LikelihoodKind, LikelihoodOptions,
+    log_likelihood, log_likelihood_above, log_likelihoods, triangulate_frame, Evidence, LikelihoodKind,
+    LikelihoodOptions,
 };
 use triscope::estimate::probtri::{run_pt, run_pt_from, PtOptions};
 use triscope::estimate::EstimateError;
@@ -124,6 +125,86 @@ fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact(
     }
     // Both branches were exercised.
     assert!(stopped > 50 && kept > 50, "{stopped} stopped, {kept} kept");
+}
+
+#[test]
+fn the_point_likelihood_is_its_formula_for_any_number_of_views() {
+    // `−Σⱼ Σₖ cₖⱼ ln(1 + eₖⱼ²/s²)` with libm's `ln`, a joint behind a camera at its floor per
+    // view, and the frame's mask, against the likelihood (which takes its logarithms four
+    // views at a time): rigs of 2 to 8 cameras, so that every count of views left over after
+    // the fours is met.
+    let behind = -(1.0 + 1e4f64).ln();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut finite, mut behind_terms) = (0, 0);
+    for cameras in [2, 3, 4, 5, 6, 7, 8] {
+        let (scene, truth) = scene_with(&SyntheticOptions {
+            cameras: Some(cameras),
+            frames: 2,
+            seed: 30 + cameras as u64,
+            noise: triscope::scene::synthetic::NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.1,
+                ..Default::default()
+            },
+            ..Default::default()
+        });
+        let options = LikelihoodOptions {
+            kind: LikelihoodKind::Points,
+            ..Default::default()
+        };
+        let evidence = Evidence::new(&scene.frames, &scene.cameras, &options, None);
+        let s2 = evidence.robust_scale * evidence.robust_scale;
+        for trial in 0..12 {
+            let y = if trial == 0 {
+                truth.clone()
+            } else {
+                let k = rng.random_range(1..truth.len());
+                let axis = Vector3::new(rng.random(), rng.random(), rng.random()) - Vector3::repeat(0.5);
+                rotated(&truth, k, axis, rng.random_range(0.0..60.0))
+            };
+            let mut reference = 0.0;
+            for frame in &evidence.frames {
+                let (mut triangulated, mut in_front) = (0usize, 0usize);
+                for (j, joint) in triangulate_frame(frame, &y, evidence.robust_scale).iter().enumerate() {
+                    let Some((point, front)) = joint else { continue };
+                    triangulated += 1;
+                    let seen: Vec<(usize, (nalgebra::Vector2<f64>, f64))> = (0..cameras)
+                        .filter_map(|k| frame.observations[k][j].map(|o| (k, o)))
+                        .collect();
+                    if !front {
+                        reference += seen.len() as f64 * behind;
+                        behind_terms += 1;
+                        continue;
+                    }
+                    in_front += 1;
+                    for (k, (n, c)) in seen {
+                        let p = y[k] * point;
+                        let e2 = if p.z > 0.0 {
+                            (nalgebra::Vector2::new(p.x / p.z, p.y / p.z) - n).norm_squared()
+                        } else {
+                            1e4 * s2
+                        };
+                        reference -= c * (1.0 + e2 / s2).ln();
+                    }
+                }
+                if triangulated > 0 && (in_front as f64) < 0.8 * triangulated as f64 {
+                    reference = f64::NEG_INFINITY;
+                }
+            }
+            let value = log_likelihood(&evidence, &y, &options);
+            if reference == f64::NEG_INFINITY {
+                assert_eq!(value, f64::NEG_INFINITY, "{cameras} cameras, trial {trial}");
+                continue;
+            }
+            finite += 1;
+            assert!(
+                (value - reference).abs() <= 1e-12 * reference.abs().max(1.0),
+                "{cameras} cameras, trial {trial}: {value} against {reference}"
+            );
+        }
+    }
+    assert!(finite > 40, "only {finite} hypotheses unmasked");
+    assert!(behind_terms > 0, "no joint behind a camera was met");
 }
 
 #[test]
