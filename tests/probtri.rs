@@ -30,6 +30,20 @@ fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
     (scene, truth)
 }
 
+/// `frames` synthetic frames with 4 px of noise and 10 % outliers.
+fn noisy(frames: usize, seed: u64) -> SyntheticOptions {
+    SyntheticOptions {
+        frames,
+        seed,
+        noise: triscope::scene::synthetic::NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.1,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
 /// The bundled real demo and its marker-system cameras in the estimates' gauge.
 fn demo() -> (Scene, Vec<Isometry3<f64>>) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
@@ -90,16 +104,7 @@ fn the_point_likelihood_stops_early_only_below_its_floor_and_is_otherwise_exact(
     // The person search's coordinate ascent takes only better trials, scoring them against the
     // best so far as a floor: exact only if a stopped evaluation is always below the floor and
     // an unstopped one unchanged.
-    let (scene, truth) = scene_with(&SyntheticOptions {
-        frames: 3,
-        seed: 11,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.1,
-            ..Default::default()
-        },
-        ..Default::default()
-    });
+    let (scene, truth) = scene_with(&noisy(3, 11));
     let options = LikelihoodOptions {
         kind: LikelihoodKind::Points,
         ..Default::default()
@@ -139,14 +144,7 @@ fn the_point_likelihood_is_its_formula_for_any_number_of_views() {
     for cameras in [2, 3, 4, 5, 6, 7, 8] {
         let (scene, truth) = scene_with(&SyntheticOptions {
             cameras: Some(cameras),
-            frames: 2,
-            seed: 30 + cameras as u64,
-            noise: triscope::scene::synthetic::NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.1,
-                ..Default::default()
-            },
-            ..Default::default()
+            ..noisy(2, 30 + cameras as u64)
         });
         let options = LikelihoodOptions {
             kind: LikelihoodKind::Points,
@@ -211,16 +209,7 @@ fn the_point_likelihood_is_its_formula_for_any_number_of_views() {
 fn batched_likelihoods_equal_one_at_a_time_evaluations() {
     // The sampler scores its hypotheses in batches, frame by frame: every value must be the
     // one a hypothesis gets alone, masked ones included, whatever its place in a batch.
-    let (scene, truth) = scene_with(&SyntheticOptions {
-        frames: 4,
-        seed: 12,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.1,
-            ..Default::default()
-        },
-        ..Default::default()
-    });
+    let (scene, truth) = scene_with(&noisy(4, 12));
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let hypotheses: Vec<Vec<Isometry3<f64>>> = (0..37)
         .map(|i| {
