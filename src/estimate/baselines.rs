@@ -20,6 +20,13 @@ pub struct BaselineOptions {
     pub robust: Robust,
     /// Robust loss scale, pixels.
     pub robust_scale_px: f64,
+    /// Levenberg–Marquardt iterations of the bundle-adjusting baselines, at most; they stop
+    /// earlier once a step lowers the cost by less than 10⁻¹⁰ of it. Single frames are badly
+    /// conditioned, and LM crawls along their ridge: with a cap of 100, 46 of the 148 bundle
+    /// adjustments of `ba`, `ba-ransac` and `ba-gt` on synthetic h36m per frame stopped at the
+    /// cap, and 48 of 292 on the demo (the slowest took 474 and 66 193 iterations to stop).
+    /// At 1000 `ba-ransac`'s median worst camera per frame on the demo fell from 29.1° to
+    /// 12.7°: the baseline a careful engineer would run is run to convergence.
     pub bundle_iterations: usize,
     /// Hypotheses drawn by the eight-point RANSAC: at least, and at most (its adaptive count,
     /// from the best inlier ratio so far, stops anywhere between).
@@ -52,7 +59,7 @@ impl Default for BaselineOptions {
             pnp_threshold_px: 15.0,
             robust: Robust::Cauchy,
             robust_scale_px: 10.0,
-            bundle_iterations: 100,
+            bundle_iterations: 1000,
             essential_min_iterations: 300,
             essential_max_iterations: RansacOptions::default().max_iterations,
             pnp_max_iterations: 500,
