@@ -385,6 +385,10 @@ fn camera_blocks<'a>(
     })
 }
 
+/// A camera's block of one point's row of `W`: its offset and size in the reduced system, `W`
+/// and `W V⁻¹`.
+type Block = (usize, usize, Matrix6x3<f64>, Matrix6x3<f64>);
+
 /// Eliminates one point from the reduced camera system: `S −= W V⁻¹ Wᵀ` and, given the point's
 /// gradient, `rhs += W V⁻¹ g`, block by block. Rows of cameras that do not see the point are
 /// zero in `W`, and only add zeros: they are skipped. With `lower_only`, the blocks above the
@@ -395,7 +399,7 @@ fn eliminate_point<'a>(
     rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
     blocks: impl Iterator<Item = (usize, usize, &'a Matrix6x3<f64>)>,
     v_inv: &Matrix3<f64>,
-    scratch: &mut Vec<(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)>,
+    scratch: &mut Vec<Block>,
 ) {
     scratch.clear();
     scratch.extend(blocks.map(|(offset, size, w)| (offset, size, *w, w * v_inv)));
@@ -404,7 +408,8 @@ fn eliminate_point<'a>(
         // SAFETY: the CPU has AVX2 (checked on the line above).
         return unsafe { subtract_blocks_avx2(s, lower_only, rhs, scratch) };
     }
-    subtract_blocks(s, lower_only, rhs, scratch)
+    // SAFETY: the portable path uses no AVX2.
+    unsafe { subtract_blocks::<false>(s, lower_only, rhs, scratch) }
 }
 
 /// [`subtract_blocks`] compiled for AVX2 (no fused multiply-adds: the same bits).
@@ -414,18 +419,68 @@ fn subtract_blocks_avx2(
     s: &mut DMatrix<f64>,
     lower_only: bool,
     rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
-    scratch: &[(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)],
+    scratch: &[Block],
 ) {
-    subtract_blocks(s, lower_only, rhs, scratch)
+    // SAFETY: compiled for AVX2, so it runs only where the CPU has it.
+    unsafe { subtract_blocks::<true>(s, lower_only, rhs, scratch) }
+}
+
+/// `column −= (W V⁻¹) w` for the first `R` rows, each entry a running sum in the order of
+/// nalgebra's product. With `AVX2` rows 0–3 are one register and rows 4–5 another (LLVM left
+/// them scalar): the same operations lane by lane, so the same bits.
+///
+/// # Safety
+/// `AVX2` only on a CPU that has AVX2.
+#[inline(always)]
+unsafe fn subtract_column<const R: usize, const AVX2: bool>(column: &mut [f64], wv: &Matrix6x3<f64>, w: [f64; 3]) {
+    let column: &mut [f64; R] = column.try_into().expect("the caller slices R entries");
+    // Column-major: W V⁻¹'s column l is a[6 l .. 6 l + 6].
+    let a = wv.as_slice();
+    let mut first = 0;
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 && R >= 4 {
+        use std::arch::x86_64::{
+            _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm_add_pd,
+            _mm_loadu_pd, _mm_mul_pd, _mm_set1_pd, _mm_storeu_pd, _mm_sub_pd,
+        };
+        // SAFETY: the caller's promise (AVX2); every load and store stays inside `a` (18
+        // entries: column l's rows 0–5 at 6 l…6 l + 5) and `column` (R entries: rows 0–3, and
+        // 4–5 only when R = 6).
+        unsafe {
+            let term = |l: usize| _mm256_mul_pd(_mm256_loadu_pd(a.as_ptr().add(6 * l)), _mm256_set1_pd(w[l]));
+            let sum = _mm256_add_pd(_mm256_add_pd(term(0), term(1)), term(2));
+            _mm256_storeu_pd(
+                column.as_mut_ptr(),
+                _mm256_sub_pd(_mm256_loadu_pd(column.as_ptr()), sum),
+            );
+            first = 4;
+            if R == 6 {
+                // Rows 4 and 5 likewise, two lanes.
+                let term = |l: usize| _mm_mul_pd(_mm_loadu_pd(a.as_ptr().add(6 * l + 4)), _mm_set1_pd(w[l]));
+                let sum = _mm_add_pd(_mm_add_pd(term(0), term(1)), term(2));
+                _mm_storeu_pd(
+                    column.as_mut_ptr().add(4),
+                    _mm_sub_pd(_mm_loadu_pd(column.as_ptr().add(4)), sum),
+                );
+                first = 6;
+            }
+        }
+    }
+    for r in first..R {
+        column[r] -= a[r] * w[0] + a[6 + r] * w[1] + a[12 + r] * w[2];
+    }
 }
 
 /// The subtraction of [`eliminate_point`], from its blocks `(offset, size, W, W V⁻¹)`.
+///
+/// # Safety
+/// `AVX2` only on a CPU that has AVX2.
 #[inline(always)]
-fn subtract_blocks(
+unsafe fn subtract_blocks<const AVX2: bool>(
     s: &mut DMatrix<f64>,
     lower_only: bool,
     rhs: Option<(&mut DVector<f64>, &Vector3<f64>)>,
-    scratch: &[(usize, usize, Matrix6x3<f64>, Matrix6x3<f64>)],
+    scratch: &[Block],
 ) {
     if let Some((rhs, g)) = rhs {
         for (offset, size, _, wv) in scratch.iter() {
@@ -446,10 +501,78 @@ fn subtract_blocks(
             }
             for c in 0..cols {
                 let start = (col + c) * n + row;
-                let (w0, w1, w2) = (w[(c, 0)], w[(c, 1)], w[(c, 2)]);
-                for (r, entry) in data[start..start + rows].iter_mut().enumerate() {
-                    *entry -= wv[(r, 0)] * w0 + wv[(r, 1)] * w1 + wv[(r, 2)] * w2;
+                let w = [w[(c, 0)], w[(c, 1)], w[(c, 2)]];
+                // A fixed length lets the compiler keep the column in vector registers.
+                // SAFETY: the caller's promise (AVX2).
+                unsafe {
+                    match rows {
+                        6 => subtract_column::<6, AVX2>(&mut data[start..start + 6], wv, w),
+                        5 => subtract_column::<5, AVX2>(&mut data[start..start + 5], wv, w),
+                        _ => unreachable!("a camera block has 5 or 6 rows (camera_block)"),
+                    }
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A point seen by cameras 1–3 of four: blocks of 5, 6 and 6 rows.
+    fn blocks(rng: &mut ChaCha8Rng) -> (Vec<Block>, Matrix3<f64>) {
+        let v_inv = Matrix3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let scratch = (1..4)
+            .map(|k| {
+                let (offset, size) = camera_block(k);
+                let mut w = Matrix6x3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+                w.rows_mut(size, 6 - size).fill(0.0);
+                (offset, size, w, w * v_inv)
+            })
+            .collect();
+        (scratch, v_inv)
+    }
+
+    #[test]
+    fn the_elimination_is_the_dense_schur_update_and_the_same_on_every_path() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let n = 17;
+        for _ in 0..20 {
+            let (scratch, v_inv) = blocks(&mut rng);
+            let s0 = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+            let rhs0 = DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+            let g = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), 0.5);
+            // The dense W (n × 3) and the update S − W V⁻¹ Wᵀ, rhs + W V⁻¹ g.
+            let mut w = DMatrix::zeros(n, 3);
+            for (offset, size, block, _) in &scratch {
+                w.view_mut((*offset, 0), (*size, 3)).copy_from(&block.rows(0, *size));
+            }
+            let v = DMatrix::from_fn(3, 3, |i, j| v_inv[(i, j)]);
+            let dense = &s0 - &w * &v * w.transpose();
+            let dense_rhs = &rhs0 + &w * &v * DVector::from_column_slice(g.as_slice());
+            let run = |avx2: bool| {
+                let (mut s, mut rhs) = (s0.clone(), rhs0.clone());
+                // SAFETY: the AVX2 path only where the CPU has it (checked by the caller).
+                unsafe {
+                    if avx2 {
+                        subtract_blocks::<true>(&mut s, false, Some((&mut rhs, &g)), &scratch);
+                    } else {
+                        subtract_blocks::<false>(&mut s, false, Some((&mut rhs, &g)), &scratch);
+                    }
+                }
+                (s, rhs)
+            };
+            let (s, rhs) = run(false);
+            assert!((&s - &dense).amax() < 1e-12, "{}", (&s - &dense).amax());
+            assert!((&rhs - &dense_rhs).amax() < 1e-12);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let (s2, rhs2) = run(true);
+                assert!(s.iter().zip(s2.iter()).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert!(rhs.iter().zip(rhs2.iter()).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
         }
     }
