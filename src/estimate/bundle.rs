@@ -436,9 +436,9 @@ unsafe fn subtract_column<const R: usize, const AVX2: bool>(column: &mut [f64], 
     let column: &mut [f64; R] = column.try_into().expect("the caller slices R entries");
     // Column-major: W V⁻¹'s column l is a[6 l .. 6 l + 6].
     let a = wv.as_slice();
-    let mut first = 0;
+    // The rows the registers took.
     #[cfg(target_arch = "x86_64")]
-    if AVX2 && R >= 4 {
+    let first = if AVX2 && R >= 4 {
         use std::arch::x86_64::{
             _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm_add_pd,
             _mm_loadu_pd, _mm_mul_pd, _mm_set1_pd, _mm_storeu_pd, _mm_sub_pd,
@@ -453,7 +453,6 @@ unsafe fn subtract_column<const R: usize, const AVX2: bool>(column: &mut [f64], 
                 column.as_mut_ptr(),
                 _mm256_sub_pd(_mm256_loadu_pd(column.as_ptr()), sum),
             );
-            first = 4;
             if R == 6 {
                 // Rows 4 and 5 likewise, two lanes.
                 let term = |l: usize| _mm_mul_pd(_mm_loadu_pd(a.as_ptr().add(6 * l + 4)), _mm_set1_pd(w[l]));
@@ -462,10 +461,16 @@ unsafe fn subtract_column<const R: usize, const AVX2: bool>(column: &mut [f64], 
                     column.as_mut_ptr().add(4),
                     _mm_sub_pd(_mm_loadu_pd(column.as_ptr().add(4)), sum),
                 );
-                first = 6;
+                6
+            } else {
+                4
             }
         }
-    }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let first = 0;
     for r in first..R {
         column[r] -= a[r] * w[0] + a[6 + r] * w[1] + a[12 + r] * w[2];
     }
@@ -502,7 +507,7 @@ unsafe fn subtract_blocks<const AVX2: bool>(
             for c in 0..cols {
                 let start = (col + c) * n + row;
                 let w = [w[(c, 0)], w[(c, 1)], w[(c, 2)]];
-                // A fixed length lets the compiler keep the column in vector registers.
+                // A fixed length per block size: the AVX2 path takes rows 0–3, and 4–5 of a 6.
                 // SAFETY: the caller's promise (AVX2).
                 unsafe {
                     match rows {
