@@ -255,7 +255,8 @@ struct SceneArgs {
     #[arg(long, value_enum, default_value_t = Motion::Walk)]
     motion: Motion,
     /// A dataset's keypoint layout. `auto` tells OpenPose's BODY_25 from BODY_25B (both 25
-    /// keypoints) by where the subject's ankles lie; 17 keypoints are COCO's.
+    /// keypoints) by where the subject's ankles lie; 26 keypoints are HALPE_26's (Pose2Sim's
+    /// and Sports2D's default model), 17 COCO's, 133 COCO-133's (whole body).
     #[arg(long, value_enum, default_value_t = KeypointsArg::Auto)]
     keypoints: KeypointsArg,
 }
@@ -265,7 +266,9 @@ enum KeypointsArg {
     Auto,
     Body25,
     Body25b,
+    Halpe26,
     Coco17,
+    Coco133,
 }
 
 impl KeypointsArg {
@@ -274,7 +277,9 @@ impl KeypointsArg {
             Self::Auto => None,
             Self::Body25 => Some(SourceLayout::Body25),
             Self::Body25b => Some(SourceLayout::Body25b),
+            Self::Halpe26 => Some(SourceLayout::Halpe26),
             Self::Coco17 => Some(SourceLayout::Coco17),
+            Self::Coco133 => Some(SourceLayout::Coco133),
         }
     }
 }

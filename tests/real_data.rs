@@ -156,6 +156,46 @@ fn eval_reports_the_time_by_stage_of_pt_runs() {
     assert_eq!(table.matches("time by stage").count(), 1, "{table}");
 }
 
+/// Compares `scene`'s 17 joints in every frame and view with `original`'s, the head with
+/// `head_from`'s (left out where `None`): the same joints detected, at the same pixels (within
+/// 10⁻⁹ px) with the same confidences. Returns how many were compared, and how many of them
+/// were heads.
+fn same_joints(
+    original: &triscope::scene::Scene,
+    scene: &triscope::scene::Scene,
+    head_from: Option<&triscope::scene::Scene>,
+) -> (usize, usize) {
+    use triscope::scene::skeleton::JOINT_NAMES;
+    let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
+    let (mut compared, mut heads) = (0, 0);
+    for (f, (a, b)) in original.frames.iter().zip(&scene.frames).enumerate() {
+        assert_eq!(a.number, b.number);
+        for (k, (va, vb)) in a.views.iter().zip(&b.views).enumerate() {
+            for j in 0..JOINT_NAMES.len() {
+                let expected = match head_from {
+                    _ if j != head => va[j],
+                    Some(h) => h.frames[f].views[k][j],
+                    None => continue,
+                };
+                match (expected, vb[j]) {
+                    (Some(x), Some(y)) => {
+                        assert!(
+                            (x.pixel - y.pixel).norm() < 1e-9 && x.confidence == y.confidence,
+                            "frame {}, camera {k}, joint {j}: {x:?} against {y:?}",
+                            a.number
+                        );
+                        compared += 1;
+                        heads += (j == head) as usize;
+                    }
+                    (None, None) => {}
+                    (x, y) => panic!("frame {}, camera {k}, joint {j}: {x:?} against {y:?}", a.number),
+                }
+            }
+        }
+    }
+    (compared, heads)
+}
+
 /// `calibrate`'s body-height scale (1.7 m) of the ground-truth cameras and the joints
 /// triangulated with them: what the layout's head joint does to the scale, and nothing else.
 fn body_height_scale(scene: &triscope::scene::Scene) -> triscope::calibrate::Calibration {
@@ -205,22 +245,7 @@ fn body_25_detections_are_told_from_body_25b_and_read_as_such() {
     );
     // The same 17 joints as from BODY_25B, but the head: the ears' mean, where BODY_25B has
     // a head top.
-    let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
-    let mut compared = 0;
-    for (a, b) in original.frames.iter().zip(&scene.frames) {
-        for (va, vb) in a.views.iter().zip(&b.views) {
-            for j in (0..JOINT_NAMES.len()).filter(|&j| j != head) {
-                match (va[j], vb[j]) {
-                    (Some(x), Some(y)) => {
-                        assert!((x.pixel - y.pixel).norm() < 1e-9 && x.confidence == y.confidence);
-                        compared += 1;
-                    }
-                    (None, None) => {}
-                    (x, y) => panic!("frame {}, joint {j}: {x:?} against {y:?}", a.number),
-                }
-            }
-        }
-    }
+    let (compared, _) = same_joints(&original, &scene, None);
     assert!(compared > 6000, "{compared}");
 
     // Read as BODY_25B on request: a warning says what the detections look like, and the
@@ -277,7 +302,7 @@ fn body_25_detections_are_told_from_body_25b_and_read_as_such() {
 #[test]
 fn a_camera_of_another_layout_is_read_in_its_own_with_one_head_for_all() {
     use triscope::scene::io::dataset::load_pose2sim_with;
-    use triscope::scene::skeleton::{SourceLayout, JOINT_NAMES};
+    use triscope::scene::skeleton::SourceLayout;
     let original = load_pose2sim(&demo()).unwrap();
     let dir_scratch = common::demo_with_coco_camera("real-data", 2);
     let dir = dir_scratch.path();
@@ -304,24 +329,7 @@ fn a_camera_of_another_layout_is_read_in_its_own_with_one_head_for_all() {
     let ears_dir_scratch = common::demo_in_body25("mixed");
     let ears_dir = ears_dir_scratch.path();
     let ears = load_pose2sim(ears_dir).unwrap();
-    let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
-    let (mut compared, mut heads) = (0, 0);
-    for ((a, b), e) in original.frames.iter().zip(&mixed.frames).zip(&ears.frames) {
-        for ((va, vb), ve) in a.views.iter().zip(&b.views).zip(&e.views) {
-            for j in 0..JOINT_NAMES.len() {
-                let expected = if j == head { ve[j] } else { va[j] };
-                match (expected, vb[j]) {
-                    (Some(x), Some(y)) => {
-                        assert!((x.pixel - y.pixel).norm() < 1e-9 && x.confidence == y.confidence);
-                        compared += 1;
-                        heads += (j == head) as usize;
-                    }
-                    (None, None) => {}
-                    (x, y) => panic!("frame {}, joint {j}: {x:?} against {y:?}", a.number),
-                }
-            }
-        }
-    }
+    let (compared, heads) = same_joints(&original, &mixed, Some(&ears));
     assert!(compared > 6000 && heads > 300, "{compared} {heads}");
     // The same joints as the BODY_25 rewrite's, and the scale knows their head is the ears:
     // the same scale (with BODY_25B's head top in three cameras it was 0.7 % larger).
@@ -340,4 +348,74 @@ fn a_camera_of_another_layout_is_read_in_its_own_with_one_head_for_all() {
     assert_eq!(forced.frames[0].views[1], mixed.frames[0].views[1]);
     let forced = load_pose2sim_with(dir, Some(SourceLayout::Coco17)).unwrap();
     assert_eq!(forced.frames[0].views[0], mixed.frames[0].views[0]);
+}
+
+/// The demo rewritten as HALPE_26 (what Pose2Sim and Sports2D detect by default) and as
+/// COCO-133 (their whole-body model) is read by its keypoint count, with no warning: the same
+/// 17 joints as the demo's, HALPE_26's head its head top as BODY_25B's, COCO-133's the ears'
+/// mean, and the body-height scale follows.
+#[test]
+fn halpe_26_and_coco_133_detections_are_read_by_their_keypoint_count() {
+    use triscope::scene::skeleton::{SourceLayout, JOINT_NAMES};
+    let original = load_pose2sim(&demo()).unwrap();
+    let ears_scratch = common::demo_in_body25("halpe-ears");
+    let ears = load_pose2sim(ears_scratch.path()).unwrap();
+    let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
+    let top_scale = body_height_scale(&original).metres_per_unit;
+    let ears_scale = body_height_scale(&ears).metres_per_unit;
+    for (layout, rewrite, head_from) in [
+        (
+            SourceLayout::Halpe26,
+            common::halpe26_from_body25b as fn(&[f64]) -> Vec<f64>,
+            &original,
+        ),
+        (SourceLayout::Coco133, common::coco133_from_body25b, &ears),
+    ] {
+        let name = layout.describe();
+        let scratch = common::demo_rewritten(&name.to_lowercase(), |_, k| rewrite(k));
+        let scene = load_pose2sim(scratch.path()).unwrap();
+        assert_eq!(scene.keypoints, Some(layout), "{name}");
+        assert_eq!(scene.camera_keypoints, [layout; 4], "{name}");
+        assert!(
+            !scene
+                .warnings
+                .iter()
+                .any(|w| w.contains("keypoints") || w.contains("layout")),
+            "{name}: {:?}",
+            scene.warnings
+        );
+        let (compared, heads) = same_joints(&original, &scene, Some(head_from));
+        assert!(compared > 6000 && heads > 300, "{name}: {compared} {heads}");
+        let calibration = body_height_scale(&scene);
+        let (expected_scale, head_word) = if layout.head_is_ears() {
+            (ears_scale, "median ears-to-ankle")
+        } else {
+            (top_scale, "median head-to-ankle")
+        };
+        assert!(
+            calibration.metres_per_unit == expected_scale && calibration.scale_description.contains(head_word),
+            "{name}: {} {expected_scale} {}",
+            calibration.metres_per_unit,
+            calibration.scale_description
+        );
+    }
+    // HALPE_26 beside a COCO-17 camera: its head top is not COCO's, so the head is the ears'
+    // mean in all four, as in the BODY_25 rewrite.
+    let scratch = common::demo_rewritten("halpe-coco", |camera, k| {
+        let halpe = common::halpe26_from_body25b(k);
+        if camera == 2 {
+            halpe[..17 * 3].to_vec()
+        } else {
+            halpe
+        }
+    });
+    let mixed = load_pose2sim(scratch.path()).unwrap();
+    assert_eq!(mixed.keypoints, Some(SourceLayout::Coco17));
+    let heads = |s: &triscope::scene::Scene| -> Vec<_> {
+        s.frames
+            .iter()
+            .flat_map(|f| f.views.iter().map(|v| v[head].map(|o| o.pixel)))
+            .collect()
+    };
+    assert_eq!(heads(&mixed), heads(&ears));
 }

@@ -1,21 +1,25 @@
 //! The working joint layout (Human3.6M's 17 joints) and how other layouts map onto it.
 //!
-//! | # | joint | from OpenPose BODY_25B | from COCO-17 | from OpenPose BODY_25 | from a Pose2Sim TRC |
-//! |---|-------|------------------------|--------------|-----------------------|---------------------|
-//! | 0 | pelvis | mean(LHip 11, RHip 12) | mean(11, 12) | mean(RHip 9, LHip 12) | mean(LHip, RHip) |
-//! | 1–3 | r_hip, r_knee, r_ankle | 12, 14, 16 | 12, 14, 16 | 9, 10, 11 | RHip, RKnee, RAnkle |
-//! | 4–6 | l_hip, l_knee, l_ankle | 11, 13, 15 | 11, 13, 15 | 12, 13, 14 | LHip, LKnee, LAnkle |
-//! | 7 | spine | mean(shoulders, hips) | mean(5, 6, 11, 12) | mean(2, 5, 9, 12) | mean(shoulders, hips) |
-//! | 8 | thorax | mean(LShoulder 5, RShoulder 6) | mean(5, 6) | mean(RShoulder 2, LShoulder 5) | mean(LShoulder, RShoulder) |
-//! | 9 | neck_nose | Nose 0 | 0 | 0 | Nose |
-//! | 10 | head | HeadTop 18 | mean(LEar 3, REar 4) | mean(REar 17, LEar 18) | Head |
-//! | 11–13 | l_shoulder, l_elbow, l_wrist | 5, 7, 9 | 5, 7, 9 | 5, 6, 7 | LShoulder, LElbow, LWrist |
-//! | 14–16 | r_shoulder, r_elbow, r_wrist | 6, 8, 10 | 6, 8, 10 | 2, 3, 4 | RShoulder, RElbow, RWrist |
+//! | # | joint | from OpenPose BODY_25B | from HALPE_26 | from COCO-17, COCO-133 | from OpenPose BODY_25 | from a Pose2Sim TRC |
+//! |---|-------|------------------------|---------------|------------------------|-----------------------|---------------------|
+//! | 0 | pelvis | mean(LHip 11, RHip 12) | mean(11, 12) | mean(11, 12) | mean(RHip 9, LHip 12) | mean(LHip, RHip) |
+//! | 1–3 | r_hip, r_knee, r_ankle | 12, 14, 16 | 12, 14, 16 | 12, 14, 16 | 9, 10, 11 | RHip, RKnee, RAnkle |
+//! | 4–6 | l_hip, l_knee, l_ankle | 11, 13, 15 | 11, 13, 15 | 11, 13, 15 | 12, 13, 14 | LHip, LKnee, LAnkle |
+//! | 7 | spine | mean(shoulders, hips) | mean(5, 6, 11, 12) | mean(5, 6, 11, 12) | mean(2, 5, 9, 12) | mean(shoulders, hips) |
+//! | 8 | thorax | mean(LShoulder 5, RShoulder 6) | mean(5, 6) | mean(5, 6) | mean(RShoulder 2, LShoulder 5) | mean(LShoulder, RShoulder) |
+//! | 9 | neck_nose | Nose 0 | 0 | 0 | 0 | Nose |
+//! | 10 | head | HeadTop 18 | Head 17 | mean(LEar 3, REar 4) | mean(REar 17, LEar 18) | Head |
+//! | 11–13 | l_shoulder, l_elbow, l_wrist | 5, 7, 9 | 5, 7, 9 | 5, 7, 9 | 5, 6, 7 | LShoulder, LElbow, LWrist |
+//! | 14–16 | r_shoulder, r_elbow, r_wrist | 6, 8, 10 | 6, 8, 10 | 6, 8, 10 | 2, 3, 4 | RShoulder, RElbow, RWrist |
 //!
 //! BODY_25B's first 17 keypoints are COCO's; it adds UpperNeck (17), HeadTop (18) and six foot
 //! points (19–24), which are not used. BODY_25, OpenPose's default model, orders them
 //! otherwise (Neck 1 and MidHip 8, which are not used, the eyes and ears at 15–18) but puts the
-//! same six foot points at 19–24.
+//! same six foot points at 19–24. HALPE_26 (RTMPose's and AlphaPose's body-with-feet model,
+//! what Pose2Sim and Sports2D run by default, `pose_model = 'Body_with_feet'`) and COCO-133
+//! (their whole-body model) also begin with COCO's 17; HALPE_26 adds Head (a head top, 17),
+//! Neck (18), Hip (19) and six foot points (20–25), COCO-133 six foot points, the face and the
+//! hands, none of which are used.
 //!
 //! # Pitfalls
 //! - A derived joint (pelvis, spine, thorax) is the mean of its sources in the image; that is
@@ -79,7 +83,9 @@ pub const LEFT_RIGHT_PAIRS: [(usize, usize); 6] = [(1, 4), (2, 5), (3, 6), (11, 
 pub enum SourceLayout {
     Body25b,
     Body25,
+    Halpe26,
     Coco17,
+    Coco133,
 }
 
 impl SourceLayout {
@@ -88,7 +94,9 @@ impl SourceLayout {
     pub fn from_keypoint_count(count: usize) -> Option<Self> {
         match count {
             25 => Some(Self::Body25b),
+            26 => Some(Self::Halpe26),
             17 => Some(Self::Coco17),
+            133 => Some(Self::Coco133),
             _ => None,
         }
     }
@@ -96,14 +104,16 @@ impl SourceLayout {
     pub fn keypoint_count(self) -> usize {
         match self {
             Self::Body25b | Self::Body25 => 25,
+            Self::Halpe26 => 26,
             Self::Coco17 => 17,
+            Self::Coco133 => 133,
         }
     }
 
-    /// Whether its head joint is the ears' mean (BODY_25, COCO-17) rather than the head top
-    /// (BODY_25B).
+    /// Whether its head joint is the ears' mean (BODY_25, COCO-17, COCO-133) rather than a
+    /// head top (BODY_25B, HALPE_26).
     pub fn head_is_ears(self) -> bool {
-        matches!(self, Self::Body25 | Self::Coco17)
+        matches!(self, Self::Body25 | Self::Coco17 | Self::Coco133)
     }
 
     /// Its name as a user knows it.
@@ -111,7 +121,9 @@ impl SourceLayout {
         match self {
             Self::Body25b => "OpenPose BODY_25B",
             Self::Body25 => "OpenPose BODY_25",
+            Self::Halpe26 => "HALPE_26",
             Self::Coco17 => "COCO-17",
+            Self::Coco133 => "COCO-133",
         }
     }
 
@@ -137,8 +149,13 @@ impl SourceLayout {
                 &[3],
                 &[4],
             ],
-            Self::Body25b | Self::Coco17 => {
-                let head: &'static [usize] = if self == Self::Body25b { &[18] } else { &[3, 4] };
+            // COCO's first 17, and a head top where the layout has one.
+            Self::Body25b | Self::Halpe26 | Self::Coco17 | Self::Coco133 => {
+                let head: &'static [usize] = match self {
+                    Self::Body25b => &[18],
+                    Self::Halpe26 => &[17],
+                    _ => &[3, 4],
+                };
                 [
                     &[11, 12],
                     &[12],
@@ -401,6 +418,53 @@ mod tests {
                 JOINT_NAMES[j]
             );
         }
+    }
+
+    /// HALPE_26 and COCO-133 begin with COCO's 17 keypoints; HALPE_26's head is its own head
+    /// top (as BODY_25B's), COCO-133's the ears' mean (as COCO-17's), and neither reads
+    /// anything past the first 17 but HALPE_26's head.
+    #[test]
+    fn halpe_26_and_coco_133_read_the_same_joints_as_body_25b_and_coco_17() {
+        let mut halpe: Vec<&str> = BODY_25B[..17].to_vec();
+        halpe.extend([
+            "head_top",
+            "neck",
+            "mid_hip",
+            "l_big_toe",
+            "r_big_toe",
+            "l_small_toe",
+            "r_small_toe",
+            "l_heel",
+            "r_heel",
+        ]);
+        let halpe: Vec<[f64; 3]> = halpe.iter().map(|n| standing(n)).collect();
+        assert_eq!(
+            SourceLayout::from_keypoint_count(halpe.len()),
+            Some(SourceLayout::Halpe26)
+        );
+        let body25b = person(&BODY_25B, true);
+        assert_eq!(
+            map_keypoints(SourceLayout::Halpe26, &halpe),
+            map_keypoints(SourceLayout::Body25b, &body25b)
+        );
+        // COCO-133: the feet, then 110 face and hand keypoints far from any joint.
+        let mut coco133: Vec<[f64; 3]> = body25b[..17].to_vec();
+        coco133.extend(FEET.iter().map(|n| standing(n)));
+        coco133.extend([[500.0, 500.0, 0.9]; 110]);
+        assert_eq!(
+            SourceLayout::from_keypoint_count(coco133.len()),
+            Some(SourceLayout::Coco133)
+        );
+        let coco = map_keypoints(SourceLayout::Coco133, &coco133);
+        assert_eq!(coco, map_keypoints(SourceLayout::Coco17, &body25b[..17]));
+        let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
+        assert_eq!(coco[head], Some([0.0, 9.0, 0.9]), "the ears' mean");
+        assert!(SourceLayout::Coco133.head_is_ears() && !SourceLayout::Halpe26.head_is_ears());
+        // Only 25-keypoint detections vote on BODY_25 against BODY_25B.
+        let mut votes = LayoutVotes::default();
+        votes.add(&halpe);
+        votes.add(&coco133);
+        assert_eq!(votes, LayoutVotes::default());
     }
 
     #[test]

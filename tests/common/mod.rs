@@ -64,12 +64,14 @@ pub fn export_with(scene: &triscope::scene::Scene, dir: &Path, options: &Heatmap
     all
 }
 
-/// BODY_25's keypoint `i` from BODY_25B's (its Neck and MidHip, which BODY_25B lacks, are the
-/// means of the shoulders and of the hips).
-pub fn body25_from_body25b(k: &[f64]) -> Vec<f64> {
-    const SOURCE: [usize; 25] = [
-        0, 99, 6, 8, 10, 5, 7, 9, 98, 12, 14, 16, 11, 13, 15, 2, 1, 4, 3, 19, 20, 21, 22, 23, 24,
-    ];
+/// Where a rewritten layout's keypoint comes from in BODY_25B: an index, or one of these.
+const SHOULDERS_MEAN: usize = 999;
+const HIPS_MEAN: usize = 998;
+/// COCO-133's face and hands: the nose, so that reading one of them gives a wrong joint.
+const NOSE_AGAIN: usize = 997;
+
+/// BODY_25B's keypoints `k` in another layout's order, keypoint `i` from `source[i]`.
+fn from_body25b(k: &[f64], source: &[usize]) -> Vec<f64> {
     let point = |i: usize| [k[3 * i], k[3 * i + 1], k[3 * i + 2]];
     let mean = |a: [f64; 3], b: [f64; 3]| {
         if a[2] > 0.0 && b[2] > 0.0 {
@@ -78,14 +80,66 @@ pub fn body25_from_body25b(k: &[f64]) -> Vec<f64> {
             [0.0; 3]
         }
     };
-    SOURCE
+    source
         .iter()
         .flat_map(|&s| match s {
-            99 => mean(point(5), point(6)),
-            98 => mean(point(11), point(12)),
+            SHOULDERS_MEAN => mean(point(5), point(6)),
+            HIPS_MEAN => mean(point(11), point(12)),
+            NOSE_AGAIN => point(0),
             s => point(s),
         })
         .collect()
+}
+
+/// BODY_25's keypoints from BODY_25B's (its Neck and MidHip, which BODY_25B lacks, are the
+/// means of the shoulders and of the hips).
+pub fn body25_from_body25b(k: &[f64]) -> Vec<f64> {
+    const SOURCE: [usize; 25] = [
+        0,
+        SHOULDERS_MEAN,
+        6,
+        8,
+        10,
+        5,
+        7,
+        9,
+        HIPS_MEAN,
+        12,
+        14,
+        16,
+        11,
+        13,
+        15,
+        2,
+        1,
+        4,
+        3,
+        19,
+        20,
+        21,
+        22,
+        23,
+        24,
+    ];
+    from_body25b(k, &SOURCE)
+}
+
+/// HALPE_26's keypoints from BODY_25B's: COCO's 17, Head (BODY_25B's HeadTop), Neck and Hip
+/// (the shoulders' and hips' means), then the feet as big toe, small toe and heel left and
+/// right in turn.
+pub fn halpe26_from_body25b(k: &[f64]) -> Vec<f64> {
+    let mut source: Vec<usize> = (0..17).collect();
+    source.extend([18, SHOULDERS_MEAN, HIPS_MEAN, 19, 22, 20, 23, 21, 24]);
+    from_body25b(k, &source)
+}
+
+/// COCO-133's keypoints from BODY_25B's: COCO's 17, the feet (left big toe, small toe, heel,
+/// then right), and 110 face and hand keypoints, each the nose.
+pub fn coco133_from_body25b(k: &[f64]) -> Vec<f64> {
+    let mut source: Vec<usize> = (0..17).collect();
+    source.extend([19, 20, 21, 22, 23, 24]);
+    source.extend([NOSE_AGAIN; 110]);
+    from_body25b(k, &source)
 }
 
 /// The bundled demo with every detection rewritten in OpenPose's BODY_25 order, in a fresh
