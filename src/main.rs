@@ -256,7 +256,8 @@ struct SceneArgs {
     motion: Motion,
     /// A dataset's keypoint layout. `auto` tells OpenPose's BODY_25 from BODY_25B (both 25
     /// keypoints) by where the subject's ankles lie; 26 keypoints are HALPE_26's (Pose2Sim's
-    /// and Sports2D's default model), 17 COCO's, 133 COCO-133's (whole body).
+    /// and Sports2D's default model), 17 COCO's, 133 COCO-133's (whole body), 33 BlazePose's
+    /// (MediaPipe).
     #[arg(long, value_enum, default_value_t = KeypointsArg::Auto)]
     keypoints: KeypointsArg,
 }
@@ -269,6 +270,7 @@ enum KeypointsArg {
     Halpe26,
     Coco17,
     Coco133,
+    Blazepose,
 }
 
 impl KeypointsArg {
@@ -280,6 +282,7 @@ impl KeypointsArg {
             Self::Halpe26 => Some(SourceLayout::Halpe26),
             Self::Coco17 => Some(SourceLayout::Coco17),
             Self::Coco133 => Some(SourceLayout::Coco133),
+            Self::Blazepose => Some(SourceLayout::BlazePose),
         }
     }
 }

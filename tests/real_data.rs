@@ -350,12 +350,12 @@ fn a_camera_of_another_layout_is_read_in_its_own_with_one_head_for_all() {
     assert_eq!(forced.frames[0].views[0], mixed.frames[0].views[0]);
 }
 
-/// The demo rewritten as HALPE_26 (what Pose2Sim and Sports2D detect by default) and as
-/// COCO-133 (their whole-body model) is read by its keypoint count, with no warning: the same
-/// 17 joints as the demo's, HALPE_26's head its head top as BODY_25B's, COCO-133's the ears'
-/// mean, and the body-height scale follows.
+/// The demo rewritten as HALPE_26 (what Pose2Sim and Sports2D detect by default), as COCO-133
+/// (their whole-body model) and as BlazePose (MediaPipe's) is read by its keypoint count, with
+/// no warning: the same 17 joints as the demo's, HALPE_26's head its head top as BODY_25B's,
+/// COCO-133's and BlazePose's the ears' mean, and the body-height scale follows.
 #[test]
-fn halpe_26_and_coco_133_detections_are_read_by_their_keypoint_count() {
+fn halpe_26_coco_133_and_blazepose_detections_are_read_by_their_keypoint_count() {
     use triscope::scene::skeleton::{SourceLayout, JOINT_NAMES};
     let original = load_pose2sim(&demo()).unwrap();
     let ears_scratch = common::demo_in_body25("halpe-ears");
@@ -370,6 +370,7 @@ fn halpe_26_and_coco_133_detections_are_read_by_their_keypoint_count() {
             &original,
         ),
         (SourceLayout::Coco133, common::coco133_from_body25b, &ears),
+        (SourceLayout::BlazePose, common::blazepose_from_body25b, &ears),
     ] {
         let name = layout.describe();
         let scratch = common::demo_rewritten(&name.to_lowercase(), |_, k| rewrite(k));

@@ -574,6 +574,7 @@ impl TriscopeApp {
                     SourceLayout::Halpe26,
                     SourceLayout::Coco17,
                     SourceLayout::Coco133,
+                    SourceLayout::BlazePose,
                 ]
                 .into_iter()
                 .filter(|l| read.iter().any(|r| r.keypoint_count() == l.keypoint_count()));

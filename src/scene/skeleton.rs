@@ -1,16 +1,16 @@
 //! The working joint layout (Human3.6M's 17 joints) and how other layouts map onto it.
 //!
-//! | # | joint | from OpenPose BODY_25B | from HALPE_26 | from COCO-17, COCO-133 | from OpenPose BODY_25 | from a Pose2Sim TRC |
-//! |---|-------|------------------------|---------------|------------------------|-----------------------|---------------------|
-//! | 0 | pelvis | mean(LHip 11, RHip 12) | mean(11, 12) | mean(11, 12) | mean(RHip 9, LHip 12) | mean(LHip, RHip) |
-//! | 1–3 | r_hip, r_knee, r_ankle | 12, 14, 16 | 12, 14, 16 | 12, 14, 16 | 9, 10, 11 | RHip, RKnee, RAnkle |
-//! | 4–6 | l_hip, l_knee, l_ankle | 11, 13, 15 | 11, 13, 15 | 11, 13, 15 | 12, 13, 14 | LHip, LKnee, LAnkle |
-//! | 7 | spine | mean(shoulders, hips) | mean(5, 6, 11, 12) | mean(5, 6, 11, 12) | mean(2, 5, 9, 12) | mean(shoulders, hips) |
-//! | 8 | thorax | mean(LShoulder 5, RShoulder 6) | mean(5, 6) | mean(5, 6) | mean(RShoulder 2, LShoulder 5) | mean(LShoulder, RShoulder) |
-//! | 9 | neck_nose | Nose 0 | 0 | 0 | 0 | Nose |
-//! | 10 | head | HeadTop 18 | Head 17 | mean(LEar 3, REar 4) | mean(REar 17, LEar 18) | Head |
-//! | 11–13 | l_shoulder, l_elbow, l_wrist | 5, 7, 9 | 5, 7, 9 | 5, 7, 9 | 5, 6, 7 | LShoulder, LElbow, LWrist |
-//! | 14–16 | r_shoulder, r_elbow, r_wrist | 6, 8, 10 | 6, 8, 10 | 6, 8, 10 | 2, 3, 4 | RShoulder, RElbow, RWrist |
+//! | # | joint | from OpenPose BODY_25B | from HALPE_26 | from COCO-17, COCO-133 | from OpenPose BODY_25 | from BlazePose | from a Pose2Sim TRC |
+//! |---|-------|------------------------|---------------|------------------------|-----------------------|----------------|---------------------|
+//! | 0 | pelvis | mean(LHip 11, RHip 12) | mean(11, 12) | mean(11, 12) | mean(RHip 9, LHip 12) | mean(left_hip 23, right_hip 24) | mean(LHip, RHip) |
+//! | 1–3 | r_hip, r_knee, r_ankle | 12, 14, 16 | 12, 14, 16 | 12, 14, 16 | 9, 10, 11 | 24, 26, 28 | RHip, RKnee, RAnkle |
+//! | 4–6 | l_hip, l_knee, l_ankle | 11, 13, 15 | 11, 13, 15 | 11, 13, 15 | 12, 13, 14 | 23, 25, 27 | LHip, LKnee, LAnkle |
+//! | 7 | spine | mean(shoulders, hips) | mean(5, 6, 11, 12) | mean(5, 6, 11, 12) | mean(2, 5, 9, 12) | mean(11, 12, 23, 24) | mean(shoulders, hips) |
+//! | 8 | thorax | mean(LShoulder 5, RShoulder 6) | mean(5, 6) | mean(5, 6) | mean(RShoulder 2, LShoulder 5) | mean(left_shoulder 11, right_shoulder 12) | mean(LShoulder, RShoulder) |
+//! | 9 | neck_nose | Nose 0 | 0 | 0 | 0 | 0 | Nose |
+//! | 10 | head | HeadTop 18 | Head 17 | mean(LEar 3, REar 4) | mean(REar 17, LEar 18) | mean(left_ear 7, right_ear 8) | Head |
+//! | 11–13 | l_shoulder, l_elbow, l_wrist | 5, 7, 9 | 5, 7, 9 | 5, 7, 9 | 5, 6, 7 | 11, 13, 15 | LShoulder, LElbow, LWrist |
+//! | 14–16 | r_shoulder, r_elbow, r_wrist | 6, 8, 10 | 6, 8, 10 | 6, 8, 10 | 2, 3, 4 | 12, 14, 16 | RShoulder, RElbow, RWrist |
 //!
 //! BODY_25B's first 17 keypoints are COCO's; it adds UpperNeck (17), HeadTop (18) and six foot
 //! points (19–24), which are not used. BODY_25, OpenPose's default model, orders them
@@ -19,7 +19,9 @@
 //! what Pose2Sim and Sports2D run by default, `pose_model = 'Body_with_feet'`) and COCO-133
 //! (their whole-body model) also begin with COCO's 17; HALPE_26 adds Head (a head top, 17),
 //! Neck (18), Hip (19) and six foot points (20–25), COCO-133 six foot points, the face and the
-//! hands, none of which are used.
+//! hands, none of which are used. BlazePose (MediaPipe's 33 pose landmarks, what FreeMoCap
+//! detects and Pose2Sim reads) has its own order: the face at 0–10, the arms from 11, the hands'
+//! fingers at 17–22, the legs from 23, the heels and foot tips at 29–32.
 //!
 //! # Pitfalls
 //! - A derived joint (pelvis, spine, thorax) is the mean of its sources in the image; that is
@@ -86,6 +88,7 @@ pub enum SourceLayout {
     Halpe26,
     Coco17,
     Coco133,
+    BlazePose,
 }
 
 impl SourceLayout {
@@ -97,6 +100,7 @@ impl SourceLayout {
             26 => Some(Self::Halpe26),
             17 => Some(Self::Coco17),
             133 => Some(Self::Coco133),
+            33 => Some(Self::BlazePose),
             _ => None,
         }
     }
@@ -107,13 +111,14 @@ impl SourceLayout {
             Self::Halpe26 => 26,
             Self::Coco17 => 17,
             Self::Coco133 => 133,
+            Self::BlazePose => 33,
         }
     }
 
-    /// Whether its head joint is the ears' mean (BODY_25, COCO-17, COCO-133) rather than a
-    /// head top (BODY_25B, HALPE_26).
+    /// Whether its head joint is the ears' mean (BODY_25, COCO-17, COCO-133, BlazePose) rather
+    /// than a head top (BODY_25B, HALPE_26).
     pub fn head_is_ears(self) -> bool {
-        matches!(self, Self::Body25 | Self::Coco17 | Self::Coco133)
+        !matches!(self, Self::Body25b | Self::Halpe26)
     }
 
     /// Its name as a user knows it.
@@ -124,6 +129,7 @@ impl SourceLayout {
             Self::Halpe26 => "HALPE_26",
             Self::Coco17 => "COCO-17",
             Self::Coco133 => "COCO-133",
+            Self::BlazePose => "BlazePose",
         }
     }
 
@@ -148,6 +154,25 @@ impl SourceLayout {
                 &[2],
                 &[3],
                 &[4],
+            ],
+            Self::BlazePose => [
+                &[23, 24],
+                &[24],
+                &[26],
+                &[28],
+                &[23],
+                &[25],
+                &[27],
+                &[11, 12, 23, 24],
+                &[11, 12],
+                &[0],
+                &[7, 8],
+                &[11],
+                &[13],
+                &[15],
+                &[12],
+                &[14],
+                &[16],
             ],
             // COCO's first 17, and a head top where the layout has one.
             Self::Body25b | Self::Halpe26 | Self::Coco17 | Self::Coco133 => {
@@ -422,9 +447,10 @@ mod tests {
 
     /// HALPE_26 and COCO-133 begin with COCO's 17 keypoints; HALPE_26's head is its own head
     /// top (as BODY_25B's), COCO-133's the ears' mean (as COCO-17's), and neither reads
-    /// anything past the first 17 but HALPE_26's head.
+    /// anything past the first 17 but HALPE_26's head. BlazePose, in its own order, reads as
+    /// COCO-17.
     #[test]
-    fn halpe_26_and_coco_133_read_the_same_joints_as_body_25b_and_coco_17() {
+    fn halpe_26_coco_133_and_blazepose_read_the_same_joints_as_body_25b_and_coco_17() {
         let mut halpe: Vec<&str> = BODY_25B[..17].to_vec();
         halpe.extend([
             "head_top",
@@ -460,10 +486,57 @@ mod tests {
         let head = JOINT_NAMES.iter().position(|&n| n == "head").unwrap();
         assert_eq!(coco[head], Some([0.0, 9.0, 0.9]), "the ears' mean");
         assert!(SourceLayout::Coco133.head_is_ears() && !SourceLayout::Halpe26.head_is_ears());
+        // BlazePose: its own order; the eyes' inner and outer corners, the mouth and the
+        // fingers far from any joint.
+        let blaze: Vec<[f64; 3]> = [
+            "nose",
+            "",
+            "l_eye",
+            "",
+            "",
+            "r_eye",
+            "",
+            "l_ear",
+            "r_ear",
+            "",
+            "",
+            "l_shoulder",
+            "r_shoulder",
+            "l_elbow",
+            "r_elbow",
+            "l_wrist",
+            "r_wrist",
+            "",
+            "",
+            "",
+            "",
+            "",
+            "",
+            "l_hip",
+            "r_hip",
+            "l_knee",
+            "r_knee",
+            "l_ankle",
+            "r_ankle",
+            "l_heel",
+            "r_heel",
+            "l_big_toe",
+            "r_big_toe",
+        ]
+        .iter()
+        .map(|n| if n.is_empty() { [500.0, 500.0, 0.9] } else { standing(n) })
+        .collect();
+        assert_eq!(
+            SourceLayout::from_keypoint_count(blaze.len()),
+            Some(SourceLayout::BlazePose)
+        );
+        assert_eq!(map_keypoints(SourceLayout::BlazePose, &blaze), coco);
+        assert!(SourceLayout::BlazePose.head_is_ears());
         // Only 25-keypoint detections vote on BODY_25 against BODY_25B.
         let mut votes = LayoutVotes::default();
         votes.add(&halpe);
         votes.add(&coco133);
+        votes.add(&blaze);
         assert_eq!(votes, LayoutVotes::default());
     }
 

@@ -133,6 +133,17 @@ pub fn halpe26_from_body25b(k: &[f64]) -> Vec<f64> {
     from_body25b(k, &source)
 }
 
+/// BlazePose's 33 landmarks from BODY_25B's: the nose, each eye three times (inner, centre,
+/// outer), the ears, the mouth's corners (the nose again), the arms, each hand's pinky, index
+/// and thumb (its wrist), the legs, the heels and the foot tips (the big toes).
+pub fn blazepose_from_body25b(k: &[f64]) -> Vec<f64> {
+    const SOURCE: [usize; 33] = [
+        0, 1, 1, 1, 2, 2, 2, 3, 4, NOSE_AGAIN, NOSE_AGAIN, 5, 6, 7, 8, 9, 10, 9, 10, 9, 10, 9, 10, 11, 12, 13, 14, 15,
+        16, 21, 24, 19, 22,
+    ];
+    from_body25b(k, &SOURCE)
+}
+
 /// COCO-133's keypoints from BODY_25B's: COCO's 17, the feet (left big toe, small toe, heel,
 /// then right), and 110 face and hand keypoints, each the nose.
 pub fn coco133_from_body25b(k: &[f64]) -> Vec<f64> {
