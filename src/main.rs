@@ -427,9 +427,13 @@ impl PtArgs {
     /// The user's heatmaps for `scene`, when `--heatmaps` names a folder.
     fn heatmaps(&self, scene: &triscope::scene::Scene) -> Result<Option<std::sync::Arc<FrameHeatmaps>>, String> {
         match &self.heatmaps {
-            Some(dir) => Ok(Some(std::sync::Arc::new(
-                triscope::scene::io::heatmaps::load_heatmaps(dir, scene).map_err(|e| e.to_string())?,
-            ))),
+            Some(dir) => {
+                let loaded = triscope::scene::io::heatmaps::load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
+                for note in &loaded.notes {
+                    eprintln!("warning: {note}");
+                }
+                Ok(Some(std::sync::Arc::new(loaded.maps)))
+            }
             None => Ok(None),
         }
     }

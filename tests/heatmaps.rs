@@ -24,7 +24,7 @@ fn exported_heatmaps_load_back_normalised_to_peak_one() {
     let scratch = temp_dir("load");
     let dir = scratch.path();
     let rendered = export(&scene, dir);
-    let loaded = load_heatmaps(dir, &scene).unwrap();
+    let loaded = load_heatmaps(dir, &scene).unwrap().maps;
     for (f, views) in rendered.iter().enumerate() {
         for (k, r) in views.iter().enumerate() {
             let l = loaded[f][k].as_ref().unwrap();
@@ -175,9 +175,9 @@ fn npz_archives_load_like_npy_folders() {
         let scratch = temp_dir(if compressed { "npz-deflate" } else { "npz" });
         let dir = scratch.path();
         export(&scene, dir);
-        let from_npy = load_heatmaps(dir, &scene).unwrap();
+        let from_npy = load_heatmaps(dir, &scene).unwrap().maps;
         pack_npz(dir, k, compressed);
-        let from_npz = load_heatmaps(dir, &scene).unwrap();
+        let from_npz = load_heatmaps(dir, &scene).unwrap().maps;
         for (a, b) in from_npy.iter().flatten().zip(from_npz.iter().flatten()) {
             let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
             assert_eq!((a.width, a.height), (b.width, b.height));
@@ -240,7 +240,7 @@ fn an_affine_mapping_reads_the_same_heatmaps() {
         ),
     )
     .unwrap();
-    let loaded = load_heatmaps(dir, &scene).unwrap()[0][1].clone().unwrap();
+    let loaded = load_heatmaps(dir, &scene).unwrap().maps[0][1].clone().unwrap();
     let camera = &scene.cameras[1];
     let (original, through_affine) = (
         ViewHeatmaps::new(maps.clone(), camera),
@@ -300,7 +300,7 @@ fn an_archive_can_map_each_frame_on_its_own() {
         ),
     )
     .unwrap();
-    let loaded = load_heatmaps(dir, &scene).unwrap();
+    let loaded = load_heatmaps(dir, &scene).unwrap().maps;
     for (f, frame) in loaded.iter().enumerate() {
         let maps = frame[0].as_ref().unwrap();
         let want = exported[f][0].image_from_heatmap;
@@ -386,4 +386,146 @@ fn calibrate_runs_pt_on_a_users_heatmaps() {
     assert!(std::fs::read_to_string(&out)
         .unwrap()
         .contains("(pt, seed 0) on frames 0–9 (10)"));
+}
+
+/// Writes `maps` (Human3.6M order) to `dir` in COCO-17's channel order, as a COCO network
+/// would predict them: each shared joint's map at its COCO keypoint, the eyes and ears the
+/// head's, and `shift_px` added to each mapping's offset.
+fn export_as_coco(scene: &triscope::scene::Scene, maps: &[Vec<Heatmaps>], dir: &Path) {
+    use triscope::scene::skeleton::SourceLayout;
+    let head = 10;
+    // COCO keypoint c from Human3.6M joint `from[c]`.
+    let mut from = [head; 17];
+    for (j, sources) in SourceLayout::Coco17.sources().iter().enumerate() {
+        if let [c] = sources {
+            from[*c] = j;
+        }
+    }
+    for (frame, views) in scene.frames.iter().zip(maps) {
+        for (k, m) in views.iter().enumerate() {
+            let folder = dir.join(format!("cam{:02}", k + 1));
+            fs::create_dir_all(&folder).unwrap();
+            let values: Vec<f32> = from.iter().flat_map(|&j| m.joint(j).iter().copied()).collect();
+            write_npy(
+                &folder.join(format!("{:04}.npy", frame.number)),
+                &[17, m.height, m.width],
+                &values,
+            );
+            let o = m.image_from_heatmap.offset;
+            fs::write(
+                folder.join(format!("{:04}.json", frame.number)),
+                format!(
+                    "{{\"scale\": {}, \"offset\": [{}, {}]}}",
+                    m.image_from_heatmap.scale(),
+                    o.x,
+                    o.y
+                ),
+            )
+            .unwrap();
+        }
+    }
+}
+
+/// A network's COCO-17 heatmaps of the demo are told from Human3.6M-ordered ones by where
+/// their maxima lie and moved to Human3.6M's channels, the joints COCO lacks rendered from the
+/// keypoints; maps mapped to the wrong pixels get a note.
+#[test]
+fn coco_ordered_heatmaps_are_told_by_their_maxima_and_reordered() {
+    use triscope::scene::io::heatmaps::HeatmapJoints;
+    let demo = triscope::scene::io::dataset::load_pose2sim(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing"),
+    )
+    .unwrap()
+    .window(0..3);
+    let (h36m_scratch, coco_scratch) = (temp_dir("order-h36m"), temp_dir("order-coco"));
+    let rendered = export(&demo, h36m_scratch.path());
+    export_as_coco(&demo, &rendered, coco_scratch.path());
+    let h36m = load_heatmaps(h36m_scratch.path(), &demo).unwrap();
+    assert_eq!(h36m.joints, HeatmapJoints::H36m);
+    assert!(h36m.notes.is_empty(), "{:?}", h36m.notes);
+    let coco = load_heatmaps(coco_scratch.path(), &demo).unwrap();
+    assert_eq!(coco.joints, HeatmapJoints::Coco17);
+    assert_eq!(coco.notes.len(), 1, "{:?}", coco.notes);
+    assert!(
+        coco.notes[0].contains("heatmaps read in COCO-17 order (12 maps for COCO-17, 0 for Human3.6M")
+            && coco.notes[0].contains("pelvis, spine, thorax and head"),
+        "{}",
+        coco.notes[0]
+    );
+    let derived = [0, 7, 8, 10];
+    for (a, b) in h36m.maps.iter().flatten().zip(coco.maps.iter().flatten()) {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        for j in 0..17 {
+            if derived.contains(&j) {
+                // Rendered again, on the same grid: the same spot but where `render` cuts its
+                // square at 4σ (e^-8 = 3·10⁻⁴).
+                let worst = a
+                    .joint(j)
+                    .iter()
+                    .zip(b.joint(j))
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f32::max);
+                assert!(worst < 1e-3, "joint {j}: {worst}");
+                assert_eq!(a.argmax(j), b.argmax(j), "joint {j}");
+            } else {
+                assert_eq!(a.joint(j), b.joint(j), "joint {j}");
+            }
+        }
+    }
+    // Mapped 100 px off: a note, and the order still Human3.6M's.
+    let shifted_scratch = temp_dir("order-shifted");
+    export(&demo, shifted_scratch.path());
+    for entry in walk_json(shifted_scratch.path()) {
+        let mut m: serde_json::Value = serde_json::from_str(&fs::read_to_string(&entry).unwrap()).unwrap();
+        m["offset"][0] = serde_json::json!(m["offset"][0].as_f64().unwrap() + 100.0);
+        fs::write(&entry, m.to_string()).unwrap();
+    }
+    let shifted = load_heatmaps(shifted_scratch.path(), &demo).unwrap();
+    assert_eq!(shifted.joints, HeatmapJoints::H36m);
+    assert!(
+        shifted.notes.len() == 1 && shifted.notes[0].contains("check that the mapping takes cells to pixels"),
+        "{:?}",
+        shifted.notes
+    );
+    // `eval` of one frame says which order it read.
+    let run = Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args([
+            "eval",
+            "--frames",
+            "0:1",
+            "--methods",
+            "pt",
+            "--samples",
+            "64",
+            "--heatmaps",
+        ])
+        .arg(coco_scratch.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("heatmaps read in COCO-17 order (4 maps for COCO-17, 0 for Human3.6M"),
+        "{stderr}"
+    );
+    // The other two frames' maps are left out, and said to be.
+    assert!(
+        stderr.contains("warning: ")
+            && stderr.contains(": 8 heatmaps are of frames the scene does not have (frames 0–0), and were left out"),
+        "{stderr}"
+    );
+}
+
+/// Every `.json` file under `dir`'s camera folders.
+fn walk_json(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for camera in fs::read_dir(dir).unwrap() {
+        for file in fs::read_dir(camera.unwrap().path()).unwrap() {
+            let path = file.unwrap().path();
+            if path.extension().is_some_and(|e| e == "json") {
+                out.push(path);
+            }
+        }
+    }
+    out
 }

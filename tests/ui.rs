@@ -388,7 +388,9 @@ fn wide_heatmaps_of_the_demo(
         ..Default::default()
     };
     common::export_with(&demo.window(0..frames), dir.path(), &wide);
-    let loaded = triscope::scene::io::heatmaps::load_heatmaps(dir.path(), &demo).unwrap();
+    let loaded = triscope::scene::io::heatmaps::load_heatmaps(dir.path(), &demo)
+        .unwrap()
+        .maps;
     (demo, dir, loaded)
 }
 

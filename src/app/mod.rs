@@ -692,6 +692,7 @@ impl TriscopeApp {
                         heatmaps.maps.len(),
                         heatmaps.maps.first().map_or(0, Vec::len)
                     ));
+                    self.notices.extend(heatmaps.notes.iter().cloned());
                     self.user_heatmaps = Some(Arc::new(heatmaps));
                     // A shown trace file is shown again over the new maps, not re-run.
                     let shown_trace = self.analysis.as_ref().and_then(|a| a.trace_file.clone());

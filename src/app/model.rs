@@ -138,14 +138,17 @@ pub struct UserHeatmaps {
     /// `[frame][camera]` over the whole scene, as [`load_heatmaps`] reads them; `None` where the
     /// folder has no map (there the keypoints' are rendered, as the estimator does).
     pub maps: Arc<Vec<Vec<Option<Heatmaps>>>>,
+    /// What loading them found (their joint order, maps far from the keypoints).
+    pub notes: Vec<String>,
 }
 
 impl UserHeatmaps {
     pub fn load(dir: &Path, scene: &Scene) -> Result<Self, String> {
-        let maps = load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
+        let loaded = load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
         Ok(Self {
             dir: dir.to_path_buf(),
-            maps: Arc::new(maps),
+            maps: Arc::new(loaded.maps),
+            notes: loaded.notes,
         })
     }
 

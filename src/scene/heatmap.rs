@@ -17,7 +17,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{View, JOINT_COUNT};
+use super::{Observation, View, JOINT_COUNT};
 
 /// `pixel = offset + linear · (col, row)`; `linear` is invertible.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -109,8 +109,9 @@ impl Default for HeatmapOptions {
 }
 
 impl Heatmaps {
-    /// Renders a view's keypoints; `None` if no joint is detected.
-    pub fn render(view: &View, options: &HeatmapOptions) -> Option<Self> {
+    /// The grid [`Self::render`] puts over a view: square, `options.size` cells a side, over
+    /// the keypoints' box and its margin. `None` if no joint is detected.
+    pub fn rendered_mapping(view: &View, options: &HeatmapOptions) -> Option<PixelMapping> {
         let detected: Vec<_> = view.iter().flatten().collect();
         if detected.is_empty() || options.size < 2 {
             return None;
@@ -123,7 +124,12 @@ impl Heatmaps {
         let side = (hi - lo).max().max(32.0) * (1.0 + 2.0 * options.margin);
         let centre = (lo + hi) / 2.0;
         let scale = side / (options.size - 1) as f64;
-        let mapping = PixelMapping::scaled(scale, centre - Vector2::repeat(side / 2.0));
+        Some(PixelMapping::scaled(scale, centre - Vector2::repeat(side / 2.0)))
+    }
+
+    /// Renders a view's keypoints; `None` if no joint is detected.
+    pub fn render(view: &View, options: &HeatmapOptions) -> Option<Self> {
+        let mapping = Self::rendered_mapping(view, options)?;
         let n = options.size;
         let mut values = vec![0f32; JOINT_COUNT * n * n];
         for (j, obs) in view.iter().enumerate() {
@@ -147,6 +153,29 @@ impl Heatmaps {
             values,
             image_from_heatmap: mapping,
         })
+    }
+
+    /// Replaces joint `j`'s map by the Gaussian [`Self::render`] draws for `obs` (peak 1 at its
+    /// pixel, `σ = σ₀ / √max(confidence, 0.05)`), with σ₀ in pixels so that the spot is round
+    /// in the image on any grid (a user's cells may be sheared or not square); all zeros
+    /// without an observation.
+    pub fn render_joint(&mut self, j: usize, obs: Option<&Observation>, sigma0_px: f64) {
+        let (w, h) = (self.width, self.height);
+        let mapping = self.image_from_heatmap;
+        let map = &mut self.values[j * w * h..(j + 1) * w * h];
+        map.fill(0.0);
+        let Some(obs) = obs else { return };
+        let sigma = sigma0_px / obs.confidence.max(0.05).sqrt();
+        let inv = 1.0 / (2.0 * sigma * sigma);
+        for row in 0..h {
+            for col in 0..w {
+                let pixel = mapping.pixel_from_cell(Vector2::new(col as f64, row as f64));
+                let d2 = (pixel - obs.pixel).norm_squared();
+                if d2 < 16.0 * sigma * sigma {
+                    map[row * w + col] = (-d2 * inv).exp() as f32;
+                }
+            }
+        }
     }
 
     pub fn joint(&self, j: usize) -> &[f32] {

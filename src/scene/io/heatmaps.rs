@@ -2,7 +2,7 @@
 //! one `.npz` archive per view.
 //!
 //! ```text
-//! DIR/camNN/FRAME.npy     float32 or float64, shape (17, H, W), Human3.6M joint order
+//! DIR/camNN/FRAME.npy     float32 or float64, shape (17, H, W), Human3.6M or COCO-17 joint order
 //! DIR/camNN/mapping.json  {"scale": s, "offset": [ox, oy]}   pixel = offset + s · (col, row)
 //!                         or {"scale": [sx, sy], "offset": [ox, oy]}
 //!                         or {"matrix": [[a, b, ox], [c, d, oy], [0, 0, 1]]} (any invertible affine map)
@@ -20,10 +20,23 @@
 //! likelihoods assume peak-1 heatmaps, BRIEF §2); a missing file leaves that view to heatmaps
 //! rendered from its keypoints.
 //!
+//! **Joint order.** Human3.6M's 17 joints and COCO-17's 17 keypoints (what HRNet, ViTPose and
+//! RTMPose predict) are both 17 channels, so the shape cannot tell them apart; where the maps'
+//! maxima lie can. Per map, over the 13 joints the two share (hips, knees, ankles, shoulders,
+//! elbows, wrists, nose), the median distance from each channel's maximum to the keypoint of the
+//! joint it would be is taken in either order, and the map votes for the nearer; four votes in
+//! five decide, and otherwise the Human3.6M order is kept, with a note. In COCO-17 order the 13
+//! are moved to their Human3.6M channels, and pelvis, spine, thorax and head, which COCO has no
+//! channel for, are rendered from the keypoints on the map's own grid as the app renders them
+//! (σ₀ in pixels that of its own grid), and scaled to peak 1 as the others. A note also says when the maxima lie a median of more
+//! than [`FAR_CELLS`] cells from the keypoints: a mapping to the wrong pixels, most often.
+//!
 //! # Pitfalls
 //! - Networks often crop and resize the person before predicting: the mapping must take heatmap
 //!   cells to pixels of the *original* image, undistorted or not exactly as the keypoints are.
 //! - The mapping is affine (scale, shear, rotation and offset); a projective one is rejected.
+//! - The order is told from the keypoints the dataset has, so maps of another person, or maps
+//!   whose mapping is wrong, vote for neither order; the note says so.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -31,8 +44,33 @@ use std::path::Path;
 use nalgebra::{Matrix2, Vector2};
 
 use super::{number_in, read_text, LoadError};
-use crate::scene::heatmap::{Heatmaps, PixelMapping};
-use crate::scene::{Scene, JOINT_COUNT};
+use crate::scene::heatmap::{FrameHeatmaps, HeatmapOptions, Heatmaps, PixelMapping};
+use crate::scene::skeleton::SourceLayout;
+use crate::scene::{Scene, View, JOINT_COUNT};
+
+/// A note is given when the maps' maxima lie a median of more than this many cells from the
+/// keypoints.
+pub const FAR_CELLS: f64 = 3.0;
+
+/// The order of a user's heatmap channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HeatmapJoints {
+    /// Human3.6M's 17 joints, the order triscope works in.
+    H36m,
+    /// COCO-17's keypoints: moved to Human3.6M's channels on load.
+    Coco17,
+}
+
+/// A user's heatmaps as loaded: in Human3.6M order whatever order the files were in.
+#[derive(Clone, Debug)]
+pub struct LoadedHeatmaps {
+    /// `[frame][camera]`, `None` where no file is given.
+    pub maps: FrameHeatmaps,
+    /// The order the files were read in.
+    pub joints: HeatmapJoints,
+    /// What a user should know: the order found, maps far from the keypoints.
+    pub notes: Vec<String>,
+}
 
 fn parse_json(path: &Path, text: &str) -> Result<serde_json::Value, LoadError> {
     serde_json::from_str(text).map_err(|e| LoadError::Json {
@@ -243,8 +281,149 @@ pub fn heatmap_from_npy(path: &Path, bytes: &[u8], mapping: PixelMapping) -> Res
     })
 }
 
-/// Loads a heatmap folder for `scene`: `[frame][camera]`, `None` where no file is given.
-pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmaps>>>, LoadError> {
+/// Loads a heatmap folder for `scene` and puts its channels in Human3.6M order (module docs).
+pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<LoadedHeatmaps, LoadError> {
+    let (mut maps, mut notes) = read_heatmap_folder(dir, scene)?;
+    let (joints, order_notes) = decide_joint_order(dir, &maps, scene);
+    notes.extend(order_notes);
+    if joints == HeatmapJoints::Coco17 {
+        for (frame, views) in scene.frames.iter().zip(&mut maps) {
+            for (view, map) in frame.views.iter().zip(views) {
+                if let Some(map) = map {
+                    *map = h36m_from_coco(map, view);
+                }
+            }
+        }
+    }
+    if let Some(far) = median_distance_cells(&maps, scene, |j| j).filter(|d| *d > FAR_CELLS) {
+        notes.push(format!(
+            "{}: the maps' maxima lie a median of {far:.1} cells from the keypoints; check that the mapping takes cells to pixels of the original image",
+            dir.display()
+        ));
+    }
+    Ok(LoadedHeatmaps { maps, joints, notes })
+}
+
+/// The direct COCO-17 keypoint of each Human3.6M joint; `None` for those COCO has no
+/// keypoint for (pelvis, spine, thorax, and the head, the ears' mean).
+fn coco_channel(joint: usize) -> Option<usize> {
+    match SourceLayout::Coco17.sources()[joint] {
+        [one] => Some(*one),
+        _ => None,
+    }
+}
+
+/// The median over `maps` and joints of the distance, in cells, from the maximum of the
+/// channel `channel(j)` to joint `j`'s keypoint, over the joints COCO-17 and Human3.6M share;
+/// `None` with no such pair.
+fn median_distance_cells(maps: &FrameHeatmaps, scene: &Scene, channel: impl Fn(usize) -> usize) -> Option<f64> {
+    let mut all: Vec<f64> = maps
+        .iter()
+        .zip(&scene.frames)
+        .flat_map(|(views, frame)| views.iter().zip(&frame.views))
+        .filter_map(|(map, view)| Some(distances_cells(map.as_ref()?, view, &channel)))
+        .flatten()
+        .collect();
+    median(&mut all)
+}
+
+/// Per shared joint seen in `view`, the distance in cells from channel `channel(j)`'s maximum
+/// to joint `j`'s keypoint (channels without a maximum left out).
+fn distances_cells(map: &Heatmaps, view: &View, channel: &impl Fn(usize) -> usize) -> Vec<f64> {
+    let cell = map.image_from_heatmap.scale();
+    (0..JOINT_COUNT)
+        .filter(|&j| coco_channel(j).is_some())
+        .filter_map(|j| {
+            let obs = view[j].as_ref()?;
+            let (col, row, peak) = map.argmax(channel(j));
+            (peak > 0.0).then(|| {
+                let at = map
+                    .image_from_heatmap
+                    .pixel_from_cell(nalgebra::Vector2::new(col as f64, row as f64));
+                (at - obs.pixel).norm() / cell
+            })
+        })
+        .collect()
+}
+
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    Some(if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    })
+}
+
+/// Each map votes for the order whose channels' maxima lie nearer the keypoints (medians over
+/// the shared joints); COCO-17 where four votes in five say so.
+fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (HeatmapJoints, Vec<String>) {
+    let coco = |j: usize| coco_channel(j).unwrap_or(j);
+    let (mut for_h36m, mut for_coco) = (0usize, 0usize);
+    for (views, frame) in maps.iter().zip(&scene.frames) {
+        for (map, view) in views.iter().zip(&frame.views) {
+            let Some(map) = map else { continue };
+            let as_h36m = median(&mut distances_cells(map, view, &|j| j));
+            let as_coco = median(&mut distances_cells(map, view, &coco));
+            match (as_h36m, as_coco) {
+                (Some(h), Some(c)) if c < h => for_coco += 1,
+                (Some(h), Some(c)) if h < c => for_h36m += 1,
+                _ => {}
+            }
+        }
+    }
+    let total = for_h36m + for_coco;
+    let tally = format!("{for_coco} maps for COCO-17, {for_h36m} for Human3.6M, by where their maxima lie");
+    if total > 0 && 5 * for_coco >= 4 * total {
+        let off = median_distance_cells(maps, scene, coco).unwrap_or(f64::NAN);
+        let note = format!(
+            "{}: heatmaps read in COCO-17 order ({tally}; a median of {off:.1} cells from the keypoints); pelvis, spine, thorax and head, which COCO-17 has no channel for, are rendered from the keypoints on each map's grid",
+            dir.display()
+        );
+        (HeatmapJoints::Coco17, vec![note])
+    } else if 5 * for_h36m >= 4 * total {
+        (HeatmapJoints::H36m, Vec::new())
+    } else {
+        let note = format!(
+            "{}: could not tell the heatmaps' joint order ({tally}); read in Human3.6M order",
+            dir.display()
+        );
+        (HeatmapJoints::H36m, vec![note])
+    }
+}
+
+/// A COCO-17-ordered map in Human3.6M order: the shared joints moved, the others rendered from
+/// `view`'s keypoints on the map's grid.
+fn h36m_from_coco(map: &Heatmaps, view: &View) -> Heatmaps {
+    let mut out = map.clone();
+    // σ₀ in pixels as the app's own grid for this view has it (its cells, times σ₀ in cells).
+    let options = HeatmapOptions::default();
+    let sigma0_px = Heatmaps::rendered_mapping(view, &options).map_or(1.0, |m| m.scale()) * options.sigma_cells;
+    let n = map.width * map.height;
+    for (j, obs) in view.iter().enumerate() {
+        match coco_channel(j) {
+            Some(c) => out.values[j * n..(j + 1) * n].copy_from_slice(map.joint(c)),
+            None => {
+                out.render_joint(j, obs.as_ref(), sigma0_px);
+                // Peak 1, as every channel of a user's map.
+                let map = &mut out.values[j * n..(j + 1) * n];
+                let max = map.iter().copied().fold(0.0f32, f32::max);
+                if max > 0.0 {
+                    map.iter_mut().for_each(|v| *v /= max);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Reads a heatmap folder for `scene`: `[frame][camera]`, `None` where no file is given, the
+/// channels as the files hold them; and a note where maps of other frames were left out.
+fn read_heatmap_folder(dir: &Path, scene: &Scene) -> Result<(FrameHeatmaps, Vec<String>), LoadError> {
     if !dir.is_dir() {
         return Err(LoadError::invalid(
             dir,
@@ -259,6 +438,8 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
         source,
     })?;
     let mut found = 0;
+    // Maps of frames the scene does not have (another `--frames` range, or none at all).
+    let mut elsewhere = 0;
     let entries: Vec<std::path::PathBuf> = entries.filter_map(|e| e.ok()).map(|e| e.path()).collect();
     for archive in entries
         .iter()
@@ -290,11 +471,12 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
         let mappings = parse_archive_mapping(&sidecar, &read_text(&sidecar)?)?;
         for (name, bytes) in read_npz(archive)? {
             let label = std::path::PathBuf::from(format!("{}:{name}", archive.display()));
-            let Some(f) = name.parse::<i64>().ok().and_then(|n| frame_index.get(&n).copied()) else {
-                return Err(LoadError::invalid(
-                    &label,
-                    "the array's name is not the number of a frame of the dataset",
-                ));
+            let Ok(number) = name.parse::<i64>() else {
+                return Err(LoadError::invalid(&label, "the array's name is not a frame number"));
+            };
+            let Some(&f) = frame_index.get(&number) else {
+                elsewhere += 1;
+                continue;
             };
             let mapping = mappings.of(&name).ok_or_else(|| {
                 LoadError::field(
@@ -332,11 +514,12 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
                 .file_stem()
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default();
-            let Some(f) = stem.parse::<i64>().ok().and_then(|n| frame_index.get(&n).copied()) else {
-                return Err(LoadError::invalid(
-                    &file,
-                    "its name is not the number of a frame of the dataset",
-                ));
+            let Ok(number) = stem.parse::<i64>() else {
+                return Err(LoadError::invalid(&file, "its name is not a frame number"));
+            };
+            let Some(&f) = frame_index.get(&number) else {
+                elsewhere += 1;
+                continue;
             };
             let sidecar = file.with_extension("json");
             let mapping = if sidecar.is_file() {
@@ -353,8 +536,27 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<Vec<Vec<Option<Heatmap
             found += 1;
         }
     }
+    let frames = match (scene.frames.first(), scene.frames.last()) {
+        (Some(a), Some(b)) => format!("frames {}–{}", a.number, b.number),
+        _ => "no frames".to_string(),
+    };
+    if found == 0 && elsewhere > 0 {
+        return Err(LoadError::invalid(
+            dir,
+            format!("none of its {elsewhere} heatmaps is of a frame of the scene ({frames})"),
+        ));
+    }
     if found == 0 {
         return Err(LoadError::invalid(dir, "no camNN/FRAME.npy or camNN.npz heatmap files"));
     }
-    Ok(out)
+    let notes = (elsewhere > 0)
+        .then(|| {
+            format!(
+                "{}: {elsewhere} heatmaps are of frames the scene does not have ({frames}), and were left out",
+                dir.display()
+            )
+        })
+        .into_iter()
+        .collect();
+    Ok((out, notes))
 }
