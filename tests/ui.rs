@@ -237,6 +237,40 @@ fn landscape_sweeps_every_likelihood() {
     h.snapshot("landscape");
 }
 
+/// A dataset that fails to load at start leaves no scene: the pages say so and what to do,
+/// not "computing…" for ever, and the demo opens from the Scene panel.
+#[test]
+fn a_bad_dataset_at_start_says_there_is_no_scene() {
+    let missing = std::env::temp_dir().join("triscope-no-such-dataset");
+    let Some(mut h) = harness(
+        AppConfig {
+            source: SceneSource::Dataset(missing, None),
+            ..config(Tab::Overview)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(h.state().errors().len(), 1, "{:?}", h.state().errors());
+    assert!(h.state().analysis().is_none());
+    assert!(
+        h.query_all_by_label_contains("No scene: open a dataset").count() >= 1,
+        "the overview's views say there is no scene"
+    );
+    assert!(h.query_by_label_contains("computing").is_none());
+    assert_eq!(
+        h.query_all_by_label("no scene").count(),
+        2,
+        "the top bar and the Scene panel"
+    );
+    h.get_by_label("Demo").click();
+    settle(&mut h);
+    assert!(h.state().analysis().is_some());
+    assert!(h.query_by_label_contains("No scene").is_none());
+    assert_eq!(h.query_all_by_label("bundled demo (Pose2Sim balancing)").count(), 2);
+}
+
 #[test]
 fn a_bad_dataset_shows_an_error_and_keeps_the_scene() {
     let Some(mut h) = harness(config(Tab::Table), SIZE) else {

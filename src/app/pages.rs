@@ -43,7 +43,7 @@ impl TriscopeApp {
 
     pub(super) fn view3d_panel_ui(&mut self, ui: &mut egui::Ui) {
         let Some(scene3d) = self.scene3d() else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         let shown_start = self.shown_start_source().map(str::to_string);
@@ -72,7 +72,7 @@ impl TriscopeApp {
 
     pub(super) fn cameras_panel_ui(&mut self, ui: &mut egui::Ui) {
         let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         // Wrapped: in the overview's narrow column the key takes a second line.
@@ -153,7 +153,7 @@ impl TriscopeApp {
 
     pub(super) fn volume_panel_ui(&mut self, ui: &mut egui::Ui) {
         let Some(analysis) = self.analysis.clone() else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         match analysis.trace(self.view.trace_method) {
@@ -205,7 +205,7 @@ impl TriscopeApp {
 
     pub(super) fn plots_panel_ui(&mut self, ui: &mut egui::Ui) {
         let (Some(scene), Some(analysis)) = (self.scene.clone(), self.analysis.clone()) else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         let Some(trace) = analysis.trace(self.view.trace_method) else {
@@ -276,7 +276,7 @@ impl TriscopeApp {
 
     pub(super) fn landscape_panel_ui(&mut self, ui: &mut egui::Ui) {
         let Some(scene) = self.scene.clone() else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         let request = &mut self.view.landscape;
@@ -324,7 +324,7 @@ impl TriscopeApp {
         }
         match &self.landscape {
             Some(l) => plots::landscape_ui(ui, l, style::method_color(l.request.through)),
-            None => waiting_ui(ui),
+            None => self.waiting_ui(ui),
         }
     }
 
@@ -332,7 +332,7 @@ impl TriscopeApp {
     /// `pt` run's time went.
     pub(super) fn table_panel_ui(&mut self, ui: &mut egui::Ui) {
         let Some(analysis) = self.analysis.clone() else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         let opened = egui::ScrollArea::vertical()
@@ -422,7 +422,7 @@ impl TriscopeApp {
     /// tables fit so, else one above the other.
     fn overview_tables_ui(&self, ui: &mut egui::Ui) {
         let Some(analysis) = self.analysis.clone() else {
-            waiting_ui(ui);
+            self.waiting_ui(ui);
             return;
         };
         let measured = egui::Id::unique("overview-table-width");
@@ -465,7 +465,7 @@ impl TriscopeApp {
                     let names: Vec<String> = scene.cameras.iter().map(|c| c.name.clone()).collect();
                     plots::convergence_ui(ui, trace, self.iteration(), &names, true);
                 }
-                _ => waiting_ui(ui),
+                _ => self.waiting_ui(ui),
             }
         });
         ui.scope_builder(
@@ -484,9 +484,24 @@ fn split_columns(rect: egui::Rect, fraction: f32) -> (egui::Rect, egui::Rect) {
     )
 }
 
-fn waiting_ui(ui: &mut egui::Ui) {
-    ui.horizontal(|ui| {
-        ui.spinner();
-        ui.label("computing…");
-    });
+impl TriscopeApp {
+    /// Where a page has nothing to show yet: a spinner while something is computed, else what
+    /// is missing and what to do (after a scene failed to load nothing is coming).
+    fn waiting_ui(&self, ui: &mut egui::Ui) {
+        if self.busy() {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("computing…");
+            });
+        } else if self.scene.is_none() {
+            ui.label("No scene: open a dataset (Open dataset… in the Scene panel) or the Demo.");
+        } else if self.analysis.is_none() {
+            ui.label("Nothing analysed yet: press Run.");
+        } else {
+            ui.label(format!(
+                "Nothing to show: {} left no trace on this window.",
+                self.view.trace_method.name()
+            ));
+        }
+    }
 }

@@ -68,13 +68,22 @@ impl TriscopeApp {
                 }
             });
             ui.separator();
-            ui.label(RichText::new(self.source.label()).weak());
+            ui.label(RichText::new(self.scene_label()).weak());
         });
+    }
+
+    /// The scene shown, or that none is (a first scene that failed to load is not shown).
+    fn scene_label(&self) -> String {
+        match (&self.scene, self.scene_job.is_some()) {
+            (Some(_), _) => self.source.label(),
+            (None, true) => format!("loading {}…", self.source.label()),
+            (None, false) => "no scene".to_string(),
+        }
     }
 
     pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Scene");
-        ui.label(self.source.label());
+        ui.label(self.scene_label());
         ui.horizontal(|ui| {
             if ui.button("Demo").clicked() {
                 self.load_scene(SceneSource::Demo);
