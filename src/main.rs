@@ -256,8 +256,8 @@ struct SceneArgs {
     motion: Motion,
     /// A dataset's keypoint layout. `auto` tells OpenPose's BODY_25 from BODY_25B (both 25
     /// keypoints) by where the subject's ankles lie; 26 keypoints are HALPE_26's (Pose2Sim's
-    /// and Sports2D's default model), 17 COCO's, 133 COCO-133's (whole body), 33 BlazePose's
-    /// (MediaPipe).
+    /// and Sports2D's default model), 68 and 136 AlphaPose's HALPE_68 and HALPE_136, 17 COCO's,
+    /// 133 COCO-133's (whole body), 33 BlazePose's (MediaPipe).
     #[arg(long, value_enum, default_value_t = KeypointsArg::Auto)]
     keypoints: KeypointsArg,
 }
@@ -268,6 +268,8 @@ enum KeypointsArg {
     Body25,
     Body25b,
     Halpe26,
+    Halpe68,
+    Halpe136,
     Coco17,
     Coco133,
     Blazepose,
@@ -280,6 +282,8 @@ impl KeypointsArg {
             Self::Body25 => Some(SourceLayout::Body25),
             Self::Body25b => Some(SourceLayout::Body25b),
             Self::Halpe26 => Some(SourceLayout::Halpe26),
+            Self::Halpe68 => Some(SourceLayout::Halpe68),
+            Self::Halpe136 => Some(SourceLayout::Halpe136),
             Self::Coco17 => Some(SourceLayout::Coco17),
             Self::Coco133 => Some(SourceLayout::Coco133),
             Self::Blazepose => Some(SourceLayout::BlazePose),

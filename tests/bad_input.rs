@@ -148,7 +148,7 @@ fn wrong_keypoint_count_names_the_field() {
         err.contains("cam01.0000.json")
             && err.contains("people[0].pose_keypoints_2d")
             && err.contains(
-                "2 keypoints; expected 25 (OpenPose BODY_25B or BODY_25), 26 (HALPE_26), 17 (COCO-17), 133 (COCO-133) or 33 (BlazePose)"
+                "2 keypoints; expected 25 (OpenPose BODY_25B or BODY_25), 26, 68 or 136 (HALPE_26, HALPE_68, HALPE_136), 17 (COCO-17), 133 (COCO-133) or 33 (BlazePose)"
             ),
         "{err}"
     );

@@ -350,9 +350,10 @@ fn a_camera_of_another_layout_is_read_in_its_own_with_one_head_for_all() {
     assert_eq!(forced.frames[0].views[0], mixed.frames[0].views[0]);
 }
 
-/// The demo rewritten as HALPE_26 (what Pose2Sim and Sports2D detect by default), as COCO-133
-/// (their whole-body model) and as BlazePose (MediaPipe's) is read by its keypoint count, with
-/// no warning: the same 17 joints as the demo's, HALPE_26's head its head top as BODY_25B's,
+/// The demo rewritten as HALPE_26 (what Pose2Sim and Sports2D detect by default), HALPE_136
+/// (AlphaPose's whole body), COCO-133 (RTMPose's) and BlazePose (MediaPipe's) is read by its
+/// keypoint count, with no warning: the same 17 joints as the demo's, HALPE's head its head top
+/// as BODY_25B's,
 /// COCO-133's and BlazePose's the ears' mean, and the body-height scale follows.
 #[test]
 fn halpe_26_coco_133_and_blazepose_detections_are_read_by_their_keypoint_count() {
@@ -369,6 +370,7 @@ fn halpe_26_coco_133_and_blazepose_detections_are_read_by_their_keypoint_count()
             common::halpe26_from_body25b as fn(&[f64]) -> Vec<f64>,
             &original,
         ),
+        (SourceLayout::Halpe136, common::halpe136_from_body25b, &original),
         (SourceLayout::Coco133, common::coco133_from_body25b, &ears),
         (SourceLayout::BlazePose, common::blazepose_from_body25b, &ears),
     ] {

@@ -581,6 +581,8 @@ impl TriscopeApp {
                     SourceLayout::Body25,
                     SourceLayout::Body25b,
                     SourceLayout::Halpe26,
+                    SourceLayout::Halpe68,
+                    SourceLayout::Halpe136,
                     SourceLayout::Coco17,
                     SourceLayout::Coco133,
                     SourceLayout::BlazePose,

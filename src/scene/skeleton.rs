@@ -1,7 +1,7 @@
 //! The working joint layout (Human3.6M's 17 joints) and how other layouts map onto it.
 //!
-//! | # | joint | from OpenPose BODY_25B | from HALPE_26 | from COCO-17, COCO-133 | from OpenPose BODY_25 | from BlazePose | from a Pose2Sim TRC |
-//! |---|-------|------------------------|---------------|------------------------|-----------------------|----------------|---------------------|
+//! | # | joint | from OpenPose BODY_25B | from HALPE_26, _68, _136 | from COCO-17, COCO-133 | from OpenPose BODY_25 | from BlazePose | from a Pose2Sim TRC |
+//! |---|-------|------------------------|--------------------------|------------------------|-----------------------|----------------|---------------------|
 //! | 0 | pelvis | mean(LHip 11, RHip 12) | mean(11, 12) | mean(11, 12) | mean(RHip 9, LHip 12) | mean(left_hip 23, right_hip 24) | mean(LHip, RHip) |
 //! | 1–3 | r_hip, r_knee, r_ankle | 12, 14, 16 | 12, 14, 16 | 12, 14, 16 | 9, 10, 11 | 24, 26, 28 | RHip, RKnee, RAnkle |
 //! | 4–6 | l_hip, l_knee, l_ankle | 11, 13, 15 | 11, 13, 15 | 11, 13, 15 | 12, 13, 14 | 23, 25, 27 | LHip, LKnee, LAnkle |
@@ -19,7 +19,8 @@
 //! what Pose2Sim and Sports2D run by default, `pose_model = 'Body_with_feet'`) and COCO-133
 //! (their whole-body model) also begin with COCO's 17; HALPE_26 adds Head (a head top, 17),
 //! Neck (18), Hip (19) and six foot points (20–25), COCO-133 six foot points, the face and the
-//! hands, none of which are used. BlazePose (MediaPipe's 33 pose landmarks, what FreeMoCap
+//! hands, none of which are used; AlphaPose's HALPE_68 and HALPE_136 are HALPE_26 followed by
+//! the hands (68) or the face and the hands (136). BlazePose (MediaPipe's 33 pose landmarks, what FreeMoCap
 //! detects and Pose2Sim reads) has its own order: the face at 0–10, the arms from 11, the hands'
 //! fingers at 17–22, the legs from 23, the heels and foot tips at 29–32.
 //!
@@ -86,6 +87,9 @@ pub enum SourceLayout {
     Body25b,
     Body25,
     Halpe26,
+    /// AlphaPose's HALPE_68 and HALPE_136: HALPE_26's 26, then the hands (and the face).
+    Halpe68,
+    Halpe136,
     Coco17,
     Coco133,
     BlazePose,
@@ -98,6 +102,8 @@ impl SourceLayout {
         match count {
             25 => Some(Self::Body25b),
             26 => Some(Self::Halpe26),
+            68 => Some(Self::Halpe68),
+            136 => Some(Self::Halpe136),
             17 => Some(Self::Coco17),
             133 => Some(Self::Coco133),
             33 => Some(Self::BlazePose),
@@ -109,6 +115,8 @@ impl SourceLayout {
         match self {
             Self::Body25b | Self::Body25 => 25,
             Self::Halpe26 => 26,
+            Self::Halpe68 => 68,
+            Self::Halpe136 => 136,
             Self::Coco17 => 17,
             Self::Coco133 => 133,
             Self::BlazePose => 33,
@@ -116,9 +124,9 @@ impl SourceLayout {
     }
 
     /// Whether its head joint is the ears' mean (BODY_25, COCO-17, COCO-133, BlazePose) rather
-    /// than a head top (BODY_25B, HALPE_26).
+    /// than a head top (BODY_25B, HALPE_26, HALPE_68, HALPE_136).
     pub fn head_is_ears(self) -> bool {
-        !matches!(self, Self::Body25b | Self::Halpe26)
+        !matches!(self, Self::Body25b | Self::Halpe26 | Self::Halpe68 | Self::Halpe136)
     }
 
     /// Its name as a user knows it.
@@ -127,6 +135,8 @@ impl SourceLayout {
             Self::Body25b => "OpenPose BODY_25B",
             Self::Body25 => "OpenPose BODY_25",
             Self::Halpe26 => "HALPE_26",
+            Self::Halpe68 => "HALPE_68",
+            Self::Halpe136 => "HALPE_136",
             Self::Coco17 => "COCO-17",
             Self::Coco133 => "COCO-133",
             Self::BlazePose => "BlazePose",
@@ -175,10 +185,10 @@ impl SourceLayout {
                 &[16],
             ],
             // COCO's first 17, and a head top where the layout has one.
-            Self::Body25b | Self::Halpe26 | Self::Coco17 | Self::Coco133 => {
+            Self::Body25b | Self::Halpe26 | Self::Halpe68 | Self::Halpe136 | Self::Coco17 | Self::Coco133 => {
                 let head: &'static [usize] = match self {
                     Self::Body25b => &[18],
-                    Self::Halpe26 => &[17],
+                    Self::Halpe26 | Self::Halpe68 | Self::Halpe136 => &[17],
                     _ => &[3, 4],
                 };
                 [
@@ -473,6 +483,17 @@ mod tests {
             map_keypoints(SourceLayout::Halpe26, &halpe),
             map_keypoints(SourceLayout::Body25b, &body25b)
         );
+        // HALPE_68 and HALPE_136: HALPE_26, then hands and face far from any joint.
+        for (count, layout) in [(68, SourceLayout::Halpe68), (136, SourceLayout::Halpe136)] {
+            let mut longer = halpe.clone();
+            longer.resize(count, [500.0, 500.0, 0.9]);
+            assert_eq!(SourceLayout::from_keypoint_count(count), Some(layout));
+            assert_eq!(
+                map_keypoints(layout, &longer),
+                map_keypoints(SourceLayout::Halpe26, &halpe)
+            );
+            assert!(!layout.head_is_ears());
+        }
         // COCO-133: the feet, then 110 face and hand keypoints far from any joint.
         let mut coco133: Vec<[f64; 3]> = body25b[..17].to_vec();
         coco133.extend(FEET.iter().map(|n| standing(n)));

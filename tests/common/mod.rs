@@ -133,6 +133,14 @@ pub fn halpe26_from_body25b(k: &[f64]) -> Vec<f64> {
     from_body25b(k, &source)
 }
 
+/// HALPE_136's keypoints from BODY_25B's: HALPE_26's, then 110 face and hand keypoints, each
+/// the nose.
+pub fn halpe136_from_body25b(k: &[f64]) -> Vec<f64> {
+    let mut out = halpe26_from_body25b(k);
+    out.extend(from_body25b(k, &[NOSE_AGAIN; 110]));
+    out
+}
+
 /// BlazePose's 33 landmarks from BODY_25B's: the nose, each eye three times (inner, centre,
 /// outer), the ears, the mouth's corners (the nose again), the arms, each hand's pinky, index
 /// and thumb (its wrist), the legs, the heels and the foot tips (the big toes).

@@ -22,10 +22,11 @@
 //! split subject whole and never jumps to a background person because it is more confident.
 //!
 //! **Keypoint layouts.** Each camera folder is read in its own layout (25 keypoints: BODY_25
-//! or BODY_25B, decided once for all of them; 26: HALPE_26; 17: COCO-17; 133: COCO-133). Where
-//! a layout with a head top (BODY_25B, HALPE_26) sits beside one without (COCO, BODY_25), the
-//! head joint is the ears' mean in every camera, since a head top is a different point and a
-//! joint must be one point to triangulate.
+//! or BODY_25B, decided once for all of them; 26, 68, 136: HALPE_26, _68, _136; 17: COCO-17;
+//! 133: COCO-133; 33: BlazePose). Where a layout with a head top (BODY_25B, the HALPE layouts)
+//! sits beside one without (COCO, BODY_25, BlazePose), the head joint is the ears' mean in
+//! every camera, since a head top is a different point and a joint must be one point to
+//! triangulate.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -442,8 +443,8 @@ pub fn load_pose2sim_with(dir: &Path, keypoints: Option<SourceLayout>) -> Result
     let scene_layout = one_head_for_all_cameras(dir, &detections, &mut warnings);
     let mut per_camera_views: Vec<Vec<View>> = Vec::with_capacity(detections.len());
     for ((d, cal), subject) in detections.iter().zip(&calibrated).zip(subjects) {
-        // BODY_25B's and HALPE_26's first 17 keypoints are COCO-17's: read so, the head is the
-        // ears' mean.
+        // BODY_25B's and the HALPE layouts' first 17 keypoints are COCO-17's: read so, the head
+        // is the ears' mean.
         let read_as = match scene_layout {
             Some(l) if l.head_is_ears() && !d.layout.head_is_ears() => SourceLayout::Coco17,
             _ => d.layout,

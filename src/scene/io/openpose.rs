@@ -88,7 +88,7 @@ pub fn parse_people(path: &Path, text: &str) -> Result<(SourceLayout, Vec<Person
                 path,
                 &field,
                 format!(
-                    "{} keypoints; expected 25 (OpenPose BODY_25B or BODY_25), 26 (HALPE_26), 17 (COCO-17), 133 (COCO-133) or 33 (BlazePose)",
+                    "{} keypoints; expected 25 (OpenPose BODY_25B or BODY_25), 26, 68 or 136 (HALPE_26, HALPE_68, HALPE_136), 17 (COCO-17), 133 (COCO-133) or 33 (BlazePose)",
                     values.len() / 3
                 ),
             )
