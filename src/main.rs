@@ -119,6 +119,10 @@ struct AppArgs {
     /// mappings; as `eval --heatmaps`), scored by `pt` and shown instead of rendered ones.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
+    /// The channel order of `--heatmaps` (and of heatmaps opened from the File menu), as `eval
+    /// --heatmap-joints`.
+    #[arg(long, value_enum, default_value_t = HeatmapJointsArg::Auto)]
+    heatmap_joints: HeatmapJointsArg,
     /// Draw this start candidate of the traced method (0-based, in the order of the trace's
     /// `start_candidates` and the *Start candidates* list) in the 3D views.
     #[arg(long)]
@@ -156,6 +160,7 @@ impl AppArgs {
             evaluate_clip: !self.no_clip,
             trace: self.trace.clone(),
             heatmaps: self.heatmaps.clone(),
+            heatmap_joints: self.heatmap_joints.joints(),
             start_candidate: self.start_candidate,
             ..Default::default()
         }
@@ -260,6 +265,24 @@ struct SceneArgs {
     /// 133 COCO-133's (whole body), 33 BlazePose's (MediaPipe).
     #[arg(long, value_enum, default_value_t = KeypointsArg::Auto)]
     keypoints: KeypointsArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum HeatmapJointsArg {
+    Auto,
+    H36m,
+    Coco17,
+}
+
+impl HeatmapJointsArg {
+    fn joints(self) -> Option<triscope::scene::io::heatmaps::HeatmapJoints> {
+        use triscope::scene::io::heatmaps::HeatmapJoints;
+        match self {
+            Self::Auto => None,
+            Self::H36m => Some(HeatmapJoints::H36m),
+            Self::Coco17 => Some(HeatmapJoints::Coco17),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -375,6 +398,10 @@ struct PtArgs {
     /// mappings; see README) instead of heatmaps rendered from the keypoints.
     #[arg(long)]
     heatmaps: Option<PathBuf>,
+    /// PT: the channel order of `--heatmaps`. `auto` tells Human3.6M's from COCO-17's by where
+    /// the maps' maxima lie against the keypoints.
+    #[arg(long, value_enum, default_value_t = HeatmapJointsArg::Auto, requires = "heatmaps")]
+    heatmap_joints: HeatmapJointsArg,
 }
 
 impl PtArgs {
@@ -432,7 +459,8 @@ impl PtArgs {
     fn heatmaps(&self, scene: &triscope::scene::Scene) -> Result<Option<std::sync::Arc<FrameHeatmaps>>, String> {
         match &self.heatmaps {
             Some(dir) => {
-                let loaded = triscope::scene::io::heatmaps::load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
+                let loaded = triscope::scene::io::heatmaps::load_heatmaps_as(dir, scene, self.heatmap_joints.joints())
+                    .map_err(|e| e.to_string())?;
                 for note in &loaded.notes {
                     eprintln!("warning: {note}");
                 }

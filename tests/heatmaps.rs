@@ -472,6 +472,22 @@ fn coco_ordered_heatmaps_are_told_by_their_maxima_and_reordered() {
             }
         }
     }
+    // An order given is kept, with a note where the maxima say otherwise.
+    use triscope::scene::io::heatmaps::load_heatmaps_as;
+    let forced = load_heatmaps_as(coco_scratch.path(), &demo, Some(HeatmapJoints::H36m)).unwrap();
+    assert_eq!(forced.joints, HeatmapJoints::H36m);
+    // (And read so, their maxima are far from the keypoints.)
+    assert!(
+        forced.notes.len() == 2
+            && forced.notes[0].contains("heatmaps read in Human3.6M order, as asked, though their maxima say COCO-17")
+            && forced.notes[1].contains("check that the mapping"),
+        "{:?}",
+        forced.notes
+    );
+    assert_ne!(forced.maps[0][0], coco.maps[0][0]);
+    let asked = load_heatmaps_as(coco_scratch.path(), &demo, Some(HeatmapJoints::Coco17)).unwrap();
+    assert!(asked.notes.is_empty(), "{:?}", asked.notes);
+    assert_eq!(asked.maps, coco.maps);
     // Mapped 100 px off: a note, and the order still Human3.6M's.
     let shifted_scratch = temp_dir("order-shifted");
     export(&demo, shifted_scratch.path());
@@ -488,20 +504,14 @@ fn coco_ordered_heatmaps_are_told_by_their_maxima_and_reordered() {
         shifted.notes
     );
     // `eval` of one frame says which order it read.
-    let run = Command::new(env!("CARGO_BIN_EXE_triscope"))
-        .args([
-            "eval",
-            "--frames",
-            "0:1",
-            "--methods",
-            "pt",
-            "--samples",
-            "64",
-            "--heatmaps",
-        ])
-        .arg(coco_scratch.path())
-        .output()
-        .unwrap();
+    let eval = |extra: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args(["eval", "--frames", "0:1", "--methods", "pt", "--samples", "64"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let run = eval(&["--heatmaps".as_ref(), coco_scratch.path().as_os_str()]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(
@@ -514,6 +524,10 @@ fn coco_ordered_heatmaps_are_told_by_their_maxima_and_reordered() {
             && stderr.contains(": 8 heatmaps are of frames the scene does not have (frames 0–0), and were left out"),
         "{stderr}"
     );
+    // `--heatmap-joints` without `--heatmaps` is refused.
+    let run = eval(&["--heatmap-joints".as_ref(), "coco17".as_ref()]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--heatmaps"));
 }
 
 /// Every `.json` file under `dir`'s camera folders.

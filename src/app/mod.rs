@@ -105,6 +105,8 @@ pub struct AppConfig {
     pub trace: Option<PathBuf>,
     /// A folder of the user's heatmaps for the scene (`--heatmaps`, as `triscope eval` reads).
     pub heatmaps: Option<PathBuf>,
+    /// The joint order of the user's heatmaps (`--heatmap-joints`); `None`: told from the maps.
+    pub heatmap_joints: Option<crate::scene::io::heatmaps::HeatmapJoints>,
     /// A start candidate of the first analysis' trace to draw in the 3D views (an index into
     /// its `start_candidates`).
     pub start_candidate: Option<usize>,
@@ -123,6 +125,7 @@ impl Default for AppConfig {
             hide_timings: false,
             trace: None,
             heatmaps: None,
+            heatmap_joints: None,
             start_candidate: None,
         }
     }
@@ -485,12 +488,13 @@ impl TriscopeApp {
             self.pending_heatmaps = Some(dir);
             return;
         };
+        let joints = self.config.heatmap_joints;
         self.heatmaps_job = Some(Job::spawn(
             format!("reading {}", dir.display()),
             1,
             self.wake(),
             move |_| {
-                let result = UserHeatmaps::load(&dir, &scene);
+                let result = UserHeatmaps::load(&dir, &scene, joints);
                 (dir, result)
             },
         ));

@@ -22,7 +22,7 @@ use crate::eval::{
 use crate::geometry::Gauge;
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::io::dataset::{load_pose2sim, load_pose2sim_with};
-use crate::scene::io::heatmaps::load_heatmaps;
+use crate::scene::io::heatmaps::{load_heatmaps_as, HeatmapJoints};
 use crate::scene::synthetic::{generate, SyntheticOptions};
 use crate::scene::{Scene, Skeleton3};
 use crate::trace::{read_trace_file, Trace};
@@ -143,8 +143,9 @@ pub struct UserHeatmaps {
 }
 
 impl UserHeatmaps {
-    pub fn load(dir: &Path, scene: &Scene) -> Result<Self, String> {
-        let loaded = load_heatmaps(dir, scene).map_err(|e| e.to_string())?;
+    /// Reads `dir` for `scene`, in the channel order `joints` (`None`: told from the maps).
+    pub fn load(dir: &Path, scene: &Scene, joints: Option<HeatmapJoints>) -> Result<Self, String> {
+        let loaded = load_heatmaps_as(dir, scene, joints).map_err(|e| e.to_string())?;
         Ok(Self {
             dir: dir.to_path_buf(),
             maps: Arc::new(loaded.maps),

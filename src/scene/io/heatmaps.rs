@@ -30,6 +30,8 @@
 //! channel for, are rendered from the keypoints on the map's own grid as the app renders them
 //! (σ₀ in pixels that of its own grid), and scaled to peak 1 as the others. A note also says when the maxima lie a median of more
 //! than [`FAR_CELLS`] cells from the keypoints: a mapping to the wrong pixels, most often.
+//! [`load_heatmaps_as`] (`--heatmap-joints`) takes the order as given instead, with a note where
+//! the maxima say otherwise.
 //!
 //! # Pitfalls
 //! - Networks often crop and resize the person before predicting: the mapping must take heatmap
@@ -59,6 +61,15 @@ pub enum HeatmapJoints {
     H36m,
     /// COCO-17's keypoints: moved to Human3.6M's channels on load.
     Coco17,
+}
+
+impl HeatmapJoints {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::H36m => "Human3.6M",
+            Self::Coco17 => "COCO-17",
+        }
+    }
 }
 
 /// A user's heatmaps as loaded: in Human3.6M order whatever order the files were in.
@@ -281,11 +292,33 @@ pub fn heatmap_from_npy(path: &Path, bytes: &[u8], mapping: PixelMapping) -> Res
     })
 }
 
-/// Loads a heatmap folder for `scene` and puts its channels in Human3.6M order (module docs).
+/// Loads a heatmap folder for `scene` and puts its channels in Human3.6M order, the order
+/// told from the maps (module docs).
 pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<LoadedHeatmaps, LoadError> {
+    load_heatmaps_as(dir, scene, None)
+}
+
+/// [`load_heatmaps`] with the channels' order given (`None`: told from the maps). A given
+/// order the maps' maxima contradict is kept, with a note.
+pub fn load_heatmaps_as(dir: &Path, scene: &Scene, asked: Option<HeatmapJoints>) -> Result<LoadedHeatmaps, LoadError> {
     let (mut maps, mut notes) = read_heatmap_folder(dir, scene)?;
-    let (joints, order_notes) = decide_joint_order(dir, &maps, scene);
-    notes.extend(order_notes);
+    let (seen, order_note) = decide_joint_order(dir, &maps, scene);
+    let joints = match (asked, seen) {
+        (None, seen) => {
+            notes.extend(order_note);
+            seen.unwrap_or(HeatmapJoints::H36m)
+        }
+        (Some(asked), Some(seen)) if seen != asked => {
+            notes.push(format!(
+                "{}: heatmaps read in {} order, as asked, though their maxima say {}",
+                dir.display(),
+                asked.describe(),
+                seen.describe()
+            ));
+            asked
+        }
+        (Some(asked), _) => asked,
+    };
     if joints == HeatmapJoints::Coco17 {
         for (frame, views) in scene.frames.iter().zip(&mut maps) {
             for (view, map) in frame.views.iter().zip(views) {
@@ -360,8 +393,9 @@ fn median(values: &mut [f64]) -> Option<f64> {
 }
 
 /// Each map votes for the order whose channels' maxima lie nearer the keypoints (medians over
-/// the shared joints); COCO-17 where four votes in five say so.
-fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (HeatmapJoints, Vec<String>) {
+/// the shared joints); an order is decided where four votes in five say so (Human3.6M with no
+/// vote at all), and the note says what was read.
+fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (Option<HeatmapJoints>, Option<String>) {
     let coco = |j: usize| coco_channel(j).unwrap_or(j);
     let (mut for_h36m, mut for_coco) = (0usize, 0usize);
     for (views, frame) in maps.iter().zip(&scene.frames) {
@@ -384,15 +418,15 @@ fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (Heatm
             "{}: heatmaps read in COCO-17 order ({tally}; a median of {off:.1} cells from the keypoints); pelvis, spine, thorax and head, which COCO-17 has no channel for, are rendered from the keypoints on each map's grid",
             dir.display()
         );
-        (HeatmapJoints::Coco17, vec![note])
+        (Some(HeatmapJoints::Coco17), Some(note))
     } else if 5 * for_h36m >= 4 * total {
-        (HeatmapJoints::H36m, Vec::new())
+        (Some(HeatmapJoints::H36m), None)
     } else {
         let note = format!(
-            "{}: could not tell the heatmaps' joint order ({tally}); read in Human3.6M order",
+            "{}: could not tell the heatmaps' joint order ({tally}); read in Human3.6M order (`--heatmap-joints` sets it)",
             dir.display()
         );
-        (HeatmapJoints::H36m, vec![note])
+        (None, Some(note))
     }
 }
 
