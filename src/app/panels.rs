@@ -577,18 +577,9 @@ impl TriscopeApp {
             .show_ui(ui, |ui| {
                 // The layouts of every keypoint count the cameras hold (a forced layout reads
                 // the folders of its count).
-                let offered = [
-                    SourceLayout::Body25,
-                    SourceLayout::Body25b,
-                    SourceLayout::Halpe26,
-                    SourceLayout::Halpe68,
-                    SourceLayout::Halpe136,
-                    SourceLayout::Coco17,
-                    SourceLayout::Coco133,
-                    SourceLayout::BlazePose,
-                ]
-                .into_iter()
-                .filter(|l| read.iter().any(|r| r.keypoint_count() == l.keypoint_count()));
+                let offered = SourceLayout::ALL
+                    .into_iter()
+                    .filter(|l| read.iter().any(|r| r.keypoint_count() == l.keypoint_count()));
                 for layout in std::iter::once(None).chain(offered.map(Some)) {
                     ui.selectable_value(&mut chosen, layout, name(layout));
                 }

@@ -96,6 +96,18 @@ pub enum SourceLayout {
 }
 
 impl SourceLayout {
+    /// Every layout, in the order menus list them.
+    pub const ALL: [Self; 8] = [
+        Self::Body25,
+        Self::Body25b,
+        Self::Halpe26,
+        Self::Halpe68,
+        Self::Halpe136,
+        Self::Coco17,
+        Self::Coco133,
+        Self::BlazePose,
+    ];
+
     /// The layout a file's keypoint count implies: 25 reads as BODY_25B until the dataset's
     /// detections say BODY_25 ([`LayoutVotes`]).
     pub fn from_keypoint_count(count: usize) -> Option<Self> {

@@ -198,6 +198,14 @@ fn mapping_from_value(path: &Path, prefix: &str, value: &serde_json::Value) -> R
         .ok_or_else(|| LoadError::field(path, named("scale"), "must be positive and finite"))
 }
 
+/// Divides a joint's map by its maximum (an all-zero map stays so).
+fn scale_to_peak_one(map: &mut [f32]) {
+    let max = map.iter().copied().fold(0.0f32, f32::max);
+    if max > 0.0 {
+        map.iter_mut().for_each(|v| *v /= max);
+    }
+}
+
 /// Reads one `(17, H, W)` heatmap file and normalises every joint's map to peak 1.
 pub fn read_heatmap_file(path: &Path, mapping: PixelMapping) -> Result<Heatmaps, LoadError> {
     let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
@@ -277,12 +285,7 @@ pub fn heatmap_from_npy(path: &Path, bytes: &[u8], mapping: PixelMapping) -> Res
         ));
     }
     let (w, h) = (width as usize, height as usize);
-    for map in values.chunks_mut(w * h) {
-        let max = map.iter().copied().fold(0.0f32, f32::max);
-        if max > 0.0 {
-            map.iter_mut().for_each(|v| *v /= max);
-        }
-    }
+    values.chunks_mut(w * h).for_each(scale_to_peak_one);
     Ok(Heatmaps {
         joints: JOINT_COUNT,
         width: w,
@@ -302,7 +305,7 @@ pub fn load_heatmaps(dir: &Path, scene: &Scene) -> Result<LoadedHeatmaps, LoadEr
 /// order the maps' maxima contradict is kept, with a note.
 pub fn load_heatmaps_as(dir: &Path, scene: &Scene, asked: Option<HeatmapJoints>) -> Result<LoadedHeatmaps, LoadError> {
     let (mut maps, mut notes) = read_heatmap_folder(dir, scene)?;
-    let (seen, order_note) = decide_joint_order(dir, &maps, scene);
+    let (seen, order_note, distances) = decide_joint_order(dir, &maps, scene);
     let joints = match (asked, seen) {
         (None, seen) => {
             notes.extend(order_note);
@@ -328,7 +331,12 @@ pub fn load_heatmaps_as(dir: &Path, scene: &Scene, asked: Option<HeatmapJoints>)
             }
         }
     }
-    if let Some(far) = median_distance_cells(&maps, scene, |j| j).filter(|d| *d > FAR_CELLS) {
+    // Moved to Human3.6M's channels, COCO maps peak where their COCO channels did.
+    let far = match joints {
+        HeatmapJoints::H36m => distances.as_h36m,
+        HeatmapJoints::Coco17 => distances.as_coco,
+    };
+    if let Some(far) = median(far).filter(|d| *d > FAR_CELLS) {
         notes.push(format!(
             "{}: the maps' maxima lie a median of {far:.1} cells from the keypoints; check that the mapping takes cells to pixels of the original image",
             dir.display()
@@ -346,20 +354,6 @@ fn coco_channel(joint: usize) -> Option<usize> {
     }
 }
 
-/// The median over `maps` and joints of the distance, in cells, from the maximum of the
-/// channel `channel(j)` to joint `j`'s keypoint, over the joints COCO-17 and Human3.6M share;
-/// `None` with no such pair.
-fn median_distance_cells(maps: &FrameHeatmaps, scene: &Scene, channel: impl Fn(usize) -> usize) -> Option<f64> {
-    let mut all: Vec<f64> = maps
-        .iter()
-        .zip(&scene.frames)
-        .flat_map(|(views, frame)| views.iter().zip(&frame.views))
-        .filter_map(|(map, view)| Some(distances_cells(map.as_ref()?, view, &channel)))
-        .flatten()
-        .collect();
-    median(&mut all)
-}
-
 /// Per shared joint seen in `view`, the distance in cells from channel `channel(j)`'s maximum
 /// to joint `j`'s keypoint (channels without a maximum left out).
 fn distances_cells(map: &Heatmaps, view: &View, channel: &impl Fn(usize) -> usize) -> Vec<f64> {
@@ -372,14 +366,14 @@ fn distances_cells(map: &Heatmaps, view: &View, channel: &impl Fn(usize) -> usiz
             (peak > 0.0).then(|| {
                 let at = map
                     .image_from_heatmap
-                    .pixel_from_cell(nalgebra::Vector2::new(col as f64, row as f64));
+                    .pixel_from_cell(Vector2::new(col as f64, row as f64));
                 (at - obs.pixel).norm() / cell
             })
         })
         .collect()
 }
 
-fn median(values: &mut [f64]) -> Option<f64> {
+fn median(mut values: Vec<f64>) -> Option<f64> {
     if values.is_empty() {
         return None;
     }
@@ -392,18 +386,35 @@ fn median(values: &mut [f64]) -> Option<f64> {
     })
 }
 
+/// Every map's distances (cells) from its channels' maxima to the keypoints of the shared
+/// joints, pooled, for each reading of the channels.
+struct PeakDistances {
+    as_h36m: Vec<f64>,
+    as_coco: Vec<f64>,
+}
+
 /// Each map votes for the order whose channels' maxima lie nearer the keypoints (medians over
 /// the shared joints); an order is decided where four votes in five say so (Human3.6M with no
-/// vote at all), and the note says what was read.
-fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (Option<HeatmapJoints>, Option<String>) {
+/// vote at all), and the note says what was read. Also the distances, for either order.
+fn decide_joint_order(
+    dir: &Path,
+    maps: &FrameHeatmaps,
+    scene: &Scene,
+) -> (Option<HeatmapJoints>, Option<String>, PeakDistances) {
     let coco = |j: usize| coco_channel(j).unwrap_or(j);
     let (mut for_h36m, mut for_coco) = (0usize, 0usize);
+    let mut pooled = PeakDistances {
+        as_h36m: Vec::new(),
+        as_coco: Vec::new(),
+    };
     for (views, frame) in maps.iter().zip(&scene.frames) {
         for (map, view) in views.iter().zip(&frame.views) {
             let Some(map) = map else { continue };
-            let as_h36m = median(&mut distances_cells(map, view, &|j| j));
-            let as_coco = median(&mut distances_cells(map, view, &coco));
-            match (as_h36m, as_coco) {
+            let as_h36m = distances_cells(map, view, &|j| j);
+            let as_coco = distances_cells(map, view, &coco);
+            pooled.as_h36m.extend(&as_h36m);
+            pooled.as_coco.extend(&as_coco);
+            match (median(as_h36m), median(as_coco)) {
                 (Some(h), Some(c)) if c < h => for_coco += 1,
                 (Some(h), Some(c)) if h < c => for_h36m += 1,
                 _ => {}
@@ -413,20 +424,20 @@ fn decide_joint_order(dir: &Path, maps: &FrameHeatmaps, scene: &Scene) -> (Optio
     let total = for_h36m + for_coco;
     let tally = format!("{for_coco} maps for COCO-17, {for_h36m} for Human3.6M, by where their maxima lie");
     if total > 0 && 5 * for_coco >= 4 * total {
-        let off = median_distance_cells(maps, scene, coco).unwrap_or(f64::NAN);
+        let off = median(pooled.as_coco.clone()).unwrap_or(f64::NAN);
         let note = format!(
             "{}: heatmaps read in COCO-17 order ({tally}; a median of {off:.1} cells from the keypoints); pelvis, spine, thorax and head, which COCO-17 has no channel for, are rendered from the keypoints on each map's grid",
             dir.display()
         );
-        (Some(HeatmapJoints::Coco17), Some(note))
+        (Some(HeatmapJoints::Coco17), Some(note), pooled)
     } else if 5 * for_h36m >= 4 * total {
-        (Some(HeatmapJoints::H36m), None)
+        (Some(HeatmapJoints::H36m), None, pooled)
     } else {
         let note = format!(
             "{}: could not tell the heatmaps' joint order ({tally}); read in Human3.6M order (`--heatmap-joints` sets it)",
             dir.display()
         );
-        (None, Some(note))
+        (None, Some(note), pooled)
     }
 }
 
@@ -444,11 +455,7 @@ fn h36m_from_coco(map: &Heatmaps, view: &View) -> Heatmaps {
             None => {
                 out.render_joint(j, obs.as_ref(), sigma0_px);
                 // Peak 1, as every channel of a user's map.
-                let map = &mut out.values[j * n..(j + 1) * n];
-                let max = map.iter().copied().fold(0.0f32, f32::max);
-                if max > 0.0 {
-                    map.iter_mut().for_each(|v| *v /= max);
-                }
+                scale_to_peak_one(&mut out.values[j * n..(j + 1) * n]);
             }
         }
     }
