@@ -321,6 +321,35 @@ pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
 }
 
 /// Evaluates methods on a scene.
+/// Per camera, the median distance in pixels from its detections to the epipolar lines of the
+/// same joint's detections in every other camera, over all frames, under `camera_from_world`
+/// (`geometry::epipolar`); `None` for a camera that shares no joint with another. A check of a
+/// calibration against the detections that needs no triangulation.
+pub fn epipolar_medians_px(scene: &Scene, camera_from_world: &[Isometry3<f64>]) -> Vec<Option<f64>> {
+    let k = scene.cameras.len().min(camera_from_world.len());
+    (0..k)
+        .map(|b| {
+            let mut distances = Vec::new();
+            for frame in &scene.frames {
+                for a in (0..k).filter(|&a| a != b) {
+                    for (oa, ob) in frame.views[a].iter().zip(&frame.views[b]) {
+                        let (Some(oa), Some(ob)) = (oa, ob) else { continue };
+                        distances.extend(crate::geometry::epipolar::epipolar_distance_px(
+                            &scene.cameras[a],
+                            &camera_from_world[a],
+                            oa.pixel,
+                            &scene.cameras[b],
+                            &camera_from_world[b],
+                            ob.pixel,
+                        ));
+                    }
+                }
+            }
+            (!distances.is_empty()).then(|| median(&distances))
+        })
+        .collect()
+}
+
 pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> EvalReport {
     evaluate_traced(scene, options, progress).0
 }

@@ -127,6 +127,10 @@ struct AppArgs {
     /// `start_candidates` and the *Start candidates* list) in the 3D views.
     #[arg(long)]
     start_candidate: Option<usize>,
+    /// Select this detection of the first frame shown, `CAMERA:JOINT` by name (`cam_01:head`):
+    /// ringed, with its epipolar lines in the other views and its numbers in the side panel.
+    #[arg(long, value_name = "CAMERA:JOINT")]
+    detection: Option<String>,
 }
 
 #[cfg(feature = "gui")]
@@ -162,6 +166,7 @@ impl AppArgs {
             heatmaps: self.heatmaps.clone(),
             heatmap_joints: self.heatmap_joints.joints(),
             start_candidate: self.start_candidate,
+            detection: self.detection.clone(),
             ..Default::default()
         }
     }
@@ -799,13 +804,23 @@ fn info(args: SceneArgs) -> Result<(), String> {
         (None, Some(layout)) => println!("  keypoints: {}", layout.describe()),
         _ => {}
     }
+    // How well the given calibration fits the detections, where there is one.
+    let epipolar = scene
+        .camera_from_world
+        .as_ref()
+        .map(|poses| triscope::eval::epipolar_medians_px(&scene, poses));
     for (k, c) in scene.cameras.iter().enumerate() {
         let detected: usize = scene.frames.iter().map(|f| f.views[k].iter().flatten().count()).sum();
+        let fit = match epipolar.as_ref().map(|e| e[k]) {
+            Some(Some(px)) => format!(", {px:.1} px median from the calibration's epipolar lines"),
+            Some(None) => ", no joint shared with another camera".to_string(),
+            None => String::new(),
+        };
         let layout = mixed
             .and_then(|layouts| layouts.get(k))
             .map_or(String::new(), |l| format!(", {}", l.describe()));
         println!(
-            "  {}: {}×{} px, f = {:.1} px, {} joint detections{layout}",
+            "  {}: {}×{} px, f = {:.1} px, {} joint detections{layout}{fit}",
             c.name,
             c.image_size[0],
             c.image_size[1],

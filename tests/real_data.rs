@@ -773,3 +773,43 @@ fn a_freemocap_arrays_third_column_is_read_as_its_tracker_means_it() {
     let other = write("yolo_2dData_numCams_numFrames_numTrackedPoints_pixelXY.npy", &values);
     assert_eq!(other.cameras[0][0].as_ref().unwrap()[0], [100.0, 200.0, 1.0]);
 }
+
+/// The marker-system calibration puts the detections near their epipolar lines (the app draws
+/// them for a clicked detection, `triscope info` gives these medians); a camera turned by a
+/// single degree puts its detections clearly off.
+#[test]
+fn the_demo_detections_lie_near_their_epipolar_lines_under_the_marker_calibration() {
+    let scene = load_pose2sim(&demo()).unwrap();
+    let truth = scene.camera_from_world.clone().expect("the demo has a calibration");
+    let at_truth = triscope::eval::epipolar_medians_px(&scene, &truth);
+    let mut turned = truth.clone();
+    turned[1] = nalgebra::Isometry3::rotation(nalgebra::Vector3::x() * 1f64.to_radians()) * turned[1];
+    let off = triscope::eval::epipolar_medians_px(&scene, &turned);
+    let (at_truth_2, off_2) = (at_truth[1].unwrap(), off[1].unwrap());
+    assert!(at_truth_2 < 10.0, "{at_truth:?}");
+    assert!(
+        off_2 > 2.0 * at_truth_2,
+        "{off:?} turned by 1°, {at_truth:?} at the calibration"
+    );
+    // The others' distances to cam_02's lines grow too, each less than cam_02's own.
+    for k in [0, 2, 3] {
+        let (a, b) = (at_truth[k].unwrap(), off[k].unwrap());
+        assert!(b > a && b - a < off_2 - at_truth_2, "camera {k}: {a} → {b}");
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args(["info", "--dataset"])
+        .arg(demo())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("cam_02:"))
+        .unwrap_or_default();
+    assert!(
+        line.ends_with(&format!(
+            ", {at_truth_2:.1} px median from the calibration's epipolar lines"
+        )),
+        "{stdout}"
+    );
+}

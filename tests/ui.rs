@@ -16,7 +16,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::{OsThreshold, SnapshotOptions};
 use triscope::app::model::SceneSource;
 use triscope::app::snapshot::{gpu_available, NO_ADAPTER};
-use triscope::app::{AppConfig, Tab};
+use triscope::app::{cameras_view, AppConfig, Tab};
 use triscope::estimate::Method;
 use triscope::scene::heatmap::{HeatmapOptions, Heatmaps};
 
@@ -1710,6 +1710,125 @@ fn hovering_a_detection_shows_its_numbers() {
     }
     let tip = found.expect("some detection of cam_01 shows a tooltip when hovered");
     assert!(tip.contains("confidence") && tip.contains("pt: residual"), "{tip}");
+}
+
+/// A detection clicked in one view is ringed, each shown method's epipolar line of it is drawn
+/// in the other views, and the side panel gives the distances from the same joint's detections
+/// there to those lines: the curves drawn and the numbers shown agree. Found by clicking over
+/// cam_01's view on a grid, not at a known position.
+#[test]
+fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let title = h.get_by_label_contains("cam_01 · ").rect();
+    let across = h.get_by_label_contains("cam_02 · ").rect().min.x - title.min.x;
+    let down = h.get_by_label_contains("cam_03 · ").rect().min.y - title.min.y;
+    let mut selected = None;
+    'scan: for row in 2..(down / 14.0) as usize {
+        for col in 0..(across / 14.0) as usize {
+            let at = title.min + egui::vec2(col as f32 * 14.0, row as f32 * 14.0);
+            clicks_in_one_frame(&mut h, at, 1);
+            h.run_steps(2);
+            if let Some(s) = h.state().selection() {
+                selected = Some(s);
+                break 'scan;
+            }
+        }
+    }
+    let Some(triscope::app::Selection::Detection { camera: 0, joint }) = selected else {
+        panic!("no click on cam_01's view selected one of its detections: {selected:?}");
+    };
+    h.run_steps(2);
+    let (scene, analysis) = (h.state().scene().unwrap(), h.state().analysis().unwrap());
+    let numbers = cameras_view::detection_numbers(scene, analysis, 0, joint);
+    assert_eq!(numbers.others, ["cam_02", "cam_03", "cam_04"]);
+    // Every method answered frame 0, and its distances are in the side panel's table.
+    assert_eq!(numbers.rows.len(), analysis.runs.len());
+    let calibrated = numbers
+        .rows
+        .iter()
+        .find(|r| r.method == Method::Calibrated)
+        .expect("the demo has ground truth");
+    for (b, name) in [(1, "cam_02"), (2, "cam_03"), (3, "cam_04")] {
+        h.get_by_label(name);
+        let shown = calibrated.epipolar_px[b - 1].expect("every demo camera sees the ray");
+        assert!(
+            h.query_all_by_label(&format!("{shown:.1}")).next().is_some(),
+            "{name}: {shown:.1}"
+        );
+        // The drawn line of the ground-truth cameras passes the joint's detection in cam b at
+        // the distance the table gives (the lenses barely bend it).
+        let curves = cameras_view::epipolar_curves(scene, analysis, &[Method::Calibrated], (0, joint), b);
+        let [(Method::Calibrated, curve)] = curves.as_slice() else {
+            panic!("{name}: {curves:?}");
+        };
+        let detection = scene.frames[0].views[b][joint].as_ref().unwrap().pixel;
+        let off = curve
+            .windows(2)
+            .map(|w| {
+                let (a, d) = (w[0], w[1] - w[0]);
+                let t = ((detection - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                (detection - (a + d * t)).norm()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!((off - shown).abs() < 0.05, "{name}: curve {off} px, table {shown} px");
+    }
+    h.snapshot("cameras_epipolar");
+}
+
+/// `--detection CAMERA:JOINT` selects that detection once the first analysis is shown; a name
+/// the scene does not have is a note that lists the names it has, and nothing is selected.
+#[test]
+fn a_detection_named_on_the_command_line_is_selected() {
+    let Some(mut h) = harness(
+        AppConfig {
+            detection: Some("cam_03:r_wrist".into()),
+            ..config(Tab::Cameras)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    let r_wrist = triscope::scene::skeleton::JOINT_NAMES
+        .iter()
+        .position(|j| *j == "r_wrist")
+        .unwrap();
+    assert_eq!(
+        h.state().selection(),
+        Some(triscope::app::Selection::Detection {
+            camera: 2,
+            joint: r_wrist
+        })
+    );
+    h.get_by_label_contains("r_wrist in cam_03");
+    for (spec, says) in [
+        (
+            "cam_09:r_wrist",
+            "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
+        ),
+        ("cam_01:wrist", "no joint wrist (the joints are "),
+        ("cam_01", "expected CAMERA:JOINT"),
+    ] {
+        let Some(mut h) = harness(
+            AppConfig {
+                detection: Some(spec.into()),
+                ..config(Tab::Cameras)
+            },
+            SIZE,
+        ) else {
+            return;
+        };
+        settle(&mut h);
+        assert_eq!(h.state().selection(), None, "{spec}");
+        assert!(
+            h.state().notices().iter().any(|n| n.contains(says)),
+            "{spec}: {:?}",
+            h.state().notices()
+        );
+    }
 }
 
 /// A point clicked in the samples' scatter selects that sample (its numbers in the side

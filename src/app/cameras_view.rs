@@ -11,6 +11,7 @@ use super::style::{inferno, method_color};
 use super::table::{method_of, number_text};
 use super::Selection;
 use crate::estimate::Method;
+use crate::geometry::epipolar::{epipolar_curve, epipolar_distance_px};
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::skeleton::{BONES, JOINT_NAMES};
 use crate::scene::{Scene, View, JOINT_COUNT};
@@ -121,6 +122,9 @@ pub struct CamerasOptions {
     pub residuals: bool,
     /// One camera across the whole area, or every camera in a grid.
     pub only: Option<usize>,
+    /// The selected detection `(camera, joint)`: ringed, with its epipolar line under each
+    /// shown method's cameras drawn in the other views.
+    pub epipolar_from: Option<(usize, usize)>,
 }
 
 /// A view's zoom: screen = centre + (unzoomed − centre) · scale + pan, with the centre the
@@ -387,6 +391,24 @@ fn camera_ui(
             }
         }
     }
+    // The selected detection, ringed where it is and, in the other views, where the same joint
+    // is detected, with the line each method's cameras say it must lie on.
+    if let Some((from, joint)) = options.epipolar_from {
+        let ring = Stroke::new(2.0, SELECTED_COLOR);
+        if from == camera {
+            if let Some(o) = &view[joint] {
+                painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
+            }
+        } else {
+            for (method, curve) in epipolar_curves(scene, analysis, &options.methods, (from, joint), camera) {
+                let points: Vec<Pos2> = curve.iter().map(&to_screen).collect();
+                painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
+            }
+            if let Some(o) = &view[joint] {
+                painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
+            }
+        }
+    }
     // The detection nearest the pointer, within 10 points.
     let nearest = |at: Pos2| {
         (0..JOINT_COUNT)
@@ -402,6 +424,45 @@ fn camera_ui(
     }
     let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
     nearest(click).map(|joint| Selection::Detection { camera, joint })
+}
+
+/// The ring around a selected detection and its joint in the other views.
+const SELECTED_COLOR: Color32 = Color32::from_rgb(255, 220, 60);
+
+/// Samples of a drawn epipolar curve: enough for a lens's bend across a view.
+const CURVE_POINTS: usize = 48;
+
+/// The epipolar curve in camera `to` of the detection `(camera, joint)` under each of `methods`'
+/// cameras that has an answer, in `to`'s pixels (`geometry::epipolar`); none where the frame
+/// has no such detection.
+pub fn epipolar_curves(
+    scene: &Scene,
+    analysis: &FrameAnalysis,
+    methods: &[Method],
+    (from, joint): (usize, usize),
+    to: usize,
+) -> Vec<(Method, Vec<Vector2<f64>>)> {
+    let Some(o) = scene
+        .frames
+        .get(analysis.frames.start)
+        .and_then(|f| f.views.get(from))
+        .and_then(|v| v[joint].as_ref())
+    else {
+        return Vec::new();
+    };
+    let (Some(a), Some(b)) = (scene.cameras.get(from), scene.cameras.get(to)) else {
+        return Vec::new();
+    };
+    analysis
+        .runs
+        .iter()
+        .filter(|run| methods.contains(&run.method))
+        .filter_map(|run| {
+            let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
+            let curve = epipolar_curve(a, poses.get(from)?, o.pixel, b, poses.get(to)?, CURVE_POINTS);
+            (!curve.is_empty()).then_some((run.method, curve))
+        })
+        .collect()
 }
 
 /// One camera's row of every method in the window's table: its rotation error (with ground
@@ -435,34 +496,136 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
     );
 }
 
-/// Numbers of one detection: pixel, confidence, and each method's residual.
-pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) -> String {
-    let mut text = format!("{} in {}", JOINT_NAMES[joint], scene.cameras[camera].name);
-    let Some(o) = scene
-        .frames
-        .get(analysis.frames.start)
-        .and_then(|f| f.views[camera][joint].as_ref())
-    else {
-        text.push_str(": not detected (not used)");
-        return text;
+/// One detection's numbers: what it is and, per method with an answer, its residual in this
+/// view and, in every other view, the distance from that view's detection of the joint to this
+/// one's epipolar line (`None` where that view lacks the joint or sees none of the ray).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectionNumbers {
+    /// "r_ankle in cam_01" and, where it is detected, its pixel and confidence.
+    pub header: String,
+    /// The other cameras' names, in the order of each row's distances.
+    pub others: Vec<String>,
+    pub rows: Vec<DetectionRow>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectionRow {
+    pub method: Method,
+    pub residual_px: Option<f64>,
+    pub epipolar_px: Vec<Option<f64>>,
+}
+
+pub fn detection_numbers(scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) -> DetectionNumbers {
+    let mut header = format!("{} in {}", JOINT_NAMES[joint], scene.cameras[camera].name);
+    let frame = scene.frames.get(analysis.frames.start);
+    let Some((frame, o)) = frame.and_then(|f| Some((f, f.views[camera][joint].as_ref()?))) else {
+        header.push_str(": not detected (not used)");
+        return DetectionNumbers {
+            header,
+            others: Vec::new(),
+            rows: Vec::new(),
+        };
     };
-    text.push_str(&format!(
+    header.push_str(&format!(
         "\npixel ({:.1}, {:.1}), confidence {:.2}",
         o.pixel.x, o.pixel.y, o.confidence
     ));
-    for run in &analysis.runs {
-        let Ok(e) = &run.estimate else { continue };
-        let residual = e
-            .joints
-            .first()
-            .and_then(|s| s[joint])
-            .and_then(|p| scene.cameras[camera].project_to_pixel(&e.camera_from_cam0[camera], &p))
-            .map(|px| (px - o.pixel).norm());
-        if let Some(r) = residual {
-            text.push_str(&format!("\n{}: residual {r:.1} px", run.method.name()));
+    let others: Vec<usize> = (0..scene.cameras.len()).filter(|&b| b != camera).collect();
+    let rows = analysis
+        .runs
+        .iter()
+        .filter_map(|run| {
+            let e = run.estimate.as_ref().ok()?;
+            let poses = &e.camera_from_cam0;
+            let residual_px = e
+                .joints
+                .first()
+                .and_then(|s| s[joint])
+                .and_then(|p| scene.cameras[camera].project_to_pixel(&poses[camera], &p))
+                .map(|px| (px - o.pixel).norm());
+            let epipolar_px = others
+                .iter()
+                .map(|&b| {
+                    let ob = frame.views[b][joint].as_ref()?;
+                    epipolar_distance_px(
+                        &scene.cameras[camera],
+                        &poses[camera],
+                        o.pixel,
+                        &scene.cameras[b],
+                        &poses[b],
+                        ob.pixel,
+                    )
+                })
+                .collect();
+            Some(DetectionRow {
+                method: run.method,
+                residual_px,
+                epipolar_px,
+            })
+        })
+        .collect();
+    DetectionNumbers {
+        header,
+        others: others.iter().map(|&b| scene.cameras[b].name.clone()).collect(),
+        rows,
+    }
+}
+
+fn px_text(value: Option<f64>) -> String {
+    value.map_or("–".to_string(), |v| format!("{v:.1}"))
+}
+
+/// What the epipolar columns mean, once.
+const EPIPOLAR_NOTE: &str = "px: the joint's residual here; under each other camera, its detection \
+                             there from this one's epipolar line (the method's cameras)";
+
+/// [`detection_numbers`] as text (the hover tooltip).
+pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) -> String {
+    let numbers = detection_numbers(scene, analysis, camera, joint);
+    let mut text = numbers.header;
+    if numbers.rows.is_empty() {
+        return text;
+    }
+    text.push_str(&format!("\nepipolar: {}", numbers.others.join(" / ")));
+    for row in &numbers.rows {
+        text.push_str(&format!("\n{}:", row.method.name()));
+        if let Some(r) = row.residual_px {
+            text.push_str(&format!(" residual {r:.1} px ·"));
         }
+        let epipolar: Vec<String> = row.epipolar_px.iter().map(|d| px_text(*d)).collect();
+        text.push_str(&format!(" epipolar {} px", epipolar.join(" / ")));
     }
     text
+}
+
+/// [`detection_numbers`] as a table (the side panel's selection).
+pub fn detection_ui(ui: &mut egui::Ui, scene: &Scene, analysis: &FrameAnalysis, camera: usize, joint: usize) {
+    let numbers = detection_numbers(scene, analysis, camera, joint);
+    ui.label(egui::RichText::new(&numbers.header).monospace());
+    if numbers.rows.is_empty() {
+        return;
+    }
+    egui::Grid::new("detection-numbers")
+        .striped(true)
+        .spacing([6.0, 2.0])
+        .show(ui, |ui| {
+            let small = |text: &str| egui::RichText::new(text).small();
+            ui.label(small("method").strong());
+            ui.label(small("resid.").strong());
+            for name in &numbers.others {
+                ui.label(small(name).strong());
+            }
+            ui.end_row();
+            for row in &numbers.rows {
+                ui.label(small(row.method.name()).color(method_color(row.method)));
+                ui.label(small(&px_text(row.residual_px)));
+                for d in &row.epipolar_px {
+                    ui.label(small(&px_text(*d)));
+                }
+                ui.end_row();
+            }
+        });
+    ui.label(egui::RichText::new(EPIPOLAR_NOTE).small().weak());
 }
 
 #[cfg(test)]

@@ -110,6 +110,8 @@ pub struct AppConfig {
     /// A start candidate of the first analysis' trace to draw in the 3D views (an index into
     /// its `start_candidates`).
     pub start_candidate: Option<usize>,
+    /// A detection to select once the first analysis is shown, `CAMERA:JOINT` by name.
+    pub detection: Option<String>,
 }
 
 impl Default for AppConfig {
@@ -127,6 +129,7 @@ impl Default for AppConfig {
             heatmaps: None,
             heatmap_joints: None,
             start_candidate: None,
+            detection: None,
         }
     }
 }
@@ -713,6 +716,12 @@ impl TriscopeApp {
                 ));
             }
         }
+        if let (Some(spec), Some(scene)) = (self.config.detection.take(), &self.scene) {
+            match detection_of(scene, &spec) {
+                Ok(selection) => self.view.selection = Some(selection),
+                Err(e) => self.notices.push(e),
+            }
+        }
         self.analysis_key += 1;
         self.landscape = None;
         // The clip's table comes after the first screen is ready.
@@ -1083,4 +1092,28 @@ pub fn run_native(config: AppConfig) -> Result<(), String> {
         Box::new(|cc| Ok(Box::new(TriscopeApp::new(cc, config)))),
     )
     .map_err(|e| format!("could not open a window ({e}); `triscope snapshot` renders without a display"))
+}
+
+/// The detection `CAMERA:JOINT` names (`cam_01:head`), or what is wrong with the name.
+pub fn detection_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
+    let names = |items: &mut dyn Iterator<Item = &str>| items.collect::<Vec<_>>().join(", ");
+    let Some((camera, joint)) = spec.split_once(':') else {
+        return Err(format!("--detection {spec}: expected CAMERA:JOINT, as cam_01:head"));
+    };
+    let Some(camera_index) = scene.cameras.iter().position(|c| c.name == camera) else {
+        return Err(format!(
+            "--detection {spec}: no camera {camera} (the scene has {})",
+            names(&mut scene.cameras.iter().map(|c| c.name.as_str()))
+        ));
+    };
+    let Some(joint_index) = crate::scene::skeleton::JOINT_NAMES.iter().position(|j| *j == joint) else {
+        return Err(format!(
+            "--detection {spec}: no joint {joint} (the joints are {})",
+            names(&mut crate::scene::skeleton::JOINT_NAMES.iter().copied())
+        ));
+    };
+    Ok(Selection::Detection {
+        camera: camera_index,
+        joint: joint_index,
+    })
 }

@@ -102,7 +102,8 @@ impl TriscopeApp {
         ui.label(
             RichText::new(
                 "circle: detection (size: confidence) · cross: reprojection · line: residual · hover: \
-                 numbers · scroll: zoom · drag: pan · double-click or 1–9: one camera, 0: all",
+                 numbers · click: its epipolar lines · scroll: zoom · drag: pan · double-click or 1–9: \
+                 one camera, 0: all",
             )
             .weak(),
         );
@@ -111,6 +112,10 @@ impl TriscopeApp {
             joint: self.view.heatmap_joint,
             residuals: self.view.residuals,
             only,
+            epipolar_from: match self.view.selection {
+                Some(Selection::Detection { camera, joint }) => Some((camera, joint)),
+                _ => None,
+            },
         };
         let zooms = &mut self.view.camera_zooms;
         // A camera alone leaves room beside it for its numbers in the window's table.

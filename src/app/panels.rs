@@ -196,7 +196,12 @@ impl TriscopeApp {
         ui.heading("Selection");
         match &self.view.selection {
             None => {
-                ui.label(RichText::new("Click a camera, a sample or a joint.").weak());
+                ui.label(RichText::new("Click a camera, a sample, a joint or a detection.").weak());
+            }
+            Some(Selection::Detection { camera, joint }) => {
+                if let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) {
+                    super::cameras_view::detection_ui(ui, scene, analysis, *camera, *joint);
+                }
             }
             Some(s) => {
                 let text = self.selection_text(s);

@@ -5,6 +5,7 @@
 
 pub mod align;
 pub mod camera;
+pub mod epipolar;
 pub mod essential;
 pub mod metrics;
 pub mod pnp;
