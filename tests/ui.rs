@@ -1685,6 +1685,26 @@ fn the_table_page_copies_a_table_as_markdown() {
     assert!(overview.query_by_label("Copy as Markdown").is_none());
 }
 
+/// The first answer of `at` over cam_01's view of the Cameras grid, tried on a 14-point grid
+/// below its title (finer than a detection's 10-point reach), row by row.
+fn scan_cam_01<T>(
+    h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>,
+    mut at: impl FnMut(&mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>, egui::Pos2) -> Option<T>,
+) -> Option<T> {
+    let title = h.get_by_label_contains("cam_01 · ").rect();
+    let across = h.get_by_label_contains("cam_02 · ").rect().min.x - title.min.x;
+    let down = h.get_by_label_contains("cam_03 · ").rect().min.y - title.min.y;
+    for row in 1..(down / 14.0) as usize {
+        for col in 0..(across / 14.0) as usize {
+            let point = title.min + egui::vec2(col as f32 * 14.0, row as f32 * 14.0 + 4.0);
+            if let Some(found) = at(h, point) {
+                return Some(found);
+            }
+        }
+    }
+    None
+}
+
 /// Hovering a detection names it, its confidence and each method's residual: found by moving
 /// the pointer over the view on a grid finer than the 10-point reach, not by a known position.
 #[test]
@@ -1693,21 +1713,12 @@ fn hovering_a_detection_shows_its_numbers() {
         return;
     };
     settle(&mut h);
-    let title = h.get_by_label_contains("cam_01 · ").rect();
-    let across = h.get_by_label_contains("cam_02 · ").rect().min.x - title.min.x;
-    let down = h.get_by_label_contains("cam_03 · ").rect().min.y - title.min.y;
-    let mut found = None;
-    'scan: for row in 1..(down / 14.0) as usize {
-        for col in 0..(across / 14.0) as usize {
-            let at = title.min + egui::vec2(col as f32 * 14.0, row as f32 * 14.0 + 4.0);
-            h.input_mut().events.push(egui::Event::PointerMoved(at));
-            h.run_steps(2);
-            if let Some(tip) = h.query_by_label_contains(" in cam_01\npixel (") {
-                found = egui_kittest::kittest::NodeT::accesskit_node(&tip).label();
-                break 'scan;
-            }
-        }
-    }
+    let found = scan_cam_01(&mut h, |h, at| {
+        h.input_mut().events.push(egui::Event::PointerMoved(at));
+        h.run_steps(2);
+        let tip = h.query_by_label_contains(" in cam_01\npixel (")?;
+        egui_kittest::kittest::NodeT::accesskit_node(&tip).label()
+    });
     let tip = found.expect("some detection of cam_01 shows a tooltip when hovered");
     assert!(tip.contains("confidence") && tip.contains("pt: residual"), "{tip}");
 }
@@ -1722,21 +1733,11 @@ fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
         return;
     };
     settle(&mut h);
-    let title = h.get_by_label_contains("cam_01 · ").rect();
-    let across = h.get_by_label_contains("cam_02 · ").rect().min.x - title.min.x;
-    let down = h.get_by_label_contains("cam_03 · ").rect().min.y - title.min.y;
-    let mut selected = None;
-    'scan: for row in 2..(down / 14.0) as usize {
-        for col in 0..(across / 14.0) as usize {
-            let at = title.min + egui::vec2(col as f32 * 14.0, row as f32 * 14.0);
-            clicks_in_one_frame(&mut h, at, 1);
-            h.run_steps(2);
-            if let Some(s) = h.state().selection() {
-                selected = Some(s);
-                break 'scan;
-            }
-        }
-    }
+    let selected = scan_cam_01(&mut h, |h, at| {
+        clicks_in_one_frame(h, at, 1);
+        h.run_steps(2);
+        h.state().selection()
+    });
     let Some(triscope::app::Selection::Detection { camera: 0, joint }) = selected else {
         panic!("no click on cam_01's view selected one of its detections: {selected:?}");
     };
