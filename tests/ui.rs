@@ -1779,8 +1779,9 @@ fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
     h.snapshot("cameras_epipolar");
 }
 
-/// `--detection CAMERA:JOINT` selects that detection once the first analysis is shown; a name
-/// the scene does not have is a note that lists the names it has, and nothing is selected.
+/// `--detection CAMERA:JOINT` selects that detection once the first analysis is shown, and the
+/// 3D view draws its joint's rays; a name the scene does not have is a note that lists the
+/// names it has, and nothing is selected.
 #[test]
 fn a_detection_named_on_the_command_line_is_selected() {
     let Some(mut h) = harness(
@@ -1805,6 +1806,22 @@ fn a_detection_named_on_the_command_line_is_selected() {
         })
     );
     h.get_by_label_contains("r_wrist in cam_03");
+    // In the 3D view, its ray from each of the 4 cameras under the ground truth and under each
+    // other method that answered (calibrated's cameras are the ground truth's).
+    h.get_by_label("3D").click();
+    h.run_steps(3);
+    let (_, with_rays) = h.state().drawn();
+    let answered = h
+        .state()
+        .analysis()
+        .unwrap()
+        .runs
+        .iter()
+        .filter(|r| r.method != Method::Calibrated && r.estimate.is_ok())
+        .count();
+    h.state_mut().select(None);
+    h.run_steps(3);
+    assert_eq!(with_rays - h.state().drawn().1, 4 * (1 + answered));
     for (spec, says) in [
         (
             "cam_09:r_wrist",

@@ -10,7 +10,7 @@ use super::model::Job;
 use super::model::{FrameAnalysis, WindowChoice, CLIP_WINDOWS};
 use super::plots::EmbeddingKind;
 use super::table::Columns;
-use super::view3d::{build_scene3d, view3d_ui, Eye, Scene3d, Scene3dOptions};
+use super::view3d::{build_scene3d, view3d_ui, Eye, JointRays, Scene3d, Scene3dOptions};
 use super::volume_view::volume_ui;
 use super::{plots, style, table, Selection, TriscopeApp};
 use crate::estimate::Method;
@@ -30,6 +30,7 @@ impl TriscopeApp {
             show_voxels: self.view.show_voxels,
             show_skeletons: self.view.show_skeletons,
             shown_start: self.shown_start(),
+            rays: self.selected_joint_rays(&scene, &analysis),
         };
         if let Some((key, o, s)) = &self.scene3d_cache {
             if *key == self.analysis_key && *o == options {
@@ -39,6 +40,23 @@ impl TriscopeApp {
         let built = Arc::new(build_scene3d(&analysis, &scene.cameras, &options));
         self.scene3d_cache = Some((self.analysis_key, options, built.clone()));
         Some(built)
+    }
+
+    /// The rays of the selected joint (a 3D joint or a detection) in the window's first frame.
+    fn selected_joint_rays(&self, scene: &crate::scene::Scene, analysis: &FrameAnalysis) -> Option<JointRays> {
+        let joint = match self.view.selection {
+            Some(Selection::Joint { joint, .. } | Selection::Detection { joint, .. }) => joint,
+            _ => return None,
+        };
+        let frame = scene.frames.get(analysis.frames.start)?;
+        Some(JointRays {
+            joint,
+            normalized: frame
+                .views
+                .iter()
+                .map(|v| v.get(joint).and_then(|o| o.as_ref()).map(|o| o.normalized))
+                .collect(),
+        })
     }
 
     pub(super) fn view3d_panel_ui(&mut self, ui: &mut egui::Ui) {
@@ -53,7 +71,8 @@ impl TriscopeApp {
             ui,
             &self.view.methods,
             truth,
-            "drag: orbit · right- or shift-drag: pan · scroll: zoom · double-click: reset · click: numbers",
+            "drag: orbit · right- or shift-drag: pan · scroll: zoom · double-click: reset · click: numbers \
+             (a joint: its rays from every camera)",
         );
         if let Some(source) = shown_start {
             ui.label(RichText::new(format!("start candidate shown: {source}")).color(super::style::START));

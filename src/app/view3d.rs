@@ -1,6 +1,6 @@
 //! The 3D view: ground-truth and estimated frusta, skeletons, the chosen iteration's sampled
-//! hypotheses coloured by weight, the volume's high-probability voxels, and a chosen start
-//! candidate's cameras. Everything is in camera 0's frame in normalised units (the estimates'
+//! hypotheses coloured by weight, the volume's high-probability voxels, a chosen start
+//! candidate's cameras, and a selected joint's rays from every camera. Everything is in camera 0's frame in normalised units (the estimates'
 //! gauge).
 //!
 //! [`build_scene3d`] turns an analysis into draw data (segments, dots, labels, pickable
@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use egui::{Color32, Pos2, Rect, Sense};
 use glam::{Mat4, Vec3, Vec4};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 
 use super::model::FrameAnalysis;
 use super::renderer::{paint_callback, LineVertex, LinesCallback};
@@ -107,6 +107,40 @@ pub struct Scene3dOptions {
     pub show_skeletons: bool,
     /// A start candidate of the traced method's trace (an index into `start_candidates`).
     pub shown_start: Option<usize>,
+    /// A selected joint's detections: each camera's ray through its detection, under the
+    /// ground truth and each shown method, where the joint is triangulated from them.
+    pub rays: Option<JointRays>,
+}
+
+/// One joint's detections in the window's first frame, for drawing their rays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointRays {
+    pub joint: usize,
+    /// Per camera, the detection's undistorted normalised point (`None`: not detected).
+    pub normalized: Vec<Option<Vector2<f64>>>,
+}
+
+/// Each detecting camera's ray through its detection, from its centre (`camera_from_cam0` in
+/// `poses`) to 1.25 times as far as `target` (the joint triangulated under these cameras), or
+/// to `length` without one: `(camera, start, end)`.
+pub fn joint_rays(
+    poses: &[Isometry3<f64>],
+    normalized: &[Option<Vector2<f64>>],
+    target: Option<&Point3<f64>>,
+    length: f64,
+) -> Vec<(usize, Point3<f64>, Point3<f64>)> {
+    poses
+        .iter()
+        .zip(normalized)
+        .enumerate()
+        .filter_map(|(k, (pose, n))| {
+            let n = (*n)?;
+            let centre = camera_center(pose);
+            let direction = (pose.rotation.inverse() * Vector3::new(n.x, n.y, 1.0)).normalize();
+            let reach = target.map_or(length, |t| 1.25 * (t - centre).norm());
+            Some((k, centre, centre + direction * reach))
+        })
+        .collect()
 }
 
 /// What can be clicked in the 3D view.
@@ -259,6 +293,26 @@ pub fn build_scene3d(analysis: &FrameAnalysis, cameras: &[Camera], options: &Sce
                         });
                     }
                 }
+            }
+        }
+    }
+    if let Some(rays) = &options.rays {
+        let truth = analysis
+            .truth
+            .as_deref()
+            .map(|t| (t, analysis.truth_joints.first(), TRUTH));
+        let estimates = analysis
+            .runs
+            .iter()
+            .filter(|r| options.methods.contains(&r.method) && r.method != Method::Calibrated)
+            .filter_map(|r| {
+                let e = r.estimate.as_ref().ok()?;
+                Some((e.camera_from_cam0.as_slice(), e.joints.first(), method_color(r.method)))
+            });
+        for (poses, joints, color) in truth.into_iter().chain(estimates) {
+            let target = joints.and_then(|j| j[rays.joint].as_ref());
+            for (_, start, end) in joint_rays(poses, &rays.normalized, target, size * 10.0) {
+                segment(&mut lines, v3(&start), v3(&end), color.gamma_multiply(0.8));
             }
         }
     }
@@ -440,4 +494,97 @@ pub fn view3d_ui(
         .filter(|(d, _)| *d < 10.0)
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, p)| p.selection.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::model::{analyse, RunSettings};
+    use crate::scene::synthetic::{generate, SyntheticOptions};
+
+    fn one_frame() -> crate::scene::Scene {
+        generate(&SyntheticOptions {
+            frames: 1,
+            ..Default::default()
+        })
+        .expect("the default synthetic options are valid")
+    }
+
+    fn distance_to_line(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+        let d = (b - a).normalize();
+        let v = p - a;
+        (v - d * v.dot(&d)).norm()
+    }
+
+    #[test]
+    fn noise_free_rays_meet_at_the_joint_and_reach_past_it() {
+        let scene = one_frame();
+        let poses = scene
+            .camera_from_world
+            .clone()
+            .expect("synthetic scenes have ground truth");
+        let frame = &scene.frames[0];
+        let joints = frame.joints_world.expect("synthetic frames have exact joints");
+        for joint in 0..crate::scene::JOINT_COUNT {
+            let mut normalized: Vec<_> = frame.views.iter().map(|v| v[joint].map(|o| o.normalized)).collect();
+            // A camera that did not detect the joint has no ray.
+            normalized[1] = None;
+            let target = joints[joint].expect("every synthetic joint exists");
+            let rays = joint_rays(&poses, &normalized, Some(&target), 1.0);
+            let detecting: Vec<usize> = (0..poses.len()).filter(|&k| normalized[k].is_some()).collect();
+            assert_eq!(rays.iter().map(|r| r.0).collect::<Vec<_>>(), detecting);
+            for (k, start, end) in rays {
+                assert!((start - camera_center(&poses[k])).norm() < 1e-12);
+                let off = distance_to_line(&target, &start, &end);
+                assert!(off < 1e-9, "joint {joint}, camera {k}: {off}");
+                let (to_joint, to_end) = ((target - start).norm(), (end - start).norm());
+                assert!((to_end / to_joint - 1.25).abs() < 1e-9, "{to_end} against {to_joint}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_selected_joint_adds_one_segment_per_camera_and_camera_set() {
+        let scene = one_frame();
+        let analysis = analyse(&scene, &RunSettings::default(), None, &|| {});
+        let methods = vec![Method::Ba, Method::PtPoints, Method::Calibrated];
+        let options = Scene3dOptions {
+            methods: methods.clone(),
+            trace_method: Method::Pt,
+            iteration: 0,
+            show_hypotheses: false,
+            show_voxels: false,
+            show_skeletons: true,
+            shown_start: None,
+            rays: None,
+        };
+        let without = build_scene3d(&analysis, &scene.cameras, &options).lines.len();
+        let joint = 9;
+        let mut normalized: Vec<_> = scene.frames[0]
+            .views
+            .iter()
+            .map(|v| v[joint].map(|o| o.normalized))
+            .collect();
+        normalized[2] = None;
+        let with = build_scene3d(
+            &analysis,
+            &scene.cameras,
+            &Scene3dOptions {
+                rays: Some(JointRays { joint, normalized }),
+                ..options
+            },
+        )
+        .lines
+        .len();
+        // The ground truth, ba and pt-points (calibrated is the ground truth's cameras, drawn
+        // once), each from the cameras that detected the joint.
+        let answered = methods
+            .iter()
+            .filter(|m| **m != Method::Calibrated)
+            .filter(|m| analysis.run(**m).is_some_and(|r| r.estimate.is_ok()))
+            .count();
+        assert_eq!(answered, 2);
+        let cameras = scene.cameras.len() - 1;
+        assert_eq!(with - without, 2 * cameras * (1 + answered));
+    }
 }
