@@ -489,3 +489,40 @@ fn a_looser_stop_of_bundle_adjustment_ends_sooner_at_nearly_the_same_cameras() {
         "{loose_iterations} iterations against {tight_iterations}"
     );
 }
+
+/// The detections' distances from the ground truth's epipolar lines are the detection noise
+/// seen across a line: none without noise; with Gaussian noise of σᵢ on every detection, the
+/// distance is about N(0, σ_a² + σ_b²) (the other view's noise moves its line by about as much,
+/// the cameras being alike far from the person), whose median is 0.674 · √(2 E[σ²]).
+#[test]
+fn epipolar_distances_under_the_truth_are_the_detection_noise() {
+    let scene_with = |noise_px: f64| {
+        generate(&SyntheticOptions {
+            preset: Preset::H36m,
+            frames: 30,
+            noise: NoiseModel {
+                noise_px,
+                ..NoiseModel::default()
+            },
+            ..SyntheticOptions::default()
+        })
+        .unwrap()
+    };
+    let exact = scene_with(0.0);
+    for median in triscope::eval::epipolar_medians_px(&exact, exact.camera_from_world.as_ref().unwrap()) {
+        assert!(median.unwrap() < 1e-6, "{median:?}");
+    }
+    let noisy = scene_with(4.0);
+    // σᵢ = 4 px × U(0.5, 1.5): E[σ²] = 16 · (1 + 1/12).
+    let expected = 0.674 * (2.0f64 * 16.0 * (1.0 + 1.0 / 12.0)).sqrt();
+    for (k, median) in triscope::eval::epipolar_medians_px(&noisy, noisy.camera_from_world.as_ref().unwrap())
+        .into_iter()
+        .enumerate()
+    {
+        let median = median.unwrap();
+        assert!(
+            (median / expected - 1.0).abs() < 0.25,
+            "camera {k}: {median} px against about {expected}"
+        );
+    }
+}
