@@ -250,6 +250,10 @@ pub struct Calibration {
     pub scale_description: String,
     /// Camera-centre errors (mm) against the ground truth, in camera 0's frame, when known.
     pub centre_errors_mm: Option<Vec<f64>>,
+    /// Per camera, how far its detections lie from the other cameras' epipolar lines under
+    /// these cameras (median px over the clip, `eval::epipolar_medians_px`): the fit to the
+    /// detections, known without ground truth.
+    pub epipolar_medians_px: Vec<Option<f64>>,
 }
 
 /// The length unit of an exported calibration's translations.
@@ -420,7 +424,22 @@ pub fn calibration_from_estimate(
         relative_scale_sd: relative_sd,
         scale_description: description,
         centre_errors_mm,
+        epipolar_medians_px: crate::eval::epipolar_medians_px(scene, camera_from_cam0),
     })
+}
+
+impl Calibration {
+    /// "cam_01 6.7 px, cam_02 6.1 px, …": [`Self::epipolar_medians_px`] by camera name.
+    pub fn epipolar_cells(&self, cameras: &[Camera]) -> Vec<String> {
+        cameras
+            .iter()
+            .zip(&self.epipolar_medians_px)
+            .map(|(c, m)| match m {
+                Some(px) => format!("{} {px:.1} px", c.name),
+                None => format!("{} –", c.name),
+            })
+            .collect()
+    }
 }
 
 /// The comment lines an exported calibration starts with: what made it, from which frames, its
@@ -468,6 +487,10 @@ pub fn export_comments(
     if let Some(pt) = options.pt_of(method) {
         lines.insert(1, format!("PT: {}.", crate::eval::describe_pt(&pt, false)));
     }
+    lines.push(format!(
+        "Fit: each camera's detections lie a median {} from the other cameras' epipolar lines under these cameras.",
+        calibration.epipolar_cells(&scene.cameras).join(", ")
+    ));
     match spread {
         Some(spread) => {
             lines.push(format!("Uncertainty ({}):", spread.describe()));

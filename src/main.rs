@@ -745,6 +745,10 @@ fn calibrate(args: CalibrateArgs) -> Result<(), String> {
         calibration.metres_per_unit,
         100.0 * calibration.relative_scale_sd
     );
+    println!(
+        "fit: the detections a median {} from the other cameras' epipolar lines",
+        calibration.epipolar_cells(&scene.cameras).join(", ")
+    );
     if let Some(errors) = &calibration.centre_errors_mm {
         let cells: Vec<String> = errors
             .iter()

@@ -103,6 +103,35 @@ fn calibrate_writes_a_calibration_that_reads_back_close_to_the_truth() {
             "camera {k}: {a} px with the written calibration, {b} px with the markers'"
         );
     }
+    // The fit the file states (and calibrate printed) is what `triscope info` measures on the
+    // dataset with the file in place, camera by camera: the written cameras are the estimated
+    // ones (the fit is the same in every gauge and scale).
+    let fit = text
+        .lines()
+        .find(|l| l.starts_with("# Fit: each camera's detections lie a median "))
+        .unwrap_or_else(|| panic!("no fit in\n{text}"));
+    assert!(stdout.contains(fit.split("a median ").nth(1).unwrap().split(" from").next().unwrap()));
+    let info = Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .args(["info", "--dataset"])
+        .arg(dir)
+        .output()
+        .unwrap();
+    let info = String::from_utf8_lossy(&info.stdout);
+    for camera in ["cam_01", "cam_02", "cam_03", "cam_04"] {
+        let stated = fit
+            .split(&format!("{camera} "))
+            .nth(1)
+            .and_then(|rest| rest.split(" px").next())
+            .unwrap_or_else(|| panic!("{camera} not in {fit}"));
+        let measured = info
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{camera}:")))
+            .unwrap_or_else(|| panic!("{camera} not in {info}"));
+        assert!(
+            measured.ends_with(&format!(", {stated} px median from the calibration's epipolar lines")),
+            "{camera}: {fit} against {measured}"
+        );
+    }
 }
 
 /// The whole clip's `pt-points` cameras and the ground truth, both normalised.
