@@ -80,6 +80,14 @@ impl Distortion {
         )
     }
 
+    /// Whether the radial part `r ↦ r (1 + k1 r² + k2 r⁴)` still grows at `n`'s radius. Past
+    /// the radius where it stops, strong barrel distortion folds the image back: such points
+    /// have pixels that undistort to other points.
+    pub fn unfolded_at(&self, n: Vector2<f64>) -> bool {
+        let r2 = n.norm_squared();
+        1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2 > 0.0
+    }
+
     /// Inverts [`Self::distort`] by fixed-point iteration; `None` if it does not converge.
     pub fn undistort(&self, d: Vector2<f64>) -> Option<Vector2<f64>> {
         if self.is_zero() {

@@ -20,7 +20,8 @@
 //! - `E` of `b_from_a` maps a's points to lines in b (`n_bᵀ E n_a = 0`); `Eᵀ` maps b's to a's.
 //!   Computing the relative pose as `a_from_b` instead gives lines that miss every detection.
 //! - The line is straight in undistorted coordinates only; drawn over the image it is a curve,
-//!   so it is sampled along the straight segment and every sample distorted.
+//!   so it is sampled along the straight segment and every sample distorted. Strong barrel
+//!   distortion folds the image back beyond some radius, so samples out there are left out.
 //! - A line drawn whole shows detections "on" it that only a point behind camera a or b could
 //!   explain (a mirrored calibration does this). The distance here is to the part in front of
 //!   both cameras, so it is larger than the textbook point-to-line distance where the nearest
@@ -145,9 +146,10 @@ fn clip_to_box(a: Vector2<f64>, b: Vector2<f64>, lo: Vector2<f64>, hi: Vector2<f
     (t0 <= t1).then_some((t0, t1))
 }
 
-/// The epipolar curve in camera b of a's detection `pixel_a`, as `points` pixels of b (with its
-/// distortion), nearest to the ray's start first: the visible segment cut to b's image and a
-/// margin around it. Empty where none of it crosses there.
+/// The epipolar curve in camera b of a's detection `pixel_a`, as up to `points` pixels of b (with
+/// its distortion), nearest to the ray's start first: the visible segment cut to b's image and a
+/// margin around it, and to where b's lens does not fold the image back. Empty where none of it
+/// crosses there.
 pub fn epipolar_curve(
     a: &Camera,
     a_from_world: &Isometry3<f64>,
@@ -183,11 +185,15 @@ pub fn epipolar_curve(
         return Vec::new();
     };
     let points = points.max(2);
+    // Where the lens folds back the samples are left out: the line meets the disc where it
+    // does not in one piece, so what is kept is still one curve.
     (0..points)
         .map(|i| {
             let t = t0 + (t1 - t0) * i as f64 / (points - 1) as f64;
-            b.pixel_from_normalized(segment.near + (segment.far - segment.near) * t)
+            segment.near + (segment.far - segment.near) * t
         })
+        .filter(|n| b.distortion.unfolded_at(*n))
+        .map(|n| b.pixel_from_normalized(n))
         .collect()
 }
 
@@ -343,6 +349,56 @@ mod tests {
         assert!(across > 25.0, "{across}");
         assert!(along < across / 5.0, "{along} against {across}");
         assert!(along > 0.1, "{along}");
+    }
+
+    #[test]
+    fn a_strong_lens_curve_is_drawn_only_where_the_lens_does_not_fold_back() {
+        // Barrel distortion this strong folds the image back on itself beyond a radius of
+        // 1/√(−3 k1) ≈ 0.98 (normalised): there a point's pixel lies nearer the centre than a
+        // point inside, so a curve drawn out there would cross the image where it cannot be.
+        let (_, a_from_world, _, b_from_world) = two_cameras();
+        let lens = Distortion {
+            k1: -0.35,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+        };
+        let (a, b) = (camera("a", lens), camera("b", lens));
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..20 {
+            let x = random_point(&mut rng);
+            let pixel_a = a.project_to_pixel(&a_from_world, &x).expect("in front of a");
+            let n_a = a.normalized_from_pixel(pixel_a).expect("undistorts");
+            let segment = epipolar_segment(&a_from_world, n_a, &b_from_world).expect("visible");
+            let direction = (segment.far - segment.near).normalize();
+            let curve = epipolar_curve(&a, &a_from_world, pixel_a, &b, &b_from_world, 200);
+            assert!(curve.len() > 10, "{}", curve.len());
+            let fold = 1.0 / (-3.0 * lens.k1).sqrt();
+            let k = &b.intrinsics;
+            for p in &curve {
+                // The pixel's one preimage inside the fold: the lens is radial here, so it lies
+                // along the pixel's direction at the radius r ≤ fold with r (1 + k1 r²) = |d|
+                // (bisection: the map grows on [0, fold]). A sample drawn from past the fold
+                // has another preimage, off the line.
+                let d = Vector2::new((p.x - k.cx) / k.fx, (p.y - k.cy) / k.fy);
+                let (mut lo, mut hi) = (0.0, fold);
+                for _ in 0..100 {
+                    let r = 0.5 * (lo + hi);
+                    if r * (1.0 + lens.k1 * r * r) < d.norm() {
+                        lo = r;
+                    } else {
+                        hi = r;
+                    }
+                }
+                let n = d * (lo / d.norm());
+                let v = n - segment.near;
+                let off = (v - direction * v.dot(&direction)).norm();
+                assert!(off < 1e-6, "{off} at {p:?}");
+            }
+            let pixel_b = b.project_to_pixel(&b_from_world, &x).expect("in front of b");
+            let d = epipolar_distance_px(&a, &a_from_world, pixel_a, &b, &b_from_world, pixel_b).expect("visible");
+            assert!(d < 1e-6, "{d}");
+        }
     }
 
     #[test]
