@@ -369,7 +369,8 @@ fn camera_ui(
         let color = method_color(run.method);
         for (j, p) in joints.iter().enumerate() {
             let Some(p) = p else { continue };
-            let Some(pixel) = scene.cameras[camera].project_to_pixel(&estimate.camera_from_cam0[camera], p) else {
+            let Some(pixel) = scene.cameras[camera].project_to_drawn_pixel(&estimate.camera_from_cam0[camera], p)
+            else {
                 continue;
             };
             let s = to_screen(&pixel);

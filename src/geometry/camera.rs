@@ -142,6 +142,20 @@ impl Camera {
         self.distortion.undistort(Vector2::new(x, y))
     }
 
+    /// Pixel of a world point, `None` behind the camera or past where the lens folds the image
+    /// back ([`Distortion::unfolded_at`]): where a drawing may put it. A strong barrel lens
+    /// images a point out there at a pixel it also images a point inside at, so a drawing
+    /// would show it where it is not.
+    pub fn project_to_drawn_pixel(
+        &self,
+        camera_from_world: &Isometry3<f64>,
+        point_world: &Point3<f64>,
+    ) -> Option<Vector2<f64>> {
+        project(camera_from_world, point_world)
+            .filter(|n| self.distortion.unfolded_at(*n))
+            .map(|n| self.pixel_from_normalized(n))
+    }
+
     /// Pixel of a world point, `None` behind the camera.
     pub fn project_to_pixel(
         &self,
@@ -224,6 +238,38 @@ mod tests {
         let above = pose * Point3::new(0.0, 0.0, 2.0);
         assert!(above.y < 0.0);
         assert!((camera_center(&pose) - Point3::new(4.0, 1.0, 1.5)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_drawn_pixel_stops_where_the_lens_folds_back() {
+        // r (1 − 0.2 r² + 0.05 r⁴) stops growing where 1 − 0.6 r² + 0.25 r⁴ = 0: it never does
+        // for this lens, so every projection is drawn; with k1 = −0.35 and no k2 it stops at
+        // r = 1/√1.05 ≈ 0.976.
+        let mild = camera();
+        let pose = Isometry3::identity();
+        let far_out = Point3::new(1.5, 0.0, 1.0);
+        assert_eq!(
+            mild.project_to_drawn_pixel(&pose, &far_out),
+            mild.project_to_pixel(&pose, &far_out)
+        );
+        let strong = Camera {
+            distortion: Distortion {
+                k1: -0.35,
+                k2: 0.0,
+                p1: 0.0,
+                p2: 0.0,
+            },
+            ..camera()
+        };
+        for (x, drawn) in [(0.5, true), (0.97, true), (0.99, false), (1.5, false)] {
+            let p = Point3::new(x, 0.0, 1.0);
+            assert_eq!(strong.project_to_drawn_pixel(&pose, &p).is_some(), drawn, "x = {x}");
+            assert!(strong.project_to_pixel(&pose, &p).is_some());
+        }
+        // Past the fold the pixel lies back inside: nearer the centre than the fold's.
+        let at_fold = strong.project_to_pixel(&pose, &Point3::new(0.976, 0.0, 1.0)).unwrap();
+        let past = strong.project_to_pixel(&pose, &Point3::new(1.3, 0.0, 1.0)).unwrap();
+        assert!(past.x < at_fold.x, "{past:?} against {at_fold:?}");
     }
 
     #[test]
