@@ -320,7 +320,6 @@ pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
     options.methods.len() * windows(scene.frames.len(), options.window).len()
 }
 
-/// Evaluates methods on a scene.
 /// Per camera, the median distance in pixels from its detections to the epipolar lines of the
 /// same joint's detections in every other camera, over all frames, under `camera_from_world`
 /// (`geometry::epipolar`); `None` for a camera that shares no joint with another. A check of a
@@ -334,13 +333,12 @@ pub fn epipolar_medians_px(scene: &Scene, camera_from_world: &[Isometry3<f64>]) 
                 for a in (0..k).filter(|&a| a != b) {
                     for (oa, ob) in frame.views[a].iter().zip(&frame.views[b]) {
                         let (Some(oa), Some(ob)) = (oa, ob) else { continue };
-                        distances.extend(crate::geometry::epipolar::epipolar_distance_px(
-                            &scene.cameras[a],
+                        distances.extend(crate::geometry::epipolar::epipolar_distance_of_normalized_px(
                             &camera_from_world[a],
-                            oa.pixel,
+                            oa.normalized,
                             &scene.cameras[b],
                             &camera_from_world[b],
-                            ob.pixel,
+                            ob.normalized,
                         ));
                     }
                 }
@@ -350,6 +348,7 @@ pub fn epipolar_medians_px(scene: &Scene, camera_from_world: &[Isometry3<f64>]) 
         .collect()
 }
 
+/// Evaluates methods on a scene.
 pub fn evaluate(scene: &Scene, options: &EvalOptions, progress: &(dyn Fn() + Sync)) -> EvalReport {
     evaluate_traced(scene, options, progress).0
 }

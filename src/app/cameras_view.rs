@@ -11,7 +11,7 @@ use super::style::{inferno, method_color};
 use super::table::{method_of, number_text};
 use super::Selection;
 use crate::estimate::Method;
-use crate::geometry::epipolar::{epipolar_curve, epipolar_distance_px};
+use crate::geometry::epipolar::{epipolar_curve, epipolar_distance_of_normalized_px};
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::skeleton::{BONES, JOINT_NAMES};
 use crate::scene::{Scene, View, JOINT_COUNT};
@@ -548,13 +548,12 @@ pub fn detection_numbers(scene: &Scene, analysis: &FrameAnalysis, camera: usize,
                 .iter()
                 .map(|&b| {
                     let ob = frame.views[b][joint].as_ref()?;
-                    epipolar_distance_px(
-                        &scene.cameras[camera],
+                    epipolar_distance_of_normalized_px(
                         &poses[camera],
-                        o.pixel,
+                        o.normalized,
                         &scene.cameras[b],
                         &poses[b],
-                        ob.pixel,
+                        ob.normalized,
                     )
                 })
                 .collect();

@@ -1096,20 +1096,21 @@ pub fn run_native(config: AppConfig) -> Result<(), String> {
 
 /// The detection `CAMERA:JOINT` names (`cam_01:head`), or what is wrong with the name.
 pub fn detection_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
-    let names = |items: &mut dyn Iterator<Item = &str>| items.collect::<Vec<_>>().join(", ");
+    use crate::scene::skeleton::JOINT_NAMES;
     let Some((camera, joint)) = spec.split_once(':') else {
         return Err(format!("--detection {spec}: expected CAMERA:JOINT, as cam_01:head"));
     };
     let Some(camera_index) = scene.cameras.iter().position(|c| c.name == camera) else {
+        let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
         return Err(format!(
             "--detection {spec}: no camera {camera} (the scene has {})",
-            names(&mut scene.cameras.iter().map(|c| c.name.as_str()))
+            names.join(", ")
         ));
     };
-    let Some(joint_index) = crate::scene::skeleton::JOINT_NAMES.iter().position(|j| *j == joint) else {
+    let Some(joint_index) = JOINT_NAMES.iter().position(|j| *j == joint) else {
         return Err(format!(
             "--detection {spec}: no joint {joint} (the joints are {})",
-            names(&mut crate::scene::skeleton::JOINT_NAMES.iter().copied())
+            JOINT_NAMES.join(", ")
         ));
     };
     Ok(Selection::Detection {

@@ -114,10 +114,22 @@ pub fn epipolar_distance_px(
     b_from_world: &Isometry3<f64>,
     pixel_b: Vector2<f64>,
 ) -> Option<f64> {
-    let segment = epipolar_segment(a_from_world, a.normalized_from_pixel(pixel_a)?, b_from_world)?;
-    let p = undistorted_pixel(b, b.normalized_from_pixel(pixel_b)?);
+    let n_a = a.normalized_from_pixel(pixel_a)?;
+    epipolar_distance_of_normalized_px(a_from_world, n_a, b, b_from_world, b.normalized_from_pixel(pixel_b)?)
+}
+
+/// [`epipolar_distance_px`] of detections already undistorted to normalised coordinates (a
+/// scene's `Observation::normalized`).
+pub fn epipolar_distance_of_normalized_px(
+    a_from_world: &Isometry3<f64>,
+    n_a: Vector2<f64>,
+    b: &Camera,
+    b_from_world: &Isometry3<f64>,
+    n_b: Vector2<f64>,
+) -> Option<f64> {
+    let segment = epipolar_segment(a_from_world, n_a, b_from_world)?;
     Some(distance_to_segment(
-        p,
+        undistorted_pixel(b, n_b),
         undistorted_pixel(b, segment.near),
         undistorted_pixel(b, segment.far),
     ))
