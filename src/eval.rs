@@ -104,6 +104,15 @@ pub struct CameraReport {
     pub rot_err_deg_median: f64,
     pub e_2d_px: f64,
     pub e_2d_px_median: f64,
+    /// Median distance from the camera's detections to the epipolar lines of the other views'
+    /// (px, [`epipolar_distances_px`] under the estimated cameras): no triangulation, no
+    /// ground truth.
+    #[serde(default = "not_measured")]
+    pub epipolar_px_median: f64,
+}
+
+fn not_measured() -> f64 {
+    f64::NAN
 }
 
 /// An estimate that failed: no answer, or a camera more than 10° off.
@@ -123,6 +132,9 @@ pub struct MethodReport {
     pub e_r: f64,
     pub e_t_mm: f64,
     pub e_2d_px: f64,
+    /// [`CameraReport::epipolar_px_median`] over every camera's detections.
+    #[serde(default = "not_measured")]
+    pub epipolar_px_median: f64,
     pub mpjpe_mm: f64,
     /// MPJPE after aligning each frame's estimated skeleton to the reference by a similarity
     /// (Procrustes, "PA-MPJPE"): the error of the skeleton's shape alone, without the
@@ -325,11 +337,22 @@ pub fn run_count(scene: &Scene, options: &EvalOptions) -> usize {
 /// (`geometry::epipolar`); `None` for a camera that shares no joint with another. A check of a
 /// calibration against the detections that needs no triangulation.
 pub fn epipolar_medians_px(scene: &Scene, camera_from_world: &[Isometry3<f64>]) -> Vec<Option<f64>> {
+    epipolar_distances_px(scene, &scene.frames, camera_from_world)
+        .into_iter()
+        .map(|distances| (!distances.is_empty()).then(|| median(&distances)))
+        .collect()
+}
+
+/// Per camera `b`, the distance in pixels from each of its detections in `frames` to the
+/// epipolar line of the same joint's detection in each other camera, under `camera_from_world`
+/// (any common frame: camera 0's will do). A detection whose line lies wholly behind a camera
+/// has none (`geometry::epipolar`).
+pub fn epipolar_distances_px(scene: &Scene, frames: &[Frame], camera_from_world: &[Isometry3<f64>]) -> Vec<Vec<f64>> {
     let k = scene.cameras.len().min(camera_from_world.len());
     (0..k)
         .map(|b| {
             let mut distances = Vec::new();
-            for frame in &scene.frames {
+            for frame in frames {
                 for a in (0..k).filter(|&a| a != b) {
                     for (oa, ob) in frame.views[a].iter().zip(&frame.views[b]) {
                         let (Some(oa), Some(ob)) = (oa, ob) else { continue };
@@ -343,7 +366,7 @@ pub fn epipolar_medians_px(scene: &Scene, camera_from_world: &[Isometry3<f64>]) 
                     }
                 }
             }
-            (!distances.is_empty()).then(|| median(&distances))
+            distances
         })
         .collect()
 }
@@ -459,6 +482,7 @@ fn summarize(
         truth.map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
     let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
     let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
+    let mut epipolar: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     let mut joint_errors = Vec::new();
     let mut aligned_errors = Vec::new();
     let mut volume_errors = Vec::new();
@@ -484,6 +508,12 @@ fn summarize(
         };
         for (k, errors) in reprojection_errors(scene, frames, estimate).into_iter().enumerate() {
             reprojection[k].extend(errors);
+        }
+        for (k, distances) in epipolar_distances_px(scene, frames, &estimate.camera_from_cam0)
+            .into_iter()
+            .enumerate()
+        {
+            epipolar[k].extend(distances);
         }
         if let (Some(truth_poses), Some((gauge, _))) = (&truth_normalized, truth) {
             let errors: Vec<CameraError> = (0..cameras)
@@ -550,6 +580,7 @@ fn summarize(
             rot_err_deg_median: median(&field(k, &|e| e.rot_err_deg)),
             e_2d_px: mean(&reprojection[k]),
             e_2d_px_median: median(&reprojection[k]),
+            epipolar_px_median: median(&epipolar[k]),
         })
         .collect();
     let all_cameras =
@@ -563,6 +594,7 @@ fn summarize(
         e_r: all_cameras(&|e| e.quaternion_distance),
         e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
         e_2d_px: mean(&reprojection.concat()),
+        epipolar_px_median: median(&epipolar.concat()),
         mpjpe_mm: mean(&joint_errors),
         pa_mpjpe_mm: mean(&aligned_errors),
         mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
@@ -588,13 +620,14 @@ fn cell(v: f64, precision: usize) -> String {
 
 /// The summary columns of [`format_table`] and [`format_markdown`] before "fail": title and the
 /// plain table's width.
-const SUMMARY_COLUMNS: [(&str, usize); 10] = [
+const SUMMARY_COLUMNS: [(&str, usize); 11] = [
     ("rot°", 9),
     ("worst°md", 9),
     ("E_R", 8),
     ("E_t mm", 9),
     ("tdir°", 8),
     ("E_2D px", 9),
+    ("epi px md", 9),
     ("MPJPE mm", 9),
     ("PA mm", 8),
     ("vol mm", 8),
@@ -602,7 +635,7 @@ const SUMMARY_COLUMNS: [(&str, usize); 10] = [
 ];
 
 /// A method's figures in [`SUMMARY_COLUMNS`]' order.
-fn summary_cells(m: &MethodReport) -> [String; 10] {
+fn summary_cells(m: &MethodReport) -> [String; 11] {
     [
         cell(m.rot_err_deg, 3),
         cell(m.worst_rot_err_deg_median, 3),
@@ -610,6 +643,7 @@ fn summary_cells(m: &MethodReport) -> [String; 10] {
         cell(m.e_t_mm, 1),
         cell(m.trans_dir_err_deg, 2),
         cell(m.e_2d_px, 2),
+        cell(m.epipolar_px_median, 2),
         cell(m.mpjpe_mm, 1),
         cell(m.pa_mpjpe_mm, 1),
         cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
@@ -666,7 +700,8 @@ pub fn describe_pt(pt: &PtOptions, with_points: bool) -> String {
 }
 
 /// The report as Markdown (for a paper or an issue): the columns of [`format_table`] in one
-/// table, then each camera's rotation and reprojection error (mean / median) in another.
+/// table, then each camera's rotation and reprojection error (mean / median) and epipolar
+/// distance (median) in another.
 pub fn format_markdown(report: &EvalReport) -> String {
     let mut out = report_heading(report) + "\n";
     out += &format!(
@@ -688,7 +723,8 @@ pub fn format_markdown(report: &EvalReport) -> String {
         .first()
         .map(|m| m.per_camera.iter().map(|c| c.camera.as_str()).collect())
         .unwrap_or_default();
-    out += "\nper camera: rotation error ° (mean / median) · E_2D px (mean / median)\n\n| method |";
+    out +=
+        "\nper camera: rotation error ° (mean / median) · E_2D px (mean / median) · epipolar px (median)\n\n| method |";
     for c in &cameras {
         out += &format!(" {c} |");
     }
@@ -697,11 +733,12 @@ pub fn format_markdown(report: &EvalReport) -> String {
         out += &format!("| {} |", m.name);
         for c in &m.per_camera {
             out += &format!(
-                " {} / {} · {} / {} |",
+                " {} / {} · {} / {} · {} |",
                 cell(c.rot_err_deg, 2),
                 cell(c.rot_err_deg_median, 2),
                 cell(c.e_2d_px, 1),
-                cell(c.e_2d_px_median, 1)
+                cell(c.e_2d_px_median, 1),
+                cell(c.epipolar_px_median, 1)
             );
         }
         out += "\n";
@@ -734,19 +771,20 @@ pub fn format_table(report: &EvalReport) -> String {
             m.estimates,
         );
     }
-    out += "\nper camera: rotation error ° (mean / median), E_2D px (mean / median)\n";
+    out += "\nper camera: rotation error ° (mean / median), E_2D px (mean / median), epipolar px (median)\n";
     for m in &report.methods {
         let cams: Vec<String> = m
             .per_camera
             .iter()
             .map(|c| {
                 format!(
-                    "{} {}/{} {}/{}",
+                    "{} {}/{} {}/{} {}",
                     c.camera,
                     cell(c.rot_err_deg, 2),
                     cell(c.rot_err_deg_median, 2),
                     cell(c.e_2d_px, 1),
-                    cell(c.e_2d_px_median, 1)
+                    cell(c.e_2d_px_median, 1),
+                    cell(c.epipolar_px_median, 1)
                 )
             })
             .collect();

@@ -665,9 +665,13 @@ fn eval(args: EvalArgs) -> Result<(), String> {
         Format::Json => println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?),
         Format::Markdown => print!("{}", format_markdown(&report)),
     }
-    for m in &report.methods {
-        for n in &m.notes {
-            eprintln!("{}: {n}", m.name);
+    // The table ends with the notes; JSON and Markdown, often written to a file, leave them
+    // to the terminal as well.
+    if !matches!(args.format, Format::Table) {
+        for m in &report.methods {
+            for n in &m.notes {
+                eprintln!("{}: {n}", m.name);
+            }
         }
     }
     Ok(())

@@ -156,6 +156,34 @@ fn eval_reports_the_time_by_stage_of_pt_runs() {
     assert_eq!(table.matches("time by stage").count(), 1, "{table}");
 }
 
+#[test]
+fn eval_tells_a_failed_estimate_once() {
+    let run = |format: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args(["eval", "--frames", "60:80", "--methods", "ransac8", "--format", format])
+            .arg("--dataset")
+            .arg(demo())
+            .output()
+            .expect("the CLI runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = |bytes: Vec<u8>| String::from_utf8(bytes).expect("the CLI writes UTF-8");
+        (text(out.stdout), text(out.stderr))
+    };
+    // Two of these frames' PnP finds no pose for camera 3 (OpenPose's detections there).
+    let failure = "camera 3: degenerate configuration";
+    let (table, log) = run("table");
+    assert_eq!(
+        table.matches(failure).count() + log.matches(failure).count(),
+        1,
+        "{table}\n{log}"
+    );
+    assert!(table.contains(&format!("note: ransac8: 2× {failure}")), "{table}");
+    // JSON goes to a file more often than to the eye: the note is in it and on the terminal.
+    let (json, log) = run("json");
+    assert!(json.contains(&format!("\"2× {failure}")), "{json}");
+    assert_eq!(log.matches(failure).count(), 1, "{log}");
+}
+
 /// Compares `scene`'s 17 joints in every frame and view with `original`'s, the head with
 /// `head_from`'s (left out where `None`): the same joints detected, at the same pixels (within
 /// 10⁻⁹ px) with the same confidences. Returns how many were compared, and how many of them

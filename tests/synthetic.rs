@@ -294,6 +294,77 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
 
 /// The Markdown report holds every method's row with the plain table's values, and one cell per
 /// camera, each table's rows as wide as its header.
+/// The epipolar column needs no ground truth and no triangulation: under the true cameras it is
+/// the detection noise's figure, and it counts the detections of a rig that puts the person
+/// behind its cameras, which the reprojection error leaves out.
+#[test]
+fn the_epipolar_column_counts_a_mirrored_rig_that_e_2d_leaves_out() {
+    use triscope::eval::{report_of_results, WindowResult};
+    let scene = generate(&SyntheticOptions {
+        frames: 6,
+        noise: NoiseModel {
+            noise_px: 2.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let (truth, _) = triscope::geometry::align::normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
+    // t → −t and X → −X: every camera's view of every joint is unchanged, from behind.
+    let mirrored: Vec<nalgebra::Isometry3<f64>> = truth
+        .iter()
+        .map(|p| nalgebra::Isometry3::from_parts((-p.translation.vector).into(), p.rotation))
+        .collect();
+    // The mirror's joints as bundle adjustment, which knows no cheirality, would leave them
+    // (the triangulation refuses points behind the cameras).
+    let joints = triscope::estimate::baselines::triangulate_frames(&scene.frames, &truth);
+    let mirrored_joints: Vec<_> = joints.iter().map(|s| s.map(|j| j.map(|x| -x))).collect();
+    let result = |poses: &[nalgebra::Isometry3<f64>], joints: &[_]| WindowResult {
+        result: Ok(triscope::estimate::Estimate {
+            camera_from_cam0: poses.to_vec(),
+            joints: joints.to_vec(),
+        }),
+        seconds: 0.0,
+        volume_joints: None,
+        trace: None,
+        stages: None,
+    };
+    let report = report_of_results(
+        &scene,
+        &[
+            (Method::Calibrated, result(&truth, &joints)),
+            (Method::Ba, result(&mirrored, &mirrored_joints)),
+        ],
+    );
+    let [at_truth, at_mirror] = &report.methods[..] else {
+        panic!("two rows")
+    };
+    // Per camera, the ground truth's own figure (`triscope info`'s).
+    let medians = triscope::eval::epipolar_medians_px(&scene, scene.camera_from_world.as_ref().unwrap());
+    for (c, m) in at_truth.per_camera.iter().zip(&medians) {
+        let m = m.expect("every camera shares joints with the others");
+        assert!(
+            (c.epipolar_px_median - m).abs() < 1e-6,
+            "{}: {} against {m}",
+            c.camera,
+            c.epipolar_px_median
+        );
+    }
+    assert!(
+        (1.0..4.0).contains(&at_truth.epipolar_px_median),
+        "{} px at 2 px of noise",
+        at_truth.epipolar_px_median
+    );
+    // E_2D leaves out the joints behind a camera, which have no pixel: here all of them.
+    assert!(at_mirror.e_2d_px.is_nan(), "E_2D {} px mirrored", at_mirror.e_2d_px);
+    assert!(
+        at_mirror.epipolar_px_median > 10.0 * at_truth.epipolar_px_median,
+        "epipolar {} px mirrored, {} px at the truth",
+        at_mirror.epipolar_px_median,
+        at_truth.epipolar_px_median
+    );
+}
+
 #[test]
 fn the_markdown_report_carries_the_tables_numbers() {
     let scene = generate(&SyntheticOptions {
@@ -332,14 +403,15 @@ fn the_markdown_report_carries_the_tables_numbers() {
     for (m, (row, camera_row)) in report.methods.iter().zip(main[2..].iter().zip(&cameras[2..])) {
         assert_eq!(row[0], m.name);
         assert_eq!(row[1], format!("{:.3}", m.rot_err_deg), "{text}");
-        assert_eq!(row[11], format!("{}/{}", m.failures, m.estimates));
+        assert_eq!(row[7], format!("{:.2}", m.epipolar_px_median), "{text}");
+        assert_eq!(row[12], format!("{}/{}", m.failures, m.estimates));
         assert_eq!(camera_row[0], m.name);
         for (cell, c) in camera_row[1..].iter().zip(&m.per_camera) {
             assert_eq!(
                 *cell,
                 format!(
-                    "{:.2} / {:.2} · {:.1} / {:.1}",
-                    c.rot_err_deg, c.rot_err_deg_median, c.e_2d_px, c.e_2d_px_median
+                    "{:.2} / {:.2} · {:.1} / {:.1} · {:.1}",
+                    c.rot_err_deg, c.rot_err_deg_median, c.e_2d_px, c.e_2d_px_median, c.epipolar_px_median
                 )
             );
         }

@@ -1650,8 +1650,13 @@ fn the_table_page_copies_a_table_as_markdown() {
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
         assert_eq!(cells[1], m.name, "{line}");
         assert_eq!(cells[3].trim_matches('*'), format!("{:.2}", m.rot_err_deg), "{line}");
+        assert_eq!(
+            cells[7].trim_matches('*'),
+            format!("{:.1}", m.epipolar_px_median),
+            "{line}"
+        );
         // Measured times stay hidden as on screen.
-        assert_eq!(cells[9], "—", "{line}");
+        assert_eq!(cells[10], "—", "{line}");
     }
     assert_eq!(lines.len(), 2 + report.methods.len() + 2, "{text}");
     // As the screen stars it: the rotation error is bold on the row of the least among the

@@ -474,7 +474,7 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
         .striped(true)
         .spacing([10.0, 4.0])
         .show(ui, |ui| {
-            for title in ["method", "rot. err °", "E_2D px", "median"] {
+            for title in ["method", "rot. err °", "E_2D px", "median", "epipolar"] {
                 ui.label(egui::RichText::new(title).strong());
             }
             ui.end_row();
@@ -485,12 +485,13 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
                 ui.label(number_text(c.rot_err_deg, 2));
                 ui.label(number_text(c.e_2d_px, 1));
                 ui.label(number_text(c.e_2d_px_median, 1));
+                ui.label(number_text(c.epipolar_px_median, 1));
                 ui.end_row();
             }
         });
     ui.label(
         egui::RichText::new(
-            "E_2D: the estimated joints reprojected through the estimated camera against its detections",
+            "E_2D: the estimated joints reprojected through the estimated camera against its detections; epipolar: the median distance (px) from its detections to the other views' epipolar lines",
         )
         .small()
         .weak(),

@@ -20,7 +20,7 @@ struct Column {
     overview: bool,
 }
 
-const COLUMNS: [Column; 9] = [
+const COLUMNS: [Column; 10] = [
     Column {
         title: "E_R",
         help: "Mean over cameras 2…K of the distance between the estimated and true unit quaternions, sign-aligned (the paper's Table 4)",
@@ -57,6 +57,14 @@ const COLUMNS: [Column; 9] = [
         title: "E_2D px",
         help: "Reprojection error of the estimated 3D joints through the estimated cameras against the 2D detections, px",
         value: |m| m.e_2d_px,
+        digits: 1,
+        timing: false,
+        overview: false,
+    },
+    Column {
+        title: "epipolar px",
+        help: "Median distance from each detection to the epipolar lines of the same joint's detections in the other views, under the estimated cameras, px: a check of the cameras that needs neither triangulation nor ground truth",
+        value: |m| m.epipolar_px_median,
         digits: 1,
         timing: false,
         overview: false,
