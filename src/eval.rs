@@ -610,9 +610,13 @@ fn summarize(
     }
 }
 
+/// `v` with `precision` decimals; from 10⁷ on (a failed method's errors run to 10¹⁴ px) in
+/// scientific notation, as the app writes it, so that the columns keep their width.
 fn cell(v: f64, precision: usize) -> String {
     if v.is_nan() {
         "-".into()
+    } else if v.is_finite() && v.abs() >= 1e7 {
+        format!("{v:.1e}")
     } else {
         format!("{v:.precision$}")
     }
@@ -802,4 +806,44 @@ pub fn format_table(report: &EvalReport) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_methods_vast_errors_keep_the_tables_columns() {
+        let method = |name: &str, e_2d_px: f64| MethodReport {
+            name: name.into(),
+            e_2d_px,
+            estimates: 1,
+            ..Default::default()
+        };
+        let report = EvalReport {
+            methods: vec![method("calibrated", 17.71), method("ransac8", 2.362e14)],
+            ..Default::default()
+        };
+        let table = format_table(&report);
+        let rows: Vec<&str> = table.lines().skip(1).take(3).collect();
+        assert!(rows[2].contains(" 2.4e14 "), "{table}");
+        assert!(rows[1].contains(" 17.71 "), "{table}");
+        // The rows end their figures' columns at the same places (the names are left-aligned).
+        let ends = |line: &str| -> Vec<usize> {
+            line.char_indices()
+                .filter(|(i, c)| !c.is_whitespace() && line[i + c.len_utf8()..].starts_with(' '))
+                .map(|(i, c)| line[..i + c.len_utf8()].chars().count())
+                .collect()
+        };
+        assert_eq!(ends(rows[1])[1..], ends(rows[2])[1..], "{table}");
+        let width = |line: &str| line.chars().count();
+        assert_eq!(
+            (width(rows[1]), width(rows[2])),
+            (width(rows[0]), width(rows[0])),
+            "{table}"
+        );
+        assert_eq!(cell(f64::NAN, 2), "-");
+        assert_eq!(cell(-3.0e8, 1), "-3.0e8");
+        assert_eq!(cell(9_999_999.0, 1), "9999999.0");
+    }
 }
