@@ -511,7 +511,8 @@ pub fn landscape_ui(ui: &mut egui::Ui, landscape: &Landscape, estimate_color: Co
         ui.label("Nothing to sweep: no estimate and no ground truth.");
         return;
     }
-    let height = (ui.available_height() - 30.0).clamp(120.0, 400.0);
+    // The whole page: a steep end (floored at −400) leaves the top little room otherwise.
+    let height = (ui.available_height() - 30.0).max(120.0);
     ui.columns(kinds, |columns| {
         for (i, column) in columns.iter_mut().enumerate() {
             let curve = |set: &Option<Vec<crate::analysis::SweepCurve>>| {
