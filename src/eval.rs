@@ -167,6 +167,9 @@ pub struct EvalReport {
     pub frames: usize,
     pub window: String,
     pub reference_3d: Reference3d,
+    /// Whether the scene has ground-truth cameras (else every camera error is NaN).
+    #[serde(default)]
+    pub ground_truth_cameras: bool,
     pub methods: Vec<MethodReport>,
     /// The seed every method's random choices flowed from (`--seed`); `None` where the runs
     /// were not made here (a trace file without one).
@@ -463,6 +466,7 @@ fn report<'a>(
             Window::Frames(n) => n.to_string(),
         },
         reference_3d: scene.reference,
+        ground_truth_cameras: truth.is_some(),
         methods,
         seed: None,
         pt: None,

@@ -92,6 +92,9 @@ fn overview_shows_every_method_on_the_demo() {
         assert!(h.query_all_by_label(m).count() >= 1, "no {m} in the overview");
     }
     h.get_by_label_contains("iteration 3 of 3:");
+    // With ground truth, the overview's table gives the errors against it.
+    assert_eq!(h.query_all_by_label("rot. err °").count(), 1);
+    assert_eq!(h.query_all_by_label("epipolar px").count(), 0);
     // The camera grid stays inside the window: its right column ends where the page does (a
     // header row too wide for the column once widened the page past the window's edge).
     let left = h.get_by_label_contains("cam_01 · ").rect().min.x;
@@ -1266,6 +1269,34 @@ fn a_dataset_of_mixed_layouts_shows_them_all_in_the_keypoints_menu() {
     assert_eq!(
         h.get_by_role_and_label(menu, "Keypoints").value().as_deref(),
         Some("BODY_25")
+    );
+}
+
+#[test]
+fn without_ground_truth_the_overview_table_gives_the_figures_that_need_none() {
+    let dataset = demo_without_ground_truth();
+    let Some(h) = dataset_harness(dataset.path(), Tab::Overview) else {
+        return;
+    };
+    let report = &h.state().analysis().unwrap().report;
+    assert!(!report.ground_truth_cameras);
+    for title in ["rot. err °", "worst cam° md", "MPJPE mm"] {
+        assert_eq!(h.query_all_by_label(title).count(), 0, "{title} without ground truth");
+    }
+    for title in ["E_2D px", "epipolar px", "failed"] {
+        assert_eq!(h.query_all_by_label(title).count(), 1, "no {title}");
+    }
+    // The figures shown are the report's.
+    let pt = report.methods.iter().find(|m| m.name == "pt-points").unwrap();
+    assert!(
+        pt.epipolar_px_median.is_finite() && pt.epipolar_px_median < 20.0,
+        "{}",
+        pt.epipolar_px_median
+    );
+    let shown = format!("{:.1}", pt.epipolar_px_median);
+    assert!(
+        h.query_all_by_label(&shown).count() + h.query_all_by_label(&format!("{shown} *")).count() >= 1,
+        "{shown} not shown"
     );
 }
 

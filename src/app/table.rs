@@ -16,8 +16,19 @@ struct Column {
     value: fn(&MethodReport) -> f64,
     digits: usize,
     timing: bool,
-    /// Among the overview's few columns ([`Columns::Overview`]).
-    overview: bool,
+    /// Among the overview's few columns ([`Columns::Overview`]), and for which scenes.
+    overview: Overview,
+}
+
+/// Where a column is among the overview's few.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Overview {
+    Never,
+    /// On a scene with ground-truth cameras.
+    WithTruth,
+    /// On a scene without: the figures that need none, in place of the errors that do.
+    WithoutTruth,
+    Always,
 }
 
 const COLUMNS: [Column; 10] = [
@@ -27,7 +38,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_r,
         digits: 4,
         timing: false,
-        overview: false,
+        overview: Overview::Never,
     },
     Column {
         title: "rot. err °",
@@ -35,7 +46,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.rot_err_deg,
         digits: 2,
         timing: false,
-        overview: true,
+        overview: Overview::WithTruth,
     },
     Column {
         title: "worst cam° md",
@@ -43,7 +54,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.worst_rot_err_deg_median,
         digits: 2,
         timing: false,
-        overview: true,
+        overview: Overview::WithTruth,
     },
     Column {
         title: "E_t mm",
@@ -51,7 +62,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_t_mm,
         digits: 0,
         timing: false,
-        overview: false,
+        overview: Overview::Never,
     },
     Column {
         title: "E_2D px",
@@ -59,7 +70,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_2d_px,
         digits: 1,
         timing: false,
-        overview: false,
+        overview: Overview::WithoutTruth,
     },
     Column {
         title: "epipolar px",
@@ -67,7 +78,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.epipolar_px_median,
         digits: 1,
         timing: false,
-        overview: false,
+        overview: Overview::WithoutTruth,
     },
     Column {
         title: "MPJPE mm",
@@ -75,7 +86,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.mpjpe_mm,
         digits: 1,
         timing: false,
-        overview: true,
+        overview: Overview::WithTruth,
     },
     Column {
         title: "PA mm",
@@ -83,7 +94,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.pa_mpjpe_mm,
         digits: 1,
         timing: false,
-        overview: false,
+        overview: Overview::Never,
     },
     Column {
         title: "time s",
@@ -91,7 +102,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.seconds,
         digits: 3,
         timing: true,
-        overview: false,
+        overview: Overview::Never,
     },
     Column {
         title: "failed",
@@ -99,7 +110,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.failures as f64,
         digits: 0,
         timing: false,
-        overview: true,
+        overview: Overview::Always,
     },
 ];
 
@@ -113,8 +124,15 @@ pub enum Columns {
 }
 
 impl Columns {
-    fn shows(self, column: &Column) -> bool {
-        self == Self::All || column.overview
+    /// Whether the column is shown for a report of a scene with (`truth`) or without
+    /// ground-truth cameras.
+    fn shows(self, column: &Column, truth: bool) -> bool {
+        match (self, column.overview) {
+            (Self::All, _) | (_, Overview::Always) => true,
+            (Self::Overview, Overview::WithTruth) => truth,
+            (Self::Overview, Overview::WithoutTruth) => !truth,
+            (Self::Overview, Overview::Never) => false,
+        }
     }
 }
 
@@ -171,7 +189,12 @@ pub fn best_rows(report: &EvalReport) -> Vec<Option<usize>> {
 /// the table's width (without its footnote, which wraps).
 pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: bool, columns: Columns) -> f32 {
     let best = best_rows(report);
-    let shown = || COLUMNS.iter().zip(&best).filter(|(c, _)| columns.shows(c));
+    let shown = || {
+        COLUMNS
+            .iter()
+            .zip(&best)
+            .filter(|(c, _)| columns.shows(c, report.ground_truth_cameras))
+    };
     let gap = if columns == Columns::All { 14.0 } else { 8.0 };
     let grid = egui::Grid::new(id).striped(true).spacing([gap, 4.0]).show(ui, |ui| {
         ui.label(RichText::new("method").strong());
