@@ -626,20 +626,21 @@ fn cell(v: f64, precision: usize) -> String {
     }
 }
 
-/// The summary columns of [`format_table`] and [`format_markdown`] before "fail": title and the
-/// plain table's width.
-const SUMMARY_COLUMNS: [(&str, usize); 11] = [
-    ("rot°", 9),
-    ("worst°md", 9),
-    ("E_R", 8),
-    ("E_t mm", 9),
-    ("tdir°", 8),
-    ("E_2D px", 9),
-    ("epi px md", 9),
-    ("MPJPE mm", 9),
-    ("PA mm", 8),
-    ("vol mm", 8),
-    ("s/est", 9),
+/// The summary columns of [`format_table`] and [`format_markdown`] before "fail": title, the
+/// plain table's width, and whether the column is an error against ground-truth cameras (left
+/// out of the report of a scene without them, where it would read "-" on every row).
+const SUMMARY_COLUMNS: [(&str, usize, bool); 11] = [
+    ("rot°", 9, true),
+    ("worst°md", 9, true),
+    ("E_R", 8, true),
+    ("E_t mm", 9, true),
+    ("tdir°", 8, true),
+    ("E_2D px", 9, false),
+    ("epi px md", 9, false),
+    ("MPJPE mm", 9, true),
+    ("PA mm", 8, true),
+    ("vol mm", 8, true),
+    ("s/est", 9, false),
 ];
 
 /// A method's figures in [`SUMMARY_COLUMNS`]' order.
@@ -659,6 +660,44 @@ fn summary_cells(m: &MethodReport) -> [String; 11] {
     ]
 }
 
+/// The [`SUMMARY_COLUMNS`] a report shows, as (title, width, the method's cell).
+fn shown_columns(report: &EvalReport) -> Vec<(&'static str, usize, usize)> {
+    SUMMARY_COLUMNS
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, _, needs_truth))| report.ground_truth_cameras || !needs_truth)
+        .map(|(i, (title, width, _))| (*title, *width, i))
+        .collect()
+}
+
+/// What the per-camera rows give, and one camera's figures in that order.
+fn camera_heading(report: &EvalReport, separator: &str) -> String {
+    let rotation = if report.ground_truth_cameras {
+        format!("rotation error ° (mean / median){separator}")
+    } else {
+        String::new()
+    };
+    format!("per camera: {rotation}E_2D px (mean / median){separator}epipolar px (median)")
+}
+
+fn camera_cells(report: &EvalReport, c: &CameraReport, pair: &str, separator: &str) -> String {
+    let rotation = if report.ground_truth_cameras {
+        format!(
+            "{}{pair}{}{separator}",
+            cell(c.rot_err_deg, 2),
+            cell(c.rot_err_deg_median, 2)
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "{rotation}{}{pair}{}{separator}{}",
+        cell(c.e_2d_px, 1),
+        cell(c.e_2d_px_median, 1),
+        cell(c.epipolar_px_median, 1)
+    )
+}
+
 /// The line that opens [`format_table`] and [`format_markdown`]: dataset, frames, window, 3D
 /// reference.
 fn report_heading(report: &EvalReport) -> String {
@@ -673,6 +712,10 @@ fn report_heading(report: &EvalReport) -> String {
     if let Some(pt) = &report.pt {
         let points = report.methods.iter().any(|m| m.name == Method::PtPoints.name());
         out += &format!("PT: {}\n", describe_pt(pt, points));
+    }
+    if !report.ground_truth_cameras {
+        out +=
+            "no ground-truth cameras: the errors against them are left out; E_2D and the epipolar distance need none\n";
     }
     out
 }
@@ -711,17 +754,18 @@ pub fn describe_pt(pt: &PtOptions, with_points: bool) -> String {
 /// table, then each camera's rotation and reprojection error (mean / median) and epipolar
 /// distance (median) in another.
 pub fn format_markdown(report: &EvalReport) -> String {
+    let columns = shown_columns(report);
     let mut out = report_heading(report) + "\n";
-    out += &format!(
-        "| method | {} | fail |\n",
-        SUMMARY_COLUMNS.map(|(title, _)| title).join(" | ")
-    );
-    out += &format!("|---|{}\n", "---:|".repeat(SUMMARY_COLUMNS.len() + 1));
+    let titles: Vec<&str> = columns.iter().map(|(title, _, _)| *title).collect();
+    out += &format!("| method | {} | fail |\n", titles.join(" | "));
+    out += &format!("|---|{}\n", "---:|".repeat(columns.len() + 1));
     for m in &report.methods {
+        let cells = summary_cells(m);
+        let shown: Vec<&str> = columns.iter().map(|(_, _, i)| cells[*i].as_str()).collect();
         out += &format!(
             "| {} | {} | {}/{} |\n",
             m.name,
-            summary_cells(m).join(" | "),
+            shown.join(" | "),
             m.failures,
             m.estimates
         );
@@ -731,8 +775,7 @@ pub fn format_markdown(report: &EvalReport) -> String {
         .first()
         .map(|m| m.per_camera.iter().map(|c| c.camera.as_str()).collect())
         .unwrap_or_default();
-    out +=
-        "\nper camera: rotation error ° (mean / median) · E_2D px (mean / median) · epipolar px (median)\n\n| method |";
+    out += &format!("\n{}\n\n| method |", camera_heading(report, " · "));
     for c in &cameras {
         out += &format!(" {c} |");
     }
@@ -740,14 +783,7 @@ pub fn format_markdown(report: &EvalReport) -> String {
     for m in &report.methods {
         out += &format!("| {} |", m.name);
         for c in &m.per_camera {
-            out += &format!(
-                " {} / {} · {} / {} · {} |",
-                cell(c.rot_err_deg, 2),
-                cell(c.rot_err_deg_median, 2),
-                cell(c.e_2d_px, 1),
-                cell(c.e_2d_px_median, 1),
-                cell(c.epipolar_px_median, 1)
-            );
+            out += &format!(" {} |", camera_cells(report, c, " / ", " · "));
         }
         out += "\n";
     }
@@ -756,45 +792,36 @@ pub fn format_markdown(report: &EvalReport) -> String {
 
 /// The report as an aligned table, one method per row, then per-camera rows.
 pub fn format_table(report: &EvalReport) -> String {
+    let columns = shown_columns(report);
     let mut out = report_heading(report);
-    let right = |cells: &[String]| -> String {
-        cells
+    let right = |cell: &dyn Fn(usize) -> String| -> String {
+        columns
             .iter()
-            .zip(SUMMARY_COLUMNS)
-            .map(|(text, (_, width))| format!(" {text:>width$}"))
+            .map(|(_, width, i)| format!(" {:>width$}", cell(*i)))
             .collect()
     };
     out += &format!(
         "{:<11}{} {:>8}\n",
         "method",
-        right(&SUMMARY_COLUMNS.map(|(title, _)| title.to_string())),
+        right(&|i| SUMMARY_COLUMNS[i].0.to_string()),
         "fail"
     );
     for m in &report.methods {
+        let cells = summary_cells(m);
         out += &format!(
             "{:<11}{} {:>4}/{:<3}\n",
             m.name,
-            right(&summary_cells(m)),
+            right(&|i| cells[i].clone()),
             m.failures,
             m.estimates,
         );
     }
-    out += "\nper camera: rotation error ° (mean / median), E_2D px (mean / median), epipolar px (median)\n";
+    out += &format!("\n{}\n", camera_heading(report, ", "));
     for m in &report.methods {
         let cams: Vec<String> = m
             .per_camera
             .iter()
-            .map(|c| {
-                format!(
-                    "{} {}/{} {}/{} {}",
-                    c.camera,
-                    cell(c.rot_err_deg, 2),
-                    cell(c.rot_err_deg_median, 2),
-                    cell(c.e_2d_px, 1),
-                    cell(c.e_2d_px_median, 1),
-                    cell(c.epipolar_px_median, 1)
-                )
-            })
+            .map(|c| format!("{} {}", c.camera, camera_cells(report, c, "/", " ")))
             .collect();
         out += &format!("{:<11} {}\n", m.name, cams.join("  "));
     }
@@ -817,7 +844,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_failed_methods_vast_errors_keep_the_tables_columns() {
+    fn the_table_keeps_its_columns_and_leaves_out_the_errors_it_cannot_measure() {
         let method = |name: &str, e_2d_px: f64| MethodReport {
             name: name.into(),
             e_2d_px,
@@ -829,7 +856,7 @@ mod tests {
             ..Default::default()
         };
         let table = format_table(&report);
-        let rows: Vec<&str> = table.lines().skip(1).take(3).collect();
+        let rows: Vec<&str> = table.lines().skip_while(|l| !l.starts_with("method")).take(3).collect();
         assert!(rows[2].contains(" 2.4e14 "), "{table}");
         assert!(rows[1].contains(" 17.71 "), "{table}");
         // The rows end their figures' columns at the same places (the names are left-aligned).
@@ -846,6 +873,29 @@ mod tests {
             (width(rows[0]), width(rows[0])),
             "{table}"
         );
+        // No ground-truth cameras: no columns of errors against them, and the heading says so.
+        assert!(
+            table.contains("\nno ground-truth cameras: the errors against them are left out"),
+            "{table}"
+        );
+        assert!(
+            rows[0].starts_with("method        E_2D px epi px md     s/est"),
+            "{table}"
+        );
+        assert!(
+            table.contains("\nper camera: E_2D px (mean / median), epipolar px (median)\n"),
+            "{table}"
+        );
+        let with_truth = format_table(&EvalReport {
+            ground_truth_cameras: true,
+            ..report.clone()
+        });
+        let header = with_truth.lines().find(|l| l.starts_with("method")).unwrap();
+        assert!(
+            header.contains(" rot° ") && header.contains(" MPJPE mm "),
+            "{with_truth}"
+        );
+        assert!(!with_truth.contains("no ground-truth cameras"), "{with_truth}");
         assert_eq!(cell(f64::NAN, 2), "-");
         assert_eq!(cell(-3.0e8, 1), "-3.0e8");
         assert_eq!(cell(9_999_999.0, 1), "9999999.0");
