@@ -1275,7 +1275,7 @@ fn a_dataset_of_mixed_layouts_shows_them_all_in_the_keypoints_menu() {
 #[test]
 fn without_ground_truth_the_overview_table_gives_the_figures_that_need_none() {
     let dataset = demo_without_ground_truth();
-    let Some(h) = dataset_harness(dataset.path(), Tab::Overview) else {
+    let Some(mut h) = dataset_harness(dataset.path(), Tab::Overview) else {
         return;
     };
     let report = &h.state().analysis().unwrap().report;
@@ -1298,6 +1298,16 @@ fn without_ground_truth_the_overview_table_gives_the_figures_that_need_none() {
         h.query_all_by_label(&shown).count() + h.query_all_by_label(&format!("{shown} *")).count() >= 1,
         "{shown} not shown"
     );
+    // The Table page leaves out every error against ground truth, and says so.
+    h.get_by_label("Table").click();
+    h.run_steps(2);
+    for title in ["E_R", "rot. err °", "worst cam° md", "E_t mm", "MPJPE mm", "PA mm"] {
+        assert_eq!(h.query_all_by_label(title).count(), 0, "{title} on the Table page");
+    }
+    for title in ["E_2D px", "epipolar px", "time s", "failed"] {
+        assert!(h.query_all_by_label(title).count() >= 1, "no {title} on the Table page");
+    }
+    h.get_by_label_contains("no ground-truth cameras: the errors against them are left out");
 }
 
 #[test]

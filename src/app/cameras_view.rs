@@ -474,15 +474,21 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
         .striped(true)
         .spacing([10.0, 4.0])
         .show(ui, |ui| {
+            // Without ground-truth cameras there is no rotation error to give.
+            let truth = report.ground_truth_cameras;
             for title in ["method", "rot. err °", "E_2D px", "median", "epipolar"] {
-                ui.label(egui::RichText::new(title).strong());
+                if truth || title != "rot. err °" {
+                    ui.label(egui::RichText::new(title).strong());
+                }
             }
             ui.end_row();
             for m in &report.methods {
                 let Some(c) = m.per_camera.get(camera) else { continue };
                 let color = method_of(&m.name).map_or(Color32::WHITE, method_color);
                 ui.label(egui::RichText::new(&m.name).color(color));
-                ui.label(number_text(c.rot_err_deg, 2));
+                if truth {
+                    ui.label(number_text(c.rot_err_deg, 2));
+                }
                 ui.label(number_text(c.e_2d_px, 1));
                 ui.label(number_text(c.e_2d_px_median, 1));
                 ui.label(number_text(c.epipolar_px_median, 1));

@@ -16,6 +16,9 @@ struct Column {
     value: fn(&MethodReport) -> f64,
     digits: usize,
     timing: bool,
+    /// An error against ground-truth cameras: left out of the tables of a scene without them,
+    /// where it would read n/a on every row.
+    needs_truth: bool,
     /// Among the overview's few columns ([`Columns::Overview`]), and for which scenes.
     overview: Overview,
 }
@@ -38,6 +41,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_r,
         digits: 4,
         timing: false,
+        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
@@ -46,6 +50,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.rot_err_deg,
         digits: 2,
         timing: false,
+        needs_truth: true,
         overview: Overview::WithTruth,
     },
     Column {
@@ -54,6 +59,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.worst_rot_err_deg_median,
         digits: 2,
         timing: false,
+        needs_truth: true,
         overview: Overview::WithTruth,
     },
     Column {
@@ -62,6 +68,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_t_mm,
         digits: 0,
         timing: false,
+        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
@@ -70,6 +77,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.e_2d_px,
         digits: 1,
         timing: false,
+        needs_truth: false,
         overview: Overview::WithoutTruth,
     },
     Column {
@@ -78,6 +86,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.epipolar_px_median,
         digits: 1,
         timing: false,
+        needs_truth: false,
         overview: Overview::WithoutTruth,
     },
     Column {
@@ -86,6 +95,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.mpjpe_mm,
         digits: 1,
         timing: false,
+        needs_truth: true,
         overview: Overview::WithTruth,
     },
     Column {
@@ -94,6 +104,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.pa_mpjpe_mm,
         digits: 1,
         timing: false,
+        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
@@ -102,6 +113,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.seconds,
         digits: 3,
         timing: true,
+        needs_truth: false,
         overview: Overview::Never,
     },
     Column {
@@ -110,6 +122,7 @@ const COLUMNS: [Column; 10] = [
         value: |m| m.failures as f64,
         digits: 0,
         timing: false,
+        needs_truth: false,
         overview: Overview::Always,
     },
 ];
@@ -127,6 +140,9 @@ impl Columns {
     /// Whether the column is shown for a report of a scene with (`truth`) or without
     /// ground-truth cameras.
     fn shows(self, column: &Column, truth: bool) -> bool {
+        if column.needs_truth && !truth {
+            return false;
+        }
         match (self, column.overview) {
             (Self::All, _) | (_, Overview::Always) => true,
             (Self::Overview, Overview::WithTruth) => truth,
@@ -220,9 +236,10 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
             ui.end_row();
         }
     });
-    let key = match columns {
-        Columns::All => "worst cam° md: median worst-camera rotation error · PA: MPJPE after a per-frame similarity alignment · * best among methods without ground truth (calibrated and ba-gt use it)",
-        Columns::Overview => "* best without ground truth",
+    let key = match (columns, report.ground_truth_cameras) {
+        (Columns::All, true) => "worst cam° md: median worst-camera rotation error · PA: MPJPE after a per-frame similarity alignment · * best among methods without ground truth (calibrated and ba-gt use it)",
+        (Columns::All, false) => "no ground-truth cameras: the errors against them are left out · * best",
+        (Columns::Overview, _) => "* best without ground truth",
     };
     ui.label(RichText::new(format!("{} · {} · {key}", report.dataset, estimates_text(report))).small());
     grid.response.rect.width()
@@ -232,16 +249,22 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
 /// it, and the footnote's dataset and frames under it: for a paper or an issue.
 pub fn table_markdown(report: &EvalReport, hide_timings: bool) -> String {
     let best = best_rows(report);
+    let shown = || {
+        COLUMNS
+            .iter()
+            .zip(&best)
+            .filter(|(c, _)| Columns::All.shows(c, report.ground_truth_cameras))
+    };
     let mut out = String::from("| method |");
-    for c in &COLUMNS {
+    for (c, _) in shown() {
         out += &format!(" {} |", c.title);
     }
     out += "\n|---|";
-    out += &"---:|".repeat(COLUMNS.len());
+    out += &"---:|".repeat(shown().count());
     out += "\n";
     for (i, m) in report.methods.iter().enumerate() {
         out += &format!("| {} |", m.name);
-        for (c, best_row) in COLUMNS.iter().zip(&best) {
+        for (c, best_row) in shown() {
             let text = cell_text(c, m, hide_timings);
             if *best_row == Some(i) && !hidden(c, hide_timings) {
                 out += &format!(" **{text}** |");
@@ -297,12 +320,13 @@ pub fn failed_frames_ui(
     } else {
         "frames".to_string()
     };
-    ui.label(
-        RichText::new(format!(
-            "Failed {what} (no answer or a camera over {FAILURE_DEG}° off); click one to open it"
-        ))
-        .small(),
-    );
+    // Without ground-truth cameras no camera can be found off: a failure is no answer.
+    let why = if report.ground_truth_cameras {
+        format!("no answer or a camera over {FAILURE_DEG}° off")
+    } else {
+        "no answer".to_string()
+    };
+    ui.label(RichText::new(format!("Failed {what} ({why}); click one to open it")).small());
     let number = |i: usize| frames.get(i).map_or(i as i64, |f| f.number);
     // A wrapped row per method (in a grid's cell a wrapped row has no width to wrap in).
     for m in failing {
