@@ -1308,6 +1308,27 @@ fn without_ground_truth_the_overview_table_gives_the_figures_that_need_none() {
         assert!(h.query_all_by_label(title).count() >= 1, "no {title} on the Table page");
     }
     h.get_by_label_contains("no ground-truth cameras: the errors against them are left out");
+    // A camera clicked in the 3D view gives its fit, as the window's table has it.
+    h.state_mut().select(Some(triscope::app::Selection::Camera {
+        method: Some(Method::PtPoints),
+        camera: 2,
+    }));
+    h.run_steps(2);
+    let c = &h
+        .state()
+        .analysis()
+        .unwrap()
+        .report
+        .methods
+        .iter()
+        .find(|m| m.name == "pt-points")
+        .unwrap()
+        .per_camera[2];
+    h.get_by_label_contains(&format!(
+        "fit to the detections (medians): E_2D {:.1} px, epipolar {:.1} px",
+        c.e_2d_px_median, c.epipolar_px_median
+    ));
+    assert!(h.query_by_label_contains("error: rotation").is_none());
 }
 
 #[test]

@@ -350,6 +350,22 @@ impl TriscopeApp {
                         e.rot_err_deg, e.trans_dir_err_deg
                     ));
                 }
+                // How well the detections agree with it, as the window's table measured it (the
+                // ground truth's row is `calibrated`).
+                let row = method.map_or(crate::estimate::Method::Calibrated.name(), |m| m.name());
+                if let Some(c) = analysis
+                    .report
+                    .methods
+                    .iter()
+                    .find(|m| m.name == row)
+                    .and_then(|m| m.per_camera.get(camera))
+                {
+                    text.push_str(&format!(
+                        "\nfit to the detections (medians): E_2D {} px, epipolar {} px",
+                        super::table::number_text(c.e_2d_px_median, 1),
+                        super::table::number_text(c.epipolar_px_median, 1)
+                    ));
+                }
                 text
             }
             Selection::Sample { iteration, sample } => {
