@@ -271,6 +271,11 @@ struct SceneArgs {
     /// 133 COCO-133's (whole body), 33 BlazePose's (MediaPipe).
     #[arg(long, value_enum, default_value_t = KeypointsArg::Auto)]
     keypoints: KeypointsArg,
+    /// Use no ground truth: the scene's cameras and 3D reference are left out, its intrinsics
+    /// kept, as on a recording without a calibration's extrinsics (what a user of their own
+    /// recording sees: no errors against ground truth, E_2D and the epipolar distance).
+    #[arg(long)]
+    ignore_ground_truth: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -575,6 +580,9 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, String> {
         }
         scene
     };
+    if args.ignore_ground_truth {
+        scene.forget_ground_truth();
+    }
     if let Some(text) = &args.frames {
         let available = scene.frames.len();
         let range = parse_range(text, available)?;

@@ -184,6 +184,56 @@ fn eval_tells_a_failed_estimate_once() {
     assert_eq!(log.matches(failure).count(), 1, "{log}");
 }
 
+/// `--ignore-ground-truth` evaluates the demo as a recording without extrinsics: the same
+/// estimates (the methods never see the ground truth), no errors against it.
+#[test]
+fn eval_can_ignore_the_ground_truth() {
+    let run = |extra: &[&str], format: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+            .args([
+                "eval",
+                "--frames",
+                "0:3",
+                "--methods",
+                "ba-ransac,pt-points",
+                "--format",
+                format,
+            ])
+            .args(extra)
+            .arg("--dataset")
+            .arg(demo())
+            .output()
+            .expect("the CLI runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).expect("the CLI writes UTF-8")
+    };
+    let with: serde_json::Value = serde_json::from_str(&run(&[], "json")).unwrap();
+    let without: serde_json::Value = serde_json::from_str(&run(&["--ignore-ground-truth"], "json")).unwrap();
+    assert_eq!(with["ground_truth_cameras"], true);
+    assert_eq!(without["ground_truth_cameras"], false);
+    assert_eq!(without["reference_3d"], "None");
+    for (a, b) in with["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(without["methods"].as_array().unwrap())
+    {
+        assert!(a["rot_err_deg"].as_f64().is_some() && b["rot_err_deg"].is_null(), "{b}");
+        assert!(b["mpjpe_mm"].is_null(), "{b}");
+        // The methods' answers are the same, and so are the figures that need no ground truth.
+        for figure in ["e_2d_px", "epipolar_px_median"] {
+            assert_eq!(a[figure], b[figure], "{figure}: {a} against {b}");
+            assert!(b[figure].as_f64().is_some_and(f64::is_finite), "{figure}: {b}");
+        }
+    }
+    let table = run(&["--ignore-ground-truth"], "table");
+    assert!(
+        table.contains("\nno ground-truth cameras: the errors against them are left out"),
+        "{table}"
+    );
+    assert!(!table.contains("rot°"), "{table}");
+}
+
 /// Compares `scene`'s 17 joints in every frame and view with `original`'s, the head with
 /// `head_from`'s (left out where `None`): the same joints detected, at the same pixels (within
 /// 10⁻⁹ px) with the same confidences. Returns how many were compared, and how many of them

@@ -180,6 +180,17 @@ impl Scene {
         self.frames = self.frames.drain(range).collect();
     }
 
+    /// Leaves out the ground-truth cameras and the 3D reference (which is theirs, or as
+    /// generated): the scene as a recording without a calibration's extrinsics is, its
+    /// intrinsics kept.
+    pub fn forget_ground_truth(&mut self) {
+        self.camera_from_world = None;
+        self.reference = Reference3d::None;
+        for frame in &mut self.frames {
+            frame.joints_world = None;
+        }
+    }
+
     /// Keeps the first `count` cameras.
     pub fn keep_cameras(&mut self, count: usize) {
         self.cameras.truncate(count);
