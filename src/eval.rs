@@ -615,14 +615,22 @@ fn summarize(
 }
 
 /// `v` with `precision` decimals; from 10⁷ on (a failed method's errors run to 10¹⁴ px) in
-/// scientific notation, as the app writes it, so that the columns keep their width.
-fn cell(v: f64, precision: usize) -> String {
-    if v.is_nan() {
-        "-".into()
-    } else if v.is_finite() && v.abs() >= 1e7 {
+/// scientific notation, so that a table's columns keep their width. The app's tables write
+/// their figures by it too.
+pub fn figure_text(v: f64, precision: usize) -> String {
+    if v.is_finite() && v.abs() >= 1e7 {
         format!("{v:.1e}")
     } else {
         format!("{v:.precision$}")
+    }
+}
+
+/// [`figure_text`], "-" where not measured.
+fn cell(v: f64, precision: usize) -> String {
+    if v.is_nan() {
+        "-".into()
+    } else {
+        figure_text(v, precision)
     }
 }
 

@@ -13,6 +13,20 @@ fn demo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing")
 }
 
+/// `triscope eval ARGS --dataset <the demo>`, which must succeed: its stdout and stderr.
+fn eval_on_demo(args: &[&str]) -> (String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
+        .arg("eval")
+        .args(args)
+        .arg("--dataset")
+        .arg(demo())
+        .output()
+        .expect("the CLI runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = |bytes: Vec<u8>| String::from_utf8(bytes).expect("the CLI writes UTF-8");
+    (text(out.stdout), text(out.stderr))
+}
+
 #[test]
 fn loads_the_demo_with_warnings_for_stray_files() {
     let scene = load_pose2sim(&demo()).unwrap();
@@ -117,22 +131,15 @@ fn bundle_adjustment_over_the_clip_reaches_the_floor() {
 #[test]
 fn eval_reports_the_time_by_stage_of_pt_runs() {
     let run = |format: &str| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args([
-                "eval",
-                "--frames",
-                "0:2",
-                "--methods",
-                "calibrated,pt-points",
-                "--format",
-                format,
-            ])
-            .arg("--dataset")
-            .arg(demo())
-            .output()
-            .expect("the CLI runs");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8(out.stdout).expect("the CLI writes UTF-8")
+        eval_on_demo(&[
+            "--frames",
+            "0:2",
+            "--methods",
+            "calibrated,pt-points",
+            "--format",
+            format,
+        ])
+        .0
     };
     let report: serde_json::Value = serde_json::from_str(&run("json")).expect("eval writes JSON");
     let methods = report["methods"].as_array().expect("a list of methods");
@@ -158,17 +165,7 @@ fn eval_reports_the_time_by_stage_of_pt_runs() {
 
 #[test]
 fn eval_tells_a_failed_estimate_once() {
-    let run = |format: &str| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args(["eval", "--frames", "60:80", "--methods", "ransac8", "--format", format])
-            .arg("--dataset")
-            .arg(demo())
-            .output()
-            .expect("the CLI runs");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let text = |bytes: Vec<u8>| String::from_utf8(bytes).expect("the CLI writes UTF-8");
-        (text(out.stdout), text(out.stderr))
-    };
+    let run = |format: &str| eval_on_demo(&["--frames", "60:80", "--methods", "ransac8", "--format", format]);
     // Two of these frames' PnP finds no pose for camera 3 (OpenPose's detections there).
     let failure = "camera 3: degenerate configuration";
     let (table, log) = run("table");
@@ -189,23 +186,16 @@ fn eval_tells_a_failed_estimate_once() {
 #[test]
 fn eval_can_ignore_the_ground_truth() {
     let run = |extra: &[&str], format: &str| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_triscope"))
-            .args([
-                "eval",
-                "--frames",
-                "0:3",
-                "--methods",
-                "ba-ransac,pt-points",
-                "--format",
-                format,
-            ])
-            .args(extra)
-            .arg("--dataset")
-            .arg(demo())
-            .output()
-            .expect("the CLI runs");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8(out.stdout).expect("the CLI writes UTF-8")
+        let mut args = vec![
+            "--frames",
+            "0:3",
+            "--methods",
+            "ba-ransac,pt-points",
+            "--format",
+            format,
+        ];
+        args.extend(extra);
+        eval_on_demo(&args).0
     };
     let with: serde_json::Value = serde_json::from_str(&run(&[], "json")).unwrap();
     let without: serde_json::Value = serde_json::from_str(&run(&["--ignore-ground-truth"], "json")).unwrap();

@@ -476,10 +476,15 @@ pub fn camera_numbers_ui(ui: &mut egui::Ui, report: &crate::eval::EvalReport, ca
         .show(ui, |ui| {
             // Without ground-truth cameras there is no rotation error to give.
             let truth = report.ground_truth_cameras;
-            for title in ["method", "rot. err °", "E_2D px", "median", "epipolar"] {
-                if truth || title != "rot. err °" {
-                    ui.label(egui::RichText::new(title).strong());
-                }
+            let titles = [
+                ("method", true),
+                ("rot. err °", truth),
+                ("E_2D px", true),
+                ("median", true),
+                ("epipolar", true),
+            ];
+            for (title, _) in titles.iter().filter(|(_, shown)| *shown) {
+                ui.label(egui::RichText::new(*title).strong());
             }
             ui.end_row();
             for m in &report.methods {

@@ -23,15 +23,15 @@ struct Column {
     overview: Overview,
 }
 
-/// Where a column is among the overview's few.
+/// Where a column is among the overview's few (a column that needs ground truth is left out
+/// of a scene without it in any case).
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Overview {
     Never,
-    /// On a scene with ground-truth cameras.
-    WithTruth,
-    /// On a scene without: the figures that need none, in place of the errors that do.
-    WithoutTruth,
     Always,
+    /// On a scene without ground-truth cameras: the figures that need none, in place of the
+    /// errors that do.
+    WithoutTruth,
 }
 
 const COLUMNS: [Column; 10] = [
@@ -51,7 +51,7 @@ const COLUMNS: [Column; 10] = [
         digits: 2,
         timing: false,
         needs_truth: true,
-        overview: Overview::WithTruth,
+        overview: Overview::Always,
     },
     Column {
         title: "worst cam° md",
@@ -60,7 +60,7 @@ const COLUMNS: [Column; 10] = [
         digits: 2,
         timing: false,
         needs_truth: true,
-        overview: Overview::WithTruth,
+        overview: Overview::Always,
     },
     Column {
         title: "E_t mm",
@@ -96,7 +96,7 @@ const COLUMNS: [Column; 10] = [
         digits: 1,
         timing: false,
         needs_truth: true,
-        overview: Overview::WithTruth,
+        overview: Overview::Always,
     },
     Column {
         title: "PA mm",
@@ -145,7 +145,6 @@ impl Columns {
         }
         match (self, column.overview) {
             (Self::All, _) | (_, Overview::Always) => true,
-            (Self::Overview, Overview::WithTruth) => truth,
             (Self::Overview, Overview::WithoutTruth) => !truth,
             (Self::Overview, Overview::Never) => false,
         }
@@ -159,11 +158,8 @@ pub(super) fn method_of(name: &str) -> Option<Method> {
 
 /// `v` with `digits` decimals (from 10⁷ on, in scientific notation), "n/a" where it is not finite.
 pub(super) fn number_text(v: f64, digits: usize) -> String {
-    // A failed method's errors run to 10¹⁴ px: in full they would widen the column for nothing.
-    if v.is_finite() && v.abs() >= 1e7 {
-        format!("{v:.1e}")
-    } else if v.is_finite() {
-        format!("{v:.digits$}")
+    if v.is_finite() {
+        crate::eval::figure_text(v, digits)
     } else {
         "n/a".to_string()
     }
