@@ -1721,9 +1721,9 @@ fn the_table_page_copies_a_table_as_markdown() {
         assert_eq!(cells[10], "—", "{line}");
     }
     assert_eq!(lines.len(), 2 + report.methods.len() + 2, "{text}");
-    // As the screen stars it: the rotation error is bold on the row of the least among the
-    // methods that use no ground truth, and on no other.
-    let best = report
+    // As the screen stars it: the rotation error is bold on the rows that read as the least
+    // among the methods that use no ground truth, and on no other.
+    let estimators: Vec<(usize, String)> = report
         .methods
         .iter()
         .enumerate()
@@ -1732,11 +1732,24 @@ fn the_table_page_copies_a_table_as_markdown() {
                 .into_iter()
                 .any(|method| method.name() == m.name && method.needs_ground_truth())
         })
-        .min_by(|a, b| a.1.rot_err_deg.total_cmp(&b.1.rot_err_deg))
-        .map(|(i, _)| i)
+        .map(|(i, m)| (i, format!("{:.2}", m.rot_err_deg)))
+        .collect();
+    let least = estimators
+        .iter()
+        .map(|(i, _)| report.methods[*i].rot_err_deg)
+        .min_by(f64::total_cmp)
         .expect("the demo's table has estimators");
+    let best: Vec<usize> = estimators
+        .iter()
+        .filter(|(_, text)| *text == format!("{least:.2}"))
+        .map(|(i, _)| *i)
+        .collect();
     for (i, line) in lines[2..2 + report.methods.len()].iter().enumerate() {
-        assert_eq!(line.split('|').nth(3).unwrap().contains("**"), i == best, "{text}");
+        assert_eq!(
+            line.split('|').nth(3).unwrap().contains("**"),
+            best.contains(&i),
+            "{text}"
+        );
     }
     assert!(
         lines

@@ -179,20 +179,30 @@ fn cell_text(c: &Column, m: &MethodReport, hide_timings: bool) -> String {
     }
 }
 
-/// Index of the best (smallest finite) value per column among methods without ground truth.
-pub fn best_rows(report: &EvalReport) -> Vec<Option<usize>> {
+/// Per column, the rows of the best (smallest finite) value among methods without ground truth:
+/// every row whose figure reads the same as the best's once written with the column's digits,
+/// so that a tie on screen is starred on each of its rows.
+pub fn best_rows(report: &EvalReport) -> Vec<Vec<usize>> {
     COLUMNS
         .iter()
         .map(|c| {
-            report
+            let candidates: Vec<(usize, f64)> = report
                 .methods
                 .iter()
                 .enumerate()
                 .filter(|(_, m)| !method_of(&m.name).is_some_and(Method::needs_ground_truth))
                 .map(|(i, m)| (i, (c.value)(m)))
                 .filter(|(_, v)| v.is_finite())
-                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .collect();
+            let Some(least) = candidates.iter().map(|(_, v)| *v).min_by(f64::total_cmp) else {
+                return Vec::new();
+            };
+            let least_text = number_text(least, c.digits);
+            candidates
+                .into_iter()
+                .filter(|(_, v)| number_text(*v, c.digits) == least_text)
                 .map(|(i, _)| i)
+                .collect()
         })
         .collect()
 }
@@ -219,7 +229,7 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
             ui.label(RichText::new(&m.name).color(color));
             for (c, best_row) in shown() {
                 let text = cell_text(c, m, hide_timings);
-                if *best_row == Some(i) && !hidden(c, hide_timings) {
+                if best_row.contains(&i) && !hidden(c, hide_timings) {
                     ui.label(
                         RichText::new(format!("{text} *"))
                             .strong()
@@ -262,7 +272,7 @@ pub fn table_markdown(report: &EvalReport, hide_timings: bool) -> String {
         out += &format!("| {} |", m.name);
         for (c, best_row) in shown() {
             let text = cell_text(c, m, hide_timings);
-            if *best_row == Some(i) && !hidden(c, hide_timings) {
+            if best_row.contains(&i) && !hidden(c, hide_timings) {
                 out += &format!(" **{text}** |");
             } else {
                 out += &format!(" {text} |");
@@ -405,5 +415,42 @@ mod tests {
         assert_eq!(number_text(9_999_999.0, 0), "9999999");
         assert_eq!(number_text(12447.14, 1), "12447.1");
         assert_eq!(number_text(f64::NAN, 2), "n/a");
+    }
+
+    fn row(name: &str, rot_err_deg: f64, failures: usize) -> MethodReport {
+        MethodReport {
+            name: name.to_string(),
+            rot_err_deg,
+            failures,
+            e_2d_px: f64::NAN,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn every_row_that_reads_as_the_best_is_starred_and_a_ground_truth_method_never() {
+        let report = EvalReport {
+            methods: vec![
+                row("calibrated", 0.0, 0),
+                row("ransac8", 8.65, 1),
+                row("ba", 6.901, 0),
+                row("ba-gt", 6.0, 0),
+                row("pt", 6.904, 0),
+                row("pt-points", 6.899, 2),
+            ],
+            ..Default::default()
+        };
+        let column = |title: &str| {
+            COLUMNS
+                .iter()
+                .position(|c| c.title == title)
+                .expect("a column of the table")
+        };
+        let best = best_rows(&report);
+        // 6.901, 6.904 and 6.899 all read 6.90; ba-gt's 6.0 and calibrated's 0 use the truth.
+        assert_eq!(best[column("rot. err °")], vec![2, 4, 5]);
+        assert_eq!(best[column("failed")], vec![2, 4]);
+        // A column where no row has a figure stars none.
+        assert!(best[column("E_2D px")].is_empty());
     }
 }
