@@ -209,7 +209,7 @@ pub struct Trace {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StartCandidate {
     /// Where it came from: `search`, `eight-point` or `uniform prior`, or an alternative to the
-    /// best of those (`mirror`, `camera k resected`; `estimate::probtri::ambiguity`).
+    /// best of those (`mirror`, `camera N resected`, numbered from 1 as `cam_01` …; `estimate::probtri::ambiguity`).
     pub source: String,
     pub poses: Vec<Isometry3<f64>>,
     /// Under the run's likelihood (`−∞` where the hypothesis is masked: joints behind a

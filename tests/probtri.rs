@@ -713,7 +713,7 @@ fn the_trace_records_the_start_candidates_and_the_centre_is_their_best() {
             sources[starts] == "mirror"
                 && sources[starts + 1..]
                     .iter()
-                    .all(|s| (1..4).any(|k| *s == format!("camera {k} resected")))
+                    .all(|s| (2..=4).any(|k| *s == format!("camera {k} resected")))
         };
         match init {
             Init::Search => {

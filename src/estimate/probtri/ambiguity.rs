@@ -72,8 +72,9 @@ pub fn alternatives(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>], robus
             let mut poses = camera_from_cam0.to_vec();
             poses[k] = pose;
             if let Some(poses) = normalized(poses) {
+                // Numbered from 1, as the estimator's errors and the datasets' cam_01 … are.
                 out.push(Alternative {
-                    source: format!("camera {k} resected"),
+                    source: format!("camera {} resected", k + 1),
                     poses,
                 });
             }
@@ -295,8 +296,9 @@ mod tests {
         assert_eq!(offered[0].source, "mirror");
         let resected = offered
             .iter()
-            .find(|a| a.source == "camera 2 resected")
-            .expect("camera 2 is offered");
+            // Index 2 is the third camera: labels count from 1.
+            .find(|a| a.source == "camera 3 resected")
+            .expect("the third camera is offered");
         let error = worst_rotation_deg(&resected.poses, &truth);
         assert!(error < 2.0, "the offered resection is {error}° from the truth");
     }
