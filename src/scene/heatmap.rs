@@ -108,6 +108,18 @@ impl Default for HeatmapOptions {
     }
 }
 
+/// A detection's spot width: `σ₀ / √max(confidence, 0.05)`, so a doubtful detection spreads
+/// its evidence wider (and no spot grows past √20 σ₀).
+fn spot_sigma(sigma0: f64, confidence: f64) -> f64 {
+    sigma0 / confidence.max(0.05).sqrt()
+}
+
+/// The spot's value (peak 1) at squared distance `d2` from the detection, in σ's units.
+fn spot(d2: f64, sigma: f64) -> f32 {
+    let inv = 1.0 / (2.0 * sigma * sigma);
+    (-d2 * inv).exp() as f32
+}
+
 impl Heatmaps {
     /// The grid [`Self::render`] puts over a view: square, `options.size` cells a side, over
     /// the keypoints' box and its margin. `None` if no joint is detected.
@@ -135,14 +147,13 @@ impl Heatmaps {
         for (j, obs) in view.iter().enumerate() {
             let Some(obs) = obs else { continue };
             let c = mapping.cell_from_pixel(obs.pixel);
-            let sigma = options.sigma_cells / obs.confidence.max(0.05).sqrt();
-            let inv = 1.0 / (2.0 * sigma * sigma);
+            let sigma = spot_sigma(options.sigma_cells, obs.confidence);
             let reach = (4.0 * sigma).ceil() as i64;
             let (c0, r0) = (c.x.round() as i64, c.y.round() as i64);
             for row in (r0 - reach).max(0)..=(r0 + reach).min(n as i64 - 1) {
                 for col in (c0 - reach).max(0)..=(c0 + reach).min(n as i64 - 1) {
                     let d2 = (col as f64 - c.x).powi(2) + (row as f64 - c.y).powi(2);
-                    values[(j * n + row as usize) * n + col as usize] = (-d2 * inv).exp() as f32;
+                    values[(j * n + row as usize) * n + col as usize] = spot(d2, sigma);
                 }
             }
         }
@@ -165,14 +176,13 @@ impl Heatmaps {
         let map = &mut self.values[j * w * h..(j + 1) * w * h];
         map.fill(0.0);
         let Some(obs) = obs else { return };
-        let sigma = sigma0_px / obs.confidence.max(0.05).sqrt();
-        let inv = 1.0 / (2.0 * sigma * sigma);
+        let sigma = spot_sigma(sigma0_px, obs.confidence);
         for row in 0..h {
             for col in 0..w {
                 let pixel = mapping.pixel_from_cell(Vector2::new(col as f64, row as f64));
                 let d2 = (pixel - obs.pixel).norm_squared();
                 if d2 < 16.0 * sigma * sigma {
-                    map[row * w + col] = (-d2 * inv).exp() as f32;
+                    map[row * w + col] = spot(d2, sigma);
                 }
             }
         }
