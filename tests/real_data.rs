@@ -881,3 +881,47 @@ fn the_demo_detections_lie_near_their_epipolar_lines_under_the_marker_calibratio
         "{stdout}"
     );
 }
+
+/// The README's description of `eval --format json` names every field the JSON has, and none
+/// it lacks.
+#[test]
+fn the_readme_names_every_field_of_the_eval_json() {
+    let (json, _) = eval_on_demo(&["--frames", "0:2", "--methods", "calibrated,pt", "--format", "json"]);
+    let report: serde_json::Value = serde_json::from_str(&json).expect("eval writes JSON");
+    let keys =
+        |v: &serde_json::Value| -> Vec<String> { v.as_object().expect("a JSON object").keys().cloned().collect() };
+    let pt = &report["methods"][1];
+    assert_eq!(pt["name"], "pt");
+    let failed = &pt["failed_windows"][0];
+    assert!(failed.is_object(), "pt fails on frame 1 of the demo: {json}");
+    let mut fields: Vec<String> = [
+        keys(&report),
+        keys(pt),
+        keys(&pt["per_camera"][0]),
+        keys(failed),
+        keys(&pt["stage_seconds"]),
+    ]
+    .concat();
+    fields.sort();
+    fields.dedup();
+
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let start = readme
+        .find("JSON output (`--format json`) is `")
+        .expect("the README describes the JSON");
+    let paragraph = &readme[start..];
+    let paragraph = &paragraph[..paragraph.find("\n\n").unwrap_or(paragraph.len())];
+    let mut named: Vec<String> = paragraph
+        .split('"')
+        .skip(1)
+        .step_by(2)
+        .map(str::to_string)
+        .filter(|s| !s.contains(' '))
+        .collect();
+    named.sort();
+    named.dedup();
+    let missing: Vec<&String> = fields.iter().filter(|f| !named.contains(f)).collect();
+    let stale: Vec<&String> = named.iter().filter(|n| !fields.contains(n)).collect();
+    assert!(missing.is_empty(), "fields the README leaves out: {missing:?}");
+    assert!(stale.is_empty(), "names in the README the JSON lacks: {stale:?}");
+}
