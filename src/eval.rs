@@ -217,7 +217,11 @@ pub fn rms(values: impl IntoIterator<Item = f64>) -> f64 {
     }
 }
 
-/// Reprojection errors (pixels) of an estimate's joints through its cameras, per camera.
+/// Reprojection errors (pixels) of an estimate's joints through its cameras, per camera. A joint
+/// behind a camera, or past where its lens folds the image back
+/// ([`crate::geometry::camera::Distortion::unfolded_at`]), has no pixel there and is left out:
+/// the folded pixel lies back inside the image, where it could sit on the detection and read
+/// as a small error.
 pub fn reprojection_errors(scene: &Scene, frames: &[Frame], estimate: &Estimate) -> Vec<Vec<f64>> {
     let mut out = vec![Vec::new(); scene.cameras.len()];
     for (frame, joints) in frames.iter().zip(&estimate.joints) {
@@ -226,7 +230,7 @@ pub fn reprojection_errors(scene: &Scene, frames: &[Frame], estimate: &Estimate)
                 let (Some(o), Some(p)) = (obs, joint) else {
                     continue;
                 };
-                if let Some(pixel) = camera.project_to_pixel(&estimate.camera_from_cam0[k], p) {
+                if let Some(pixel) = camera.project_to_drawn_pixel(&estimate.camera_from_cam0[k], p) {
                     out[k].push((pixel - o.pixel).norm());
                 }
             }
@@ -850,6 +854,67 @@ pub fn format_table(report: &EvalReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::camera::{Camera, Distortion, Intrinsics};
+    use crate::scene::{Observation, Reference3d, JOINT_COUNT};
+    use nalgebra::{Point3, Vector2};
+
+    #[test]
+    fn a_joint_past_the_lens_fold_has_no_reprojection_error() {
+        // k1 = −0.35 folds the image back past r ≈ 0.976: a joint at r = 1.2 is imaged at
+        // r = 1.2 (1 − 0.35 · 1.44) ≈ 0.595, back inside.
+        let camera = Camera {
+            name: "wide".into(),
+            image_size: [1000.0, 1000.0],
+            intrinsics: Intrinsics {
+                fx: 400.0,
+                fy: 400.0,
+                cx: 500.0,
+                cy: 500.0,
+                skew: 0.0,
+            },
+            distortion: Distortion {
+                k1: -0.35,
+                ..Default::default()
+            },
+        };
+        let identity = Isometry3::identity();
+        let inside = Point3::new(0.5, 0.0, 1.0);
+        let past = Point3::new(1.2, 0.0, 1.0);
+        let folded = camera.project_to_pixel(&identity, &past).expect("in front");
+        assert!(folded.x < 500.0 + 400.0 * 0.976, "{folded:?}");
+        let mut view: crate::scene::View = Default::default();
+        let detected_at = camera.project_to_pixel(&identity, &inside).unwrap() + Vector2::new(3.0, 0.0);
+        view[0] = Observation::from_pixel(&camera, detected_at, 1.0);
+        // A detection exactly where the far joint's folded pixel lands.
+        view[1] = Observation::from_pixel(&camera, folded, 1.0);
+        let mut joints: crate::scene::Skeleton3 = [None; JOINT_COUNT];
+        joints[0] = Some(inside);
+        joints[1] = Some(past);
+        let scene = Scene {
+            name: "fold".into(),
+            cameras: vec![camera],
+            camera_from_world: None,
+            frames: vec![Frame {
+                number: 0,
+                views: vec![view],
+                joints_world: None,
+            }],
+            reference: Reference3d::None,
+            mm_per_unit: 1000.0,
+            warnings: Vec::new(),
+            keypoints: None,
+            camera_keypoints: Vec::new(),
+            calibration_sections: Vec::new(),
+        };
+        let estimate = Estimate {
+            camera_from_cam0: vec![identity],
+            joints: vec![joints],
+        };
+        let errors = reprojection_errors(&scene, &scene.frames, &estimate);
+        assert_eq!(errors.len(), 1);
+        assert_eq!(errors[0].len(), 1, "{errors:?}");
+        assert!((errors[0][0] - 3.0).abs() < 1e-9, "{errors:?}");
+    }
 
     #[test]
     fn the_table_keeps_its_columns_and_leaves_out_the_errors_it_cannot_measure() {

@@ -554,7 +554,7 @@ pub fn detection_numbers(scene: &Scene, analysis: &FrameAnalysis, camera: usize,
                 .joints
                 .first()
                 .and_then(|s| s[joint])
-                .and_then(|p| scene.cameras[camera].project_to_pixel(&poses[camera], &p))
+                .and_then(|p| scene.cameras[camera].project_to_drawn_pixel(&poses[camera], &p))
                 .map(|px| (px - o.pixel).norm());
             let epipolar_px = others
                 .iter()

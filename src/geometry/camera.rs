@@ -143,9 +143,9 @@ impl Camera {
     }
 
     /// Pixel of a world point, `None` behind the camera or past where the lens folds the image
-    /// back ([`Distortion::unfolded_at`]): where a drawing may put it. A strong barrel lens
-    /// images a point out there at a pixel it also images a point inside at, so a drawing
-    /// would show it where it is not.
+    /// back ([`Distortion::unfolded_at`]): where a drawing may put it, and what a reprojection
+    /// error measures. A strong barrel lens images a point out there at a pixel it also images
+    /// a point inside at, so a drawing would show it where it is not.
     pub fn project_to_drawn_pixel(
         &self,
         camera_from_world: &Isometry3<f64>,
