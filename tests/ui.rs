@@ -1816,7 +1816,10 @@ fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
     let selected = scan_cam_01(&mut h, |h, at| {
         clicks_in_one_frame(h, at, 1);
         h.run_steps(2);
-        h.state().selection()
+        // A click away from every detection picks a point (another test's).
+        h.state()
+            .selection()
+            .filter(|s| matches!(s, triscope::app::Selection::Detection { .. }))
     });
     let Some(triscope::app::Selection::Detection { camera: 0, joint }) = selected else {
         panic!("no click on cam_01's view selected one of its detections: {selected:?}");
@@ -1841,7 +1844,13 @@ fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
         );
         // The drawn line of the ground-truth cameras passes the joint's detection in cam b at
         // the distance the table gives (the lenses barely bend it).
-        let curves = cameras_view::epipolar_curves(scene, analysis, &[Method::Calibrated], (0, joint), b);
+        let curves = cameras_view::epipolar_curves(
+            scene,
+            analysis,
+            &[Method::Calibrated],
+            cameras_view::EpipolarFrom::Detection { camera: 0, joint },
+            b,
+        );
         let [(Method::Calibrated, curve)] = curves.as_slice() else {
             panic!("{name}: {curves:?}");
         };
@@ -1857,6 +1866,82 @@ fn a_clicked_detection_shows_its_epipolar_lines_and_distances() {
         assert!((off - shown).abs() < 0.05, "{name}: curve {off} px, table {shown} px");
     }
     h.snapshot("cameras_epipolar");
+}
+
+/// A click on cam_01's view away from every detection picks that pixel: the side panel names
+/// it, the other views get its epipolar lines (those of a detection's own pixel are the
+/// detection's), the 3D view its ray under the ground truth and each method, and a
+/// double-click, which shows the view alone, does not leave it picked.
+#[test]
+fn a_clicked_point_away_from_the_detections_shows_its_epipolar_lines_and_ray() {
+    use cameras_view::EpipolarFrom;
+    let Some(mut h) = harness(config(Tab::Cameras), SIZE) else {
+        return;
+    };
+    settle(&mut h);
+    let mut clicked_at = None;
+    let selected = scan_cam_01(&mut h, |h, at| {
+        clicks_in_one_frame(h, at, 1);
+        h.run_steps(2);
+        clicked_at = Some(at);
+        h.state()
+            .selection()
+            .filter(|s| matches!(s, triscope::app::Selection::ImagePoint { .. }))
+    });
+    let Some(triscope::app::Selection::ImagePoint { camera: 0, pixel }) = selected else {
+        panic!("no click on cam_01's view picked a point of it: {selected:?}");
+    };
+    h.get_by_label_contains(&format!("a point of cam_01 at pixel ({:.1}, {:.1})", pixel.x, pixel.y));
+    let (scene, analysis) = (h.state().scene().unwrap(), h.state().analysis().unwrap());
+    let [width, height] = scene.cameras[0].image_size;
+    assert!(
+        pixel.x >= 0.0 && pixel.x <= width && pixel.y >= 0.0 && pixel.y <= height,
+        "{pixel:?}"
+    );
+    let lines_of = |source, b| cameras_view::epipolar_curves(scene, analysis, &[Method::Calibrated], source, b);
+    let point = EpipolarFrom::Point { camera: 0, pixel };
+    assert!(
+        (1..4).any(|b| !lines_of(point, b).is_empty()),
+        "no other view sees the ray of {pixel:?}"
+    );
+    // A point at a detection's pixel has that detection's lines.
+    let (joint, detection) = scene.frames[0].views[0]
+        .iter()
+        .enumerate()
+        .find_map(|(j, o)| Some((j, o.as_ref()?.pixel)))
+        .expect("cam_01 detects the person in frame 0");
+    for b in 1..4 {
+        assert_eq!(
+            lines_of(
+                EpipolarFrom::Point {
+                    camera: 0,
+                    pixel: detection
+                },
+                b
+            ),
+            lines_of(EpipolarFrom::Detection { camera: 0, joint }, b)
+        );
+    }
+    // In the 3D view, one ray from cam_01 under the ground truth and each other method that
+    // answered (calibrated's cameras are the ground truth's).
+    let answered = analysis
+        .runs
+        .iter()
+        .filter(|r| r.method != Method::Calibrated && r.estimate.is_ok())
+        .count();
+    h.get_by_label("3D").click();
+    h.run_steps(3);
+    let (_, with_ray) = h.state().drawn();
+    h.state_mut().select(None);
+    h.run_steps(3);
+    assert_eq!(with_ray - h.state().drawn().1, 1 + answered);
+    // A double-click there shows cam_01 alone and picks nothing.
+    h.get_by_label("Cameras").click();
+    h.run_steps(3);
+    clicks_in_one_frame(&mut h, clicked_at.expect("the scan clicked"), 2);
+    h.run_steps(3);
+    assert_eq!(h.state().selection(), None);
+    assert!(h.query_by_label_contains("cam_02 · ").is_none(), "cam_01 alone");
 }
 
 /// `--detection CAMERA:JOINT` selects that detection once the first analysis is shown, and the

@@ -122,9 +122,56 @@ pub struct CamerasOptions {
     pub residuals: bool,
     /// One camera across the whole area, or every camera in a grid.
     pub only: Option<usize>,
-    /// The selected detection `(camera, joint)`: ringed, with its epipolar line under each
+    /// The selected detection or clicked point: ringed, with its epipolar line under each
     /// shown method's cameras drawn in the other views.
-    pub epipolar_from: Option<(usize, usize)>,
+    pub epipolar_from: Option<EpipolarFrom>,
+}
+
+/// Where the drawn epipolar lines start: a detection of the window's first frame (the same
+/// joint's detections in the other views are ringed too), or any pixel clicked.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EpipolarFrom {
+    Detection { camera: usize, joint: usize },
+    Point { camera: usize, pixel: Vector2<f64> },
+}
+
+impl EpipolarFrom {
+    /// The lines' source of a selection, if it has one.
+    pub fn of(selection: &Selection) -> Option<Self> {
+        match *selection {
+            Selection::Detection { camera, joint } => Some(Self::Detection { camera, joint }),
+            Selection::ImagePoint { camera, pixel } => Some(Self::Point { camera, pixel }),
+            _ => None,
+        }
+    }
+
+    pub fn camera(&self) -> usize {
+        match *self {
+            Self::Detection { camera, .. } | Self::Point { camera, .. } => camera,
+        }
+    }
+
+    pub fn joint(&self) -> Option<usize> {
+        match *self {
+            Self::Detection { joint, .. } => Some(joint),
+            Self::Point { .. } => None,
+        }
+    }
+
+    /// Its pixel in its camera; `None` for a joint the frame does not have there.
+    pub fn pixel(&self, scene: &Scene, analysis: &FrameAnalysis) -> Option<Vector2<f64>> {
+        match *self {
+            Self::Detection { camera, joint } => scene
+                .frames
+                .get(analysis.frames.start)?
+                .views
+                .get(camera)?
+                .get(joint)?
+                .as_ref()
+                .map(|o| o.pixel),
+            Self::Point { pixel, .. } => Some(pixel),
+        }
+    }
 }
 
 /// A view's zoom: screen = centre + (unzoomed − centre) · scale + pan, with the centre the
@@ -392,20 +439,26 @@ fn camera_ui(
             }
         }
     }
-    // The selected detection, ringed where it is and, in the other views, where the same joint
-    // is detected, with the line each method's cameras say it must lie on.
-    if let Some((from, joint)) = options.epipolar_from {
+    // The selected detection or point, ringed where it is and, in the other views, where the
+    // same joint is detected, with the line each method's cameras say it must lie on.
+    if let Some(from) = options.epipolar_from {
         let ring = Stroke::new(2.0, SELECTED_COLOR);
-        if from == camera {
-            if let Some(o) = &view[joint] {
-                painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
+        if from.camera() == camera {
+            if let Some(pixel) = from.pixel(scene, analysis) {
+                let at = to_screen(&pixel);
+                painter.circle_stroke(at, 9.0, ring);
+                if from.joint().is_none() {
+                    // A point, not a detection: its centre marked as well.
+                    painter.line_segment([at - egui::vec2(4.0, 0.0), at + egui::vec2(4.0, 0.0)], ring);
+                    painter.line_segment([at - egui::vec2(0.0, 4.0), at + egui::vec2(0.0, 4.0)], ring);
+                }
             }
         } else {
-            for (method, curve) in epipolar_curves(scene, analysis, &options.methods, (from, joint), camera) {
+            for (method, curve) in epipolar_curves(scene, analysis, &options.methods, from, camera) {
                 let points: Vec<Pos2> = curve.iter().map(&to_screen).collect();
                 painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
             }
-            if let Some(o) = &view[joint] {
+            if let Some(o) = from.joint().and_then(|j| view[j].as_ref()) {
                 painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
             }
         }
@@ -424,7 +477,21 @@ fn camera_ui(
             .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
     }
     let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
-    nearest(click).map(|joint| Selection::Detection { camera, joint })
+    if let Some(joint) = nearest(click) {
+        return Some(Selection::Detection { camera, joint });
+    }
+    // Elsewhere on the image: that pixel, if the sensor has it and the lens model can
+    // undistort it.
+    if !image_rect.contains(click) {
+        return None;
+    }
+    let unzoomed = square.center() + (click - square.center() - zoom.pan) / zoom.scale;
+    let u = (unzoomed - square.min) / side;
+    let pixel = offset + Vector2::new(u.x as f64, u.y as f64) * extent;
+    let [width, height] = scene.cameras[camera].image_size;
+    let on_sensor = (0.0..=width).contains(&pixel.x) && (0.0..=height).contains(&pixel.y);
+    (on_sensor && scene.cameras[camera].normalized_from_pixel(pixel).is_some())
+        .then_some(Selection::ImagePoint { camera, pixel })
 }
 
 /// The ring around a selected detection and its joint in the other views.
@@ -433,22 +500,18 @@ const SELECTED_COLOR: Color32 = Color32::from_rgb(255, 220, 60);
 /// Samples of a drawn epipolar curve: enough for a lens's bend across a view.
 const CURVE_POINTS: usize = 48;
 
-/// The epipolar curve in camera `to` of the detection `(camera, joint)` under each of `methods`'
-/// cameras that has an answer, in `to`'s pixels (`geometry::epipolar`); none where the frame
-/// has no such detection.
+/// The epipolar curve in camera `to` of a detection or point under each of `methods'` cameras
+/// that has an answer, in `to`'s pixels (`geometry::epipolar`); none where the frame has no
+/// such detection.
 pub fn epipolar_curves(
     scene: &Scene,
     analysis: &FrameAnalysis,
     methods: &[Method],
-    (from, joint): (usize, usize),
+    source: EpipolarFrom,
     to: usize,
 ) -> Vec<(Method, Vec<Vector2<f64>>)> {
-    let Some(o) = scene
-        .frames
-        .get(analysis.frames.start)
-        .and_then(|f| f.views.get(from))
-        .and_then(|v| v[joint].as_ref())
-    else {
+    let from = source.camera();
+    let Some(pixel) = source.pixel(scene, analysis) else {
         return Vec::new();
     };
     let (Some(a), Some(b)) = (scene.cameras.get(from), scene.cameras.get(to)) else {
@@ -460,7 +523,7 @@ pub fn epipolar_curves(
         .filter(|run| methods.contains(&run.method))
         .filter_map(|run| {
             let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
-            let curve = epipolar_curve(a, poses.get(from)?, o.pixel, b, poses.get(to)?, CURVE_POINTS);
+            let curve = epipolar_curve(a, poses.get(from)?, pixel, b, poses.get(to)?, CURVE_POINTS);
             (!curve.is_empty()).then_some((run.method, curve))
         })
         .collect()
@@ -608,6 +671,16 @@ pub fn detection_text(scene: &Scene, analysis: &FrameAnalysis, camera: usize, jo
         text.push_str(&format!(" epipolar {} px", epipolar.join(" / ")));
     }
     text
+}
+
+/// What the side panel says of a clicked image point.
+pub fn image_point_text(scene: &Scene, camera: usize, pixel: Vector2<f64>) -> String {
+    let name = scene.cameras.get(camera).map_or("?", |c| c.name.as_str());
+    format!(
+        "a point of {name} at pixel ({:.1}, {:.1}), no detection: its epipolar lines in the other views \
+         and its ray in 3D, under each shown method's cameras",
+        pixel.x, pixel.y
+    )
 }
 
 /// [`detection_numbers`] as a table (the side panel's selection).

@@ -45,6 +45,12 @@ pub enum Selection {
     Joint { method: Option<Method>, joint: usize },
     /// A detected 2D keypoint.
     Detection { camera: usize, joint: usize },
+    /// A pixel of a camera's view clicked away from every detection: where must a point seen
+    /// there lie in the other views (its epipolar lines), and along which ray in 3D.
+    ImagePoint {
+        camera: usize,
+        pixel: nalgebra::Vector2<f64>,
+    },
 }
 
 /// The app's pages; `triscope snapshot --view` renders one.

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use egui::RichText;
 
-use super::cameras_view::{camera_numbers_ui, cameras_ui, CamerasEvent, CamerasOptions};
+use super::cameras_view::{camera_numbers_ui, cameras_ui, CamerasEvent, CamerasOptions, EpipolarFrom};
 use super::model::Job;
 use super::model::{FrameAnalysis, WindowChoice, CLIP_WINDOWS};
 use super::plots::EmbeddingKind;
@@ -42,15 +42,25 @@ impl TriscopeApp {
         Some(built)
     }
 
-    /// The rays of the selected joint (a 3D joint or a detection) in the window's first frame.
+    /// The rays of the selected joint (a 3D joint or a detection) in the window's first frame,
+    /// or the one ray of a clicked image point.
     fn selected_joint_rays(&self, scene: &crate::scene::Scene, analysis: &FrameAnalysis) -> Option<JointRays> {
         let joint = match self.view.selection {
             Some(Selection::Joint { joint, .. } | Selection::Detection { joint, .. }) => joint,
+            Some(Selection::ImagePoint { camera, pixel }) => {
+                let n = scene.cameras.get(camera)?.normalized_from_pixel(pixel)?;
+                let mut normalized = vec![None; scene.cameras.len()];
+                normalized[camera] = Some(n);
+                return Some(JointRays {
+                    joint: None,
+                    normalized,
+                });
+            }
             _ => return None,
         };
         let frame = scene.frames.get(analysis.frames.start)?;
         Some(JointRays {
-            joint,
+            joint: Some(joint),
             normalized: frame
                 .views
                 .iter()
@@ -121,7 +131,7 @@ impl TriscopeApp {
         ui.label(
             RichText::new(
                 "circle: detection (size: confidence) · cross: reprojection · line: residual · hover: \
-                 numbers · click: its epipolar lines · scroll: zoom · drag: pan · double-click or 1–9: \
+                 numbers · click: its epipolar lines (or any point's) · scroll: zoom · drag: pan · double-click or 1–9: \
                  one camera, 0: all",
             )
             .weak(),
@@ -131,10 +141,7 @@ impl TriscopeApp {
             joint: self.view.heatmap_joint,
             residuals: self.view.residuals,
             only,
-            epipolar_from: match self.view.selection {
-                Some(Selection::Detection { camera, joint }) => Some((camera, joint)),
-                _ => None,
-            },
+            epipolar_from: self.view.selection.as_ref().and_then(EpipolarFrom::of),
         };
         let zooms = &mut self.view.camera_zooms;
         // A camera alone leaves room beside it for its numbers in the window's table.
@@ -168,6 +175,10 @@ impl TriscopeApp {
         match event {
             Some(CamerasEvent::Selected(s)) => self.view.selection = Some(s),
             Some(CamerasEvent::Toggled(c)) => {
+                // A double-click asks for one view, not for the point its first click picked.
+                if matches!(self.view.selection, Some(Selection::ImagePoint { camera, .. }) if camera == c) {
+                    self.view.selection = None;
+                }
                 self.view.camera_alone = if only == Some(c) { None } else { Some(c) };
                 zooms.clear();
             }

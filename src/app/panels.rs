@@ -196,12 +196,19 @@ impl TriscopeApp {
         ui.heading("Selection");
         match &self.view.selection {
             None => {
-                ui.label(RichText::new("Click a camera, a sample, a joint or a detection.").weak());
+                ui.label(
+                    RichText::new("Click a camera, a sample, a joint, a detection or any point of a camera's view.")
+                        .weak(),
+                );
             }
             Some(Selection::Detection { camera, joint }) => {
                 if let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) {
                     super::cameras_view::detection_ui(ui, scene, analysis, *camera, *joint);
                 }
+            }
+            // Prose, not a column of numbers.
+            Some(s @ Selection::ImagePoint { .. }) => {
+                ui.label(self.selection_text(s));
             }
             Some(s) => {
                 let text = self.selection_text(s);
@@ -418,6 +425,7 @@ impl TriscopeApp {
                 text
             }
             Selection::Detection { camera, joint } => detection_text(scene, analysis, camera, joint),
+            Selection::ImagePoint { camera, pixel } => super::cameras_view::image_point_text(scene, camera, pixel),
         }
     }
 

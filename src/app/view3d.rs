@@ -112,10 +112,12 @@ pub struct Scene3dOptions {
     pub rays: Option<JointRays>,
 }
 
-/// One joint's detections in the window's first frame, for drawing their rays.
+/// One joint's detections in the window's first frame, for drawing their rays; or one camera's
+/// ray through a clicked pixel (`joint: None`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointRays {
-    pub joint: usize,
+    /// The joint, whose triangulated position sets how far each ray reaches.
+    pub joint: Option<usize>,
     /// Per camera, the detection's undistorted normalised point (`None`: not detected).
     pub normalized: Vec<Option<Vector2<f64>>>,
 }
@@ -310,7 +312,7 @@ pub fn build_scene3d(analysis: &FrameAnalysis, cameras: &[Camera], options: &Sce
                 Some((e.camera_from_cam0.as_slice(), e.joints.first(), method_color(r.method)))
             });
         for (poses, joints, color) in truth.into_iter().chain(estimates) {
-            let target = joints.and_then(|j| j[rays.joint].as_ref());
+            let target = rays.joint.and_then(|joint| joints.and_then(|j| j[joint].as_ref()));
             for (_, start, end) in joint_rays(poses, &rays.normalized, target, size * 10.0) {
                 segment(&mut lines, v3(&start), v3(&end), color.gamma_multiply(0.8));
             }
@@ -570,7 +572,10 @@ mod tests {
             &analysis,
             &scene.cameras,
             &Scene3dOptions {
-                rays: Some(JointRays { joint, normalized }),
+                rays: Some(JointRays {
+                    joint: Some(joint),
+                    normalized,
+                }),
                 ..options
             },
         )
