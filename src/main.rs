@@ -131,6 +131,10 @@ struct AppArgs {
     /// ringed, with its epipolar lines in the other views and its numbers in the side panel.
     #[arg(long, value_name = "CAMERA:JOINT")]
     detection: Option<String>,
+    /// Select this pixel of a camera's view, `CAMERA:X,Y` (`cam_01:757.8,328.7`): its epipolar
+    /// lines in the other views and its ray in the 3D view.
+    #[arg(long, value_name = "CAMERA:X,Y", conflicts_with = "detection")]
+    point: Option<String>,
 }
 
 #[cfg(feature = "gui")]
@@ -167,6 +171,7 @@ impl AppArgs {
             heatmap_joints: self.heatmap_joints.joints(),
             start_candidate: self.start_candidate,
             detection: self.detection.clone(),
+            point: self.point.clone(),
             ..Default::default()
         }
     }

@@ -2014,6 +2014,56 @@ fn a_detection_named_on_the_command_line_is_selected() {
     }
 }
 
+/// `--point CAMERA:X,Y` selects that pixel once the first analysis is shown; a name, pixel or
+/// form the scene cannot take is a note that says why, and nothing is selected.
+#[test]
+fn a_point_named_on_the_command_line_is_selected() {
+    let Some(mut h) = harness(
+        AppConfig {
+            point: Some("cam_02:600.5,300".into()),
+            ..config(Tab::Cameras)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(
+        h.state().selection(),
+        Some(triscope::app::Selection::ImagePoint {
+            camera: 1,
+            pixel: nalgebra::Vector2::new(600.5, 300.0)
+        })
+    );
+    h.get_by_label_contains("a point of cam_02 at pixel (600.5, 300.0)");
+    for (spec, says) in [
+        (
+            "cam_09:1,2",
+            "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
+        ),
+        ("cam_01:5000,10", "outside cam_01's 1088×1920 px image"),
+        ("cam_01:12", "expected CAMERA:X,Y in pixels"),
+        ("cam_01:a,b", "expected CAMERA:X,Y in pixels"),
+    ] {
+        let Some(mut h) = harness(
+            AppConfig {
+                point: Some(spec.into()),
+                ..config(Tab::Cameras)
+            },
+            SIZE,
+        ) else {
+            return;
+        };
+        settle(&mut h);
+        assert_eq!(h.state().selection(), None, "{spec}");
+        assert!(
+            h.state().notices().iter().any(|n| n.contains(says)),
+            "{spec}: {:?}",
+            h.state().notices()
+        );
+    }
+}
+
 /// A point clicked in the samples' scatter selects that sample (its numbers in the side
 /// panel): found by clicking over the scatter on a grid, not at a known position.
 #[test]

@@ -118,6 +118,8 @@ pub struct AppConfig {
     pub start_candidate: Option<usize>,
     /// A detection to select once the first analysis is shown, `CAMERA:JOINT` by name.
     pub detection: Option<String>,
+    /// A pixel to select once the first analysis is shown, `CAMERA:X,Y` (`cam_01:757.8,328.7`).
+    pub point: Option<String>,
 }
 
 impl Default for AppConfig {
@@ -136,6 +138,7 @@ impl Default for AppConfig {
             heatmap_joints: None,
             start_candidate: None,
             detection: None,
+            point: None,
         }
     }
 }
@@ -728,6 +731,12 @@ impl TriscopeApp {
                 Err(e) => self.notices.push(e),
             }
         }
+        if let (Some(spec), Some(scene)) = (self.config.point.take(), &self.scene) {
+            match image_point_of(scene, &spec) {
+                Ok(selection) => self.view.selection = Some(selection),
+                Err(e) => self.notices.push(e),
+            }
+        }
         self.analysis_key += 1;
         self.landscape = None;
         // The clip's table comes after the first screen is ready.
@@ -1100,19 +1109,21 @@ pub fn run_native(config: AppConfig) -> Result<(), String> {
     .map_err(|e| format!("could not open a window ({e}); `triscope snapshot` renders without a display"))
 }
 
+/// The index of the camera named `name`, or a message (for `--FLAG SPEC`) that lists the names.
+fn camera_named(scene: &Scene, flag: &str, spec: &str, name: &str) -> Result<usize, String> {
+    scene.cameras.iter().position(|c| c.name == name).ok_or_else(|| {
+        let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
+        format!("--{flag} {spec}: no camera {name} (the scene has {})", names.join(", "))
+    })
+}
+
 /// The detection `CAMERA:JOINT` names (`cam_01:head`), or what is wrong with the name.
 pub fn detection_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
     use crate::scene::skeleton::JOINT_NAMES;
     let Some((camera, joint)) = spec.split_once(':') else {
         return Err(format!("--detection {spec}: expected CAMERA:JOINT, as cam_01:head"));
     };
-    let Some(camera_index) = scene.cameras.iter().position(|c| c.name == camera) else {
-        let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
-        return Err(format!(
-            "--detection {spec}: no camera {camera} (the scene has {})",
-            names.join(", ")
-        ));
-    };
+    let camera_index = camera_named(scene, "detection", spec, camera)?;
     let Some(joint_index) = JOINT_NAMES.iter().position(|j| *j == joint) else {
         return Err(format!(
             "--detection {spec}: no joint {joint} (the joints are {})",
@@ -1123,4 +1134,28 @@ pub fn detection_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
         camera: camera_index,
         joint: joint_index,
     })
+}
+
+/// The pixel `CAMERA:X,Y` names (`cam_01:757.8,328.7`), or what is wrong with it: it must lie
+/// on the camera's sensor where its lens model can be undistorted.
+pub fn image_point_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
+    let expected = || format!("--point {spec}: expected CAMERA:X,Y in pixels, as cam_01:540,300");
+    let (camera, xy) = spec.split_once(':').ok_or_else(expected)?;
+    let (x, y) = xy.split_once(',').ok_or_else(expected)?;
+    let (Ok(x), Ok(y)) = (x.trim().parse::<f64>(), y.trim().parse::<f64>()) else {
+        return Err(expected());
+    };
+    let index = camera_named(scene, "point", spec, camera)?;
+    let c = &scene.cameras[index];
+    let [width, height] = c.image_size;
+    if !((0.0..=width).contains(&x) && (0.0..=height).contains(&y)) {
+        return Err(format!("--point {spec}: outside {camera}'s {width}×{height} px image"));
+    }
+    let pixel = nalgebra::Vector2::new(x, y);
+    if c.normalized_from_pixel(pixel).is_none() {
+        return Err(format!(
+            "--point {spec}: {camera}'s lens model cannot undistort that pixel"
+        ));
+    }
+    Ok(Selection::ImagePoint { camera: index, pixel })
 }
