@@ -1987,21 +1987,27 @@ fn a_detection_named_on_the_command_line_is_selected() {
     h.state_mut().select(None);
     h.run_steps(3);
     assert_eq!(with_rays - h.state().drawn().1, 4 * (1 + answered));
-    for (spec, says) in [
-        (
-            "cam_09:r_wrist",
-            "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
-        ),
-        ("cam_01:wrist", "no joint wrist (the joints are "),
-        ("cam_01", "expected CAMERA:JOINT"),
-    ] {
-        let Some(mut h) = harness(
-            AppConfig {
-                detection: Some(spec.into()),
-                ..config(Tab::Cameras)
-            },
-            SIZE,
-        ) else {
+    assert_refused_at_launch(
+        |spec| AppConfig {
+            detection: Some(spec.into()),
+            ..config(Tab::Cameras)
+        },
+        &[
+            (
+                "cam_09:r_wrist",
+                "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
+            ),
+            ("cam_01:wrist", "no joint wrist (the joints are "),
+            ("cam_01", "expected CAMERA:JOINT"),
+        ],
+    );
+}
+
+/// Each spec given at launch (by `with`) selects nothing and leaves a note that contains the
+/// text beside it.
+fn assert_refused_at_launch(with: impl Fn(&str) -> AppConfig, cases: &[(&str, &str)]) {
+    for (spec, says) in cases {
+        let Some(mut h) = harness(with(spec), SIZE) else {
             return;
         };
         settle(&mut h);
@@ -2036,32 +2042,21 @@ fn a_point_named_on_the_command_line_is_selected() {
         })
     );
     h.get_by_label_contains("a point of cam_02 at pixel (600.5, 300.0)");
-    for (spec, says) in [
-        (
-            "cam_09:1,2",
-            "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
-        ),
-        ("cam_01:5000,10", "outside cam_01's 1088×1920 px image"),
-        ("cam_01:12", "expected CAMERA:X,Y in pixels"),
-        ("cam_01:a,b", "expected CAMERA:X,Y in pixels"),
-    ] {
-        let Some(mut h) = harness(
-            AppConfig {
-                point: Some(spec.into()),
-                ..config(Tab::Cameras)
-            },
-            SIZE,
-        ) else {
-            return;
-        };
-        settle(&mut h);
-        assert_eq!(h.state().selection(), None, "{spec}");
-        assert!(
-            h.state().notices().iter().any(|n| n.contains(says)),
-            "{spec}: {:?}",
-            h.state().notices()
-        );
-    }
+    assert_refused_at_launch(
+        |spec| AppConfig {
+            point: Some(spec.into()),
+            ..config(Tab::Cameras)
+        },
+        &[
+            (
+                "cam_09:1,2",
+                "no camera cam_09 (the scene has cam_01, cam_02, cam_03, cam_04)",
+            ),
+            ("cam_01:5000,10", "outside cam_01's 1088×1920 px image"),
+            ("cam_01:12", "expected CAMERA:X,Y in pixels"),
+            ("cam_01:a,b", "expected CAMERA:X,Y in pixels"),
+        ],
+    );
 }
 
 /// A point clicked in the samples' scatter selects that sample (its numbers in the side
