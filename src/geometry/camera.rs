@@ -21,6 +21,10 @@
 //! - A point with `z ≤ 0` is behind the camera: its "projection" is a valid-looking mirror
 //!   image. [`project`] returns `None` for it; callers must not clamp it away.
 //! - OpenCV's `rotation` is a Rodrigues vector of `camera_from_world`, not of `world_from_camera`.
+//! - Far enough out, a strong lens folds the image back on itself (the distortion's Jacobian
+//!   determinant reaches zero), and a point out there gets a pixel back inside the image that
+//!   other points also map to. [`Camera::project_to_drawn_pixel`] leaves such points out; what
+//!   draws or measures pixels uses it.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
@@ -80,12 +84,34 @@ impl Distortion {
         )
     }
 
-    /// Whether the radial part `r ↦ r (1 + k1 r² + k2 r⁴)` still grows at `n`'s radius. Past
-    /// the radius where it stops, strong barrel distortion folds the image back: such points
-    /// have pixels that undistort to other points.
+    /// Whether `n` lies on the lens's first sheet: the Jacobian determinant of [`Self::distort`]
+    /// stays positive from the image centre out to `n`. Where it first reaches zero the image
+    /// folds back (strong barrel distortion, or strong tangential terms): points past there
+    /// have pixels that undistort to other points. Radially the determinant is
+    /// `(1 + k1 r² + k2 r⁴)(1 + 3 k1 r² + 5 k2 r⁴)`, whose first zero is solved for; with
+    /// tangential terms it is also checked at 16 points of the segment.
     pub fn unfolded_at(&self, n: Vector2<f64>) -> bool {
         let r2 = n.norm_squared();
-        1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2 > 0.0
+        let radial_limit = first_positive_root(self.k1, self.k2).min(first_positive_root(3.0 * self.k1, 5.0 * self.k2));
+        // NaN (a point at infinity) is not on the sheet either.
+        if r2.is_nan() || r2 >= radial_limit {
+            return false;
+        }
+        (self.p1 == 0.0 && self.p2 == 0.0) || (1..=16).all(|s| self.jacobian_determinant(n * (s as f64 / 16.0)) > 0.0)
+    }
+
+    /// `det ∂(x_d, y_d)/∂(x, y)` of [`Self::distort`] at `n`.
+    fn jacobian_determinant(&self, n: Vector2<f64>) -> f64 {
+        let (x, y) = (n.x, n.y);
+        let r2 = x * x + y * y;
+        let f = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+        // 2 · d f / d(r²).
+        let df = 2.0 * self.k1 + 4.0 * self.k2 * r2;
+        let (p1, p2) = (self.p1, self.p2);
+        let off_diagonal = x * y * df + 2.0 * p1 * x + 2.0 * p2 * y;
+        let xx = f + x * x * df + 2.0 * p1 * y + 6.0 * p2 * x;
+        let yy = f + y * y * df + 6.0 * p1 * y + 2.0 * p2 * x;
+        xx * yy - off_diagonal * off_diagonal
     }
 
     /// Inverts [`Self::distort`] by fixed-point iteration; `None` if it does not converge.
@@ -114,6 +140,22 @@ impl Distortion {
         }
         ((self.distort(n) - d).norm() < 1e-9 && n.iter().all(|v| v.is_finite())).then_some(n)
     }
+}
+
+/// The least `s > 0` with `1 + a1 s + a2 s² = 0`; infinite where there is none.
+fn first_positive_root(a1: f64, a2: f64) -> f64 {
+    if a2 == 0.0 {
+        return if a1 < 0.0 { -1.0 / a1 } else { f64::INFINITY };
+    }
+    let discriminant = a1 * a1 - 4.0 * a2;
+    if discriminant < 0.0 {
+        return f64::INFINITY;
+    }
+    let root = discriminant.sqrt();
+    [(-a1 - root) / (2.0 * a2), (-a1 + root) / (2.0 * a2)]
+        .into_iter()
+        .filter(|s| *s > 0.0)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// A camera's fixed properties: what calibration gives before any pose is known.
@@ -261,7 +303,8 @@ mod tests {
             },
             ..camera()
         };
-        for (x, drawn) in [(0.5, true), (0.97, true), (0.99, false), (1.5, false)] {
+        // Far out, past where both radial factors are negative again, it stays folded.
+        for (x, drawn) in [(0.5, true), (0.97, true), (0.99, false), (1.5, false), (1e6, false)] {
             let p = Point3::new(x, 0.0, 1.0);
             assert_eq!(strong.project_to_drawn_pixel(&pose, &p).is_some(), drawn, "x = {x}");
             assert!(strong.project_to_pixel(&pose, &p).is_some());
@@ -270,6 +313,40 @@ mod tests {
         let at_fold = strong.project_to_pixel(&pose, &Point3::new(0.976, 0.0, 1.0)).unwrap();
         let past = strong.project_to_pixel(&pose, &Point3::new(1.3, 0.0, 1.0)).unwrap();
         assert!(past.x < at_fold.x, "{past:?} against {at_fold:?}");
+    }
+
+    #[test]
+    fn strong_tangential_distortion_folds_the_image_too() {
+        // With p1 = 0.5 alone, ∂(x_d, y_d)/∂(x, y) at (0, y) is diag(1 + y, 1 + 3 y): its
+        // determinant changes sign at y = −1/3, and back at y = −1, where the image is folded
+        // twice, not unfolded.
+        let lens = Distortion {
+            p1: 0.5,
+            ..Default::default()
+        };
+        for (y, unfolded) in [(0.3, true), (-0.2, true), (-0.5, false), (-0.9, false), (-1.5, false)] {
+            assert_eq!(lens.unfolded_at(Vector2::new(0.0, y)), unfolded, "y = {y}");
+        }
+        // The determinant against finite differences of `distort`, at a general point.
+        let lens = Distortion {
+            k1: -0.2,
+            k2: 0.05,
+            p1: 0.03,
+            p2: -0.02,
+        };
+        let n = Vector2::new(0.4, -0.3);
+        let h = 1e-6;
+        let dx = (lens.distort(n + Vector2::new(h, 0.0)) - lens.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
+        let dy = (lens.distort(n + Vector2::new(0.0, h)) - lens.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
+        let numeric = dx.x * dy.y - dx.y * dy.x;
+        assert!((numeric - lens.jacobian_determinant(n)).abs() < 1e-8, "{numeric}");
+        assert!(lens.unfolded_at(n));
+        let turned = Distortion { p1: 2.0, ..lens };
+        let dx = (turned.distort(n + Vector2::new(h, 0.0)) - turned.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
+        let dy = (turned.distort(n + Vector2::new(0.0, h)) - turned.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
+        let numeric = dx.x * dy.y - dx.y * dy.x;
+        assert!((numeric - turned.jacobian_determinant(n)).abs() < 1e-8, "{numeric}");
+        assert!(numeric < 0.0 && !turned.unfolded_at(n));
     }
 
     #[test]

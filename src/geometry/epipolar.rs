@@ -197,8 +197,9 @@ pub fn epipolar_curve(
         return Vec::new();
     };
     let points = points.max(2);
-    // Where the lens folds back the samples are left out: the line meets the disc where it
-    // does not in one piece, so what is kept is still one curve.
+    // Where the lens folds back the samples are left out. A radial lens folds outside a disc,
+    // which the line meets in one piece, so what is kept is one curve; strong tangential terms
+    // could leave gaps in it.
     (0..points)
         .map(|i| {
             let t = t0 + (t1 - t0) * i as f64 / (points - 1) as f64;
