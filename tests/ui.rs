@@ -2042,6 +2042,11 @@ fn a_point_named_on_the_command_line_is_selected() {
         })
     );
     h.get_by_label_contains("a point of cam_02 at pixel (600.5, 300.0)");
+    // The side panel's Clear selects nothing again.
+    h.get_by_label("Clear").click();
+    h.run_steps(2);
+    assert_eq!(h.state().selection(), None);
+    assert!(h.query_by_label("Clear").is_none());
     assert_refused_at_launch(
         |spec| AppConfig {
             point: Some(spec.into()),

@@ -193,7 +193,17 @@ impl TriscopeApp {
         }
         egui::CollapsingHeader::new("Export scale").show(ui, |ui| self.export_scale_ui(ui));
         ui.separator();
-        ui.heading("Selection");
+        ui.horizontal(|ui| {
+            ui.heading("Selection");
+            if self.view.selection.is_some()
+                && ui
+                    .small_button("Clear")
+                    .on_hover_text("Select nothing: no ring, lines or rays drawn")
+                    .clicked()
+            {
+                self.view.selection = None;
+            }
+        });
         match &self.view.selection {
             None => {
                 ui.label(
