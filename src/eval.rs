@@ -638,38 +638,89 @@ fn cell(v: f64, precision: usize) -> String {
     }
 }
 
-/// The summary columns of [`format_table`] and [`format_markdown`] before "fail": title, the
-/// plain table's width, and whether the column is an error against ground-truth cameras (left
-/// out of the report of a scene without them, where it would read "-" on every row).
-const SUMMARY_COLUMNS: [(&str, usize, bool); 11] = [
-    ("rot°", 9, true),
-    ("worst°md", 9, true),
-    ("E_R", 8, true),
-    ("E_t mm", 9, true),
-    ("tdir°", 8, true),
-    ("E_2D px", 9, false),
-    ("epi px md", 9, false),
-    ("MPJPE mm", 9, true),
-    ("PA mm", 8, true),
-    ("vol mm", 8, true),
-    ("s/est", 9, false),
+/// A figure of a [`MethodReport`] that a table shows: `triscope eval`'s text and Markdown
+/// tables and the app's pick from these, each with its own titles and digits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Figure {
+    ER,
+    RotationError,
+    WorstRotationMedian,
+    TranslationError,
+    TranslationDirection,
+    E2d,
+    Epipolar,
+    Mpjpe,
+    PaMpjpe,
+    VolumeMpjpe,
+    Seconds,
+    Failures,
+}
+
+impl Figure {
+    pub const ALL: [Figure; 12] = [
+        Self::ER,
+        Self::RotationError,
+        Self::WorstRotationMedian,
+        Self::TranslationError,
+        Self::TranslationDirection,
+        Self::E2d,
+        Self::Epipolar,
+        Self::Mpjpe,
+        Self::PaMpjpe,
+        Self::VolumeMpjpe,
+        Self::Seconds,
+        Self::Failures,
+    ];
+
+    /// The method's value; NaN where it was not measured.
+    pub fn of(self, m: &MethodReport) -> f64 {
+        match self {
+            Self::ER => m.e_r,
+            Self::RotationError => m.rot_err_deg,
+            Self::WorstRotationMedian => m.worst_rot_err_deg_median,
+            Self::TranslationError => m.e_t_mm,
+            Self::TranslationDirection => m.trans_dir_err_deg,
+            Self::E2d => m.e_2d_px,
+            Self::Epipolar => m.epipolar_px_median,
+            Self::Mpjpe => m.mpjpe_mm,
+            Self::PaMpjpe => m.pa_mpjpe_mm,
+            Self::VolumeMpjpe => m.mpjpe_volume_mm.unwrap_or(f64::NAN),
+            Self::Seconds => m.seconds,
+            Self::Failures => m.failures as f64,
+        }
+    }
+
+    /// An error against ground-truth cameras (or the reference joints they give): tables of a
+    /// scene without them leave it out, where it would read "-" on every row.
+    pub fn needs_truth(self) -> bool {
+        !matches!(self, Self::E2d | Self::Epipolar | Self::Seconds | Self::Failures)
+    }
+
+    /// A measured wall time, which differs from run to run.
+    pub fn is_timing(self) -> bool {
+        self == Self::Seconds
+    }
+}
+
+/// The summary columns of [`format_table`] and [`format_markdown`] before "fail": the figure,
+/// its title, the plain table's width and the digits written.
+const SUMMARY_COLUMNS: [(Figure, &str, usize, usize); 11] = [
+    (Figure::RotationError, "rot°", 9, 3),
+    (Figure::WorstRotationMedian, "worst°md", 9, 3),
+    (Figure::ER, "E_R", 8, 4),
+    (Figure::TranslationError, "E_t mm", 9, 1),
+    (Figure::TranslationDirection, "tdir°", 8, 2),
+    (Figure::E2d, "E_2D px", 9, 2),
+    (Figure::Epipolar, "epi px md", 9, 2),
+    (Figure::Mpjpe, "MPJPE mm", 9, 1),
+    (Figure::PaMpjpe, "PA mm", 8, 1),
+    (Figure::VolumeMpjpe, "vol mm", 8, 1),
+    (Figure::Seconds, "s/est", 9, 4),
 ];
 
 /// A method's figures in [`SUMMARY_COLUMNS`]' order.
 fn summary_cells(m: &MethodReport) -> [String; 11] {
-    [
-        cell(m.rot_err_deg, 3),
-        cell(m.worst_rot_err_deg_median, 3),
-        cell(m.e_r, 4),
-        cell(m.e_t_mm, 1),
-        cell(m.trans_dir_err_deg, 2),
-        cell(m.e_2d_px, 2),
-        cell(m.epipolar_px_median, 2),
-        cell(m.mpjpe_mm, 1),
-        cell(m.pa_mpjpe_mm, 1),
-        cell(m.mpjpe_volume_mm.unwrap_or(f64::NAN), 1),
-        cell(m.seconds, 4),
-    ]
+    SUMMARY_COLUMNS.map(|(figure, _, _, digits)| cell(figure.of(m), digits))
 }
 
 /// The [`SUMMARY_COLUMNS`] a report shows, as (title, width, the method's cell).
@@ -677,8 +728,8 @@ fn shown_columns(report: &EvalReport) -> Vec<(&'static str, usize, usize)> {
     SUMMARY_COLUMNS
         .iter()
         .enumerate()
-        .filter(|(_, (_, _, needs_truth))| report.ground_truth_cameras || !needs_truth)
-        .map(|(i, (title, width, _))| (*title, *width, i))
+        .filter(|(_, (figure, ..))| report.ground_truth_cameras || !figure.needs_truth())
+        .map(|(i, (_, title, width, _))| (*title, *width, i))
         .collect()
 }
 
@@ -815,7 +866,7 @@ pub fn format_table(report: &EvalReport) -> String {
     out += &format!(
         "{:<11}{} {:>8}\n",
         "method",
-        right(&|i| SUMMARY_COLUMNS[i].0.to_string()),
+        right(&|i| SUMMARY_COLUMNS[i].1.to_string()),
         "fail"
     );
     for m in &report.methods {

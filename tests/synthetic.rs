@@ -1,7 +1,7 @@
 //! The baselines on seeded synthetic scenes.
 
 use triscope::estimate::Method;
-use triscope::eval::{evaluate, EvalOptions, Window};
+use triscope::eval::{evaluate, EvalOptions, Figure, Window};
 use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
 
 fn options(methods: &[Method], window: Window) -> EvalOptions {
@@ -595,6 +595,35 @@ fn epipolar_distances_under_the_truth_are_the_detection_noise() {
         assert!(
             (median / expected - 1.0).abs() < 0.25,
             "camera {k}: {median} px against about {expected}"
+        );
+    }
+}
+
+/// The figures a table leaves out on a scene without ground truth are exactly those the
+/// evaluation cannot measure there: with ground truth every figure of `pt` is measured, and
+/// without it just those that need it read NaN.
+#[test]
+fn the_figures_that_need_ground_truth_are_those_only_it_measures() {
+    let mut scene = generate(&SyntheticOptions {
+        preset: Preset::H36m,
+        frames: 3,
+        noise: NoiseModel {
+            noise_px: 2.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let options = options(&[Method::Pt], Window::Frames(1));
+    let with = evaluate(&scene, &options, &|| {});
+    scene.forget_ground_truth();
+    let without = evaluate(&scene, &options, &|| {});
+    for figure in Figure::ALL {
+        assert!(figure.of(&with.methods[0]).is_finite(), "{figure:?} with ground truth");
+        assert_eq!(
+            figure.of(&without.methods[0]).is_nan(),
+            figure.needs_truth(),
+            "{figure:?} without ground truth"
         );
     }
 }

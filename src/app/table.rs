@@ -7,18 +7,16 @@ use super::model::MethodRun;
 use super::style::method_color;
 use crate::estimate::probtri::StageTimes;
 use crate::estimate::Method;
-use crate::eval::{EvalReport, MethodReport, FAILURE_DEG};
+use crate::eval::{EvalReport, Figure, MethodReport, FAILURE_DEG};
 
 struct Column {
+    /// What it shows; an error against ground-truth cameras ([`Figure::needs_truth`]) is left
+    /// out of the tables of a scene without them, where it would read n/a on every row.
+    figure: Figure,
     title: &'static str,
     /// What the column measures (BRIEF §3), shown on hover.
     help: &'static str,
-    value: fn(&MethodReport) -> f64,
     digits: usize,
-    timing: bool,
-    /// An error against ground-truth cameras: left out of the tables of a scene without them,
-    /// where it would read n/a on every row.
-    needs_truth: bool,
     /// Among the overview's few columns ([`Columns::Overview`]), and for which scenes.
     overview: Overview,
 }
@@ -36,93 +34,73 @@ enum Overview {
 
 const COLUMNS: [Column; 10] = [
     Column {
+        figure: Figure::ER,
         title: "E_R",
         help: "Mean over cameras 2…K of the distance between the estimated and true unit quaternions, sign-aligned (the paper's Table 4)",
-        value: |m| m.e_r,
         digits: 4,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
+        figure: Figure::RotationError,
         title: "rot. err °",
         help: "Mean over cameras 2…K of the angle between the estimated and true rotation, degrees",
-        value: |m| m.rot_err_deg,
         digits: 2,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Always,
     },
     Column {
+        figure: Figure::WorstRotationMedian,
         title: "worst cam° md",
         help: "Median over estimates of the worst camera's rotation error, in degrees",
-        value: |m| m.worst_rot_err_deg_median,
         digits: 2,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Always,
     },
     Column {
+        figure: Figure::TranslationError,
         title: "E_t mm",
         help: "Mean over cameras 2…K of the distance between the estimated and true translation, mm (camera 0's frame, the ground truth's scale)",
-        value: |m| m.e_t_mm,
         digits: 0,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
+        figure: Figure::E2d,
         title: "E_2D px",
         help: "Reprojection error of the estimated 3D joints through the estimated cameras against the 2D detections, px",
-        value: |m| m.e_2d_px,
         digits: 1,
-        timing: false,
-        needs_truth: false,
         overview: Overview::WithoutTruth,
     },
     Column {
+        figure: Figure::Epipolar,
         title: "epipolar px",
         help: "Median distance from each detection to the epipolar lines of the same joint's detections in the other views, under the estimated cameras, px: a check of the cameras that needs neither triangulation nor ground truth",
-        value: |m| m.epipolar_px_median,
         digits: 1,
-        timing: false,
-        needs_truth: false,
         overview: Overview::WithoutTruth,
     },
     Column {
+        figure: Figure::Mpjpe,
         title: "MPJPE mm",
         help: "Mean per-joint position error against the reference 3D joints (real data: triangulation with the ground-truth cameras), mm",
-        value: |m| m.mpjpe_mm,
         digits: 1,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Always,
     },
     Column {
+        figure: Figure::PaMpjpe,
         title: "PA mm",
         help: "MPJPE after a per-frame similarity alignment (Procrustes) to the reference: the skeleton's shape alone, mm",
-        value: |m| m.pa_mpjpe_mm,
         digits: 1,
-        timing: false,
-        needs_truth: true,
         overview: Overview::Never,
     },
     Column {
+        figure: Figure::Seconds,
         title: "time s",
         help: "Wall time per estimate, seconds",
-        value: |m| m.seconds,
         digits: 3,
-        timing: true,
-        needs_truth: false,
         overview: Overview::Never,
     },
     Column {
+        figure: Figure::Failures,
         title: "failed",
         help: "Estimates with no answer or a camera more than 10° off",
-        value: |m| m.failures as f64,
         digits: 0,
-        timing: false,
-        needs_truth: false,
         overview: Overview::Always,
     },
 ];
@@ -140,7 +118,7 @@ impl Columns {
     /// Whether the column is shown for a report of a scene with (`truth`) or without
     /// ground-truth cameras.
     fn shows(self, column: &Column, truth: bool) -> bool {
-        if column.needs_truth && !truth {
+        if column.figure.needs_truth() && !truth {
             return false;
         }
         match (self, column.overview) {
@@ -167,7 +145,7 @@ pub(super) fn number_text(v: f64, digits: usize) -> String {
 
 /// Whether a cell's figure is hidden: a measured time where timings are hidden.
 fn hidden(c: &Column, hide_timings: bool) -> bool {
-    c.timing && hide_timings
+    c.figure.is_timing() && hide_timings
 }
 
 /// A cell as shown (without the best's mark): a dash for a hidden figure.
@@ -175,7 +153,7 @@ fn cell_text(c: &Column, m: &MethodReport, hide_timings: bool) -> String {
     if hidden(c, hide_timings) {
         "—".to_string()
     } else {
-        number_text((c.value)(m), c.digits)
+        number_text(c.figure.of(m), c.digits)
     }
 }
 
@@ -191,7 +169,7 @@ pub fn best_rows(report: &EvalReport) -> Vec<Vec<usize>> {
                 .iter()
                 .enumerate()
                 .filter(|(_, m)| !method_of(&m.name).is_some_and(Method::needs_ground_truth))
-                .map(|(i, m)| (i, (c.value)(m)))
+                .map(|(i, m)| (i, c.figure.of(m)))
                 .filter(|(_, v)| v.is_finite())
                 .collect();
             let Some(least) = candidates.iter().map(|(_, v)| *v).min_by(f64::total_cmp) else {
