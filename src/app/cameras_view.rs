@@ -199,6 +199,11 @@ impl ViewZoom {
         centre + (unzoomed - centre) * self.scale + self.pan
     }
 
+    /// The inverse of [`Self::apply`]: where a screen point lies in the unzoomed view.
+    pub fn unapply(&self, centre: Pos2, screen: Pos2) -> Pos2 {
+        centre + (screen - centre - self.pan) / self.scale
+    }
+
     /// Zooms by `factor` about the screen point `at`, which stays where it is; back at scale 1
     /// the view is as unzoomed (no pan left over).
     pub fn zoom_about(&mut self, centre: Pos2, at: Pos2, factor: f32) {
@@ -485,8 +490,7 @@ fn camera_ui(
     if !image_rect.contains(click) {
         return None;
     }
-    let unzoomed = square.center() + (click - square.center() - zoom.pan) / zoom.scale;
-    let u = (unzoomed - square.min) / side;
+    let u = (zoom.unapply(square.center(), click) - square.min) / side;
     let pixel = offset + Vector2::new(u.x as f64, u.y as f64) * extent;
     let [width, height] = scene.cameras[camera].image_size;
     let on_sensor = (0.0..=width).contains(&pixel.x) && (0.0..=height).contains(&pixel.y);
@@ -755,6 +759,8 @@ mod tests {
         let other = Pos2::new(350.0, 150.0);
         assert!((zoom.apply(centre, other).distance(at) - 4.5 * 10.0).abs() < 1e-3);
         zoom.pan += egui::vec2(25.0, -5.0);
+        // A click is read back to the unzoomed view (a picked point's pixel).
+        assert!(zoom.unapply(centre, zoom.apply(centre, other)).distance(other) < 1e-3);
         zoom.zoom_about(centre, Pos2::new(10.0, 10.0), 1e-3);
         assert_eq!(zoom, ViewZoom::default());
         zoom.zoom_about(centre, at, 1e6);
