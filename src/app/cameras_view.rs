@@ -492,9 +492,8 @@ fn camera_ui(
     }
     let u = (zoom.unapply(square.center(), click) - square.min) / side;
     let pixel = offset + Vector2::new(u.x as f64, u.y as f64) * extent;
-    let [width, height] = scene.cameras[camera].image_size;
-    let on_sensor = (0.0..=width).contains(&pixel.x) && (0.0..=height).contains(&pixel.y);
-    (on_sensor && scene.cameras[camera].normalized_from_pixel(pixel).is_some())
+    let lens = &scene.cameras[camera];
+    (lens.contains_pixel(pixel) && lens.normalized_from_pixel(pixel).is_some())
         .then_some(Selection::ImagePoint { camera, pixel })
 }
 

@@ -1147,11 +1147,11 @@ pub fn image_point_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
     };
     let index = camera_named(scene, "point", spec, camera)?;
     let c = &scene.cameras[index];
-    let [width, height] = c.image_size;
-    if !((0.0..=width).contains(&x) && (0.0..=height).contains(&y)) {
+    let pixel = nalgebra::Vector2::new(x, y);
+    if !c.contains_pixel(pixel) {
+        let [width, height] = c.image_size;
         return Err(format!("--point {spec}: outside {camera}'s {width}×{height} px image"));
     }
-    let pixel = nalgebra::Vector2::new(x, y);
     if c.normalized_from_pixel(pixel).is_none() {
         return Err(format!(
             "--point {spec}: {camera}'s lens model cannot undistort that pixel"

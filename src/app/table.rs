@@ -185,16 +185,23 @@ pub fn best_rows(report: &EvalReport) -> Vec<Vec<usize>> {
         .collect()
 }
 
+/// The columns `columns` shows for `report`, each with its best rows ([`best_rows`]).
+fn shown_columns<'a>(
+    columns: Columns,
+    report: &'a EvalReport,
+    best: &'a [Vec<usize>],
+) -> impl Iterator<Item = (&'static Column, &'a Vec<usize>)> {
+    COLUMNS
+        .iter()
+        .zip(best)
+        .filter(move |(c, _)| columns.shows(c, report.ground_truth_cameras))
+}
+
 /// `hide_timings` replaces measured times (snapshots must not depend on the clock). Returns
 /// the table's width (without its footnote, which wraps).
 pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: bool, columns: Columns) -> f32 {
     let best = best_rows(report);
-    let shown = || {
-        COLUMNS
-            .iter()
-            .zip(&best)
-            .filter(|(c, _)| columns.shows(c, report.ground_truth_cameras))
-    };
+    let shown = || shown_columns(columns, report, &best);
     let gap = if columns == Columns::All { 14.0 } else { 8.0 };
     let grid = egui::Grid::new(id).striped(true).spacing([gap, 4.0]).show(ui, |ui| {
         ui.label(RichText::new("method").strong());
@@ -233,12 +240,7 @@ pub fn table_ui(ui: &mut egui::Ui, id: &str, report: &EvalReport, hide_timings: 
 /// it, and the footnote's dataset and frames under it: for a paper or an issue.
 pub fn table_markdown(report: &EvalReport, hide_timings: bool) -> String {
     let best = best_rows(report);
-    let shown = || {
-        COLUMNS
-            .iter()
-            .zip(&best)
-            .filter(|(c, _)| Columns::All.shows(c, report.ground_truth_cameras))
-    };
+    let shown = || shown_columns(Columns::All, report, &best);
     let mut out = String::from("| method |");
     for (c, _) in shown() {
         out += &format!(" {} |", c.title);

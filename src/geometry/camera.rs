@@ -176,6 +176,12 @@ impl Camera {
         Vector2::new(k.fx * d.x + k.skew * d.y + k.cx, k.fy * d.y + k.cy)
     }
 
+    /// Whether a pixel lies on the image (edges included).
+    pub fn contains_pixel(&self, pixel: Vector2<f64>) -> bool {
+        let [width, height] = self.image_size;
+        (0.0..=width).contains(&pixel.x) && (0.0..=height).contains(&pixel.y)
+    }
+
     /// Undistorted normalised coordinates of a pixel; `None` where undistortion diverges.
     pub fn normalized_from_pixel(&self, p: Vector2<f64>) -> Option<Vector2<f64>> {
         let k = &self.intrinsics;
@@ -335,16 +341,17 @@ mod tests {
             p2: -0.02,
         };
         let n = Vector2::new(0.4, -0.3);
-        let h = 1e-6;
-        let dx = (lens.distort(n + Vector2::new(h, 0.0)) - lens.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
-        let dy = (lens.distort(n + Vector2::new(0.0, h)) - lens.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
-        let numeric = dx.x * dy.y - dx.y * dy.x;
+        let numeric_determinant = |lens: &Distortion| {
+            let h = 1e-6;
+            let dx = (lens.distort(n + Vector2::new(h, 0.0)) - lens.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
+            let dy = (lens.distort(n + Vector2::new(0.0, h)) - lens.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
+            dx.x * dy.y - dx.y * dy.x
+        };
+        let numeric = numeric_determinant(&lens);
         assert!((numeric - lens.jacobian_determinant(n)).abs() < 1e-8, "{numeric}");
         assert!(lens.unfolded_at(n));
         let turned = Distortion { p1: 2.0, ..lens };
-        let dx = (turned.distort(n + Vector2::new(h, 0.0)) - turned.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
-        let dy = (turned.distort(n + Vector2::new(0.0, h)) - turned.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
-        let numeric = dx.x * dy.y - dx.y * dy.x;
+        let numeric = numeric_determinant(&turned);
         assert!((numeric - turned.jacobian_determinant(n)).abs() < 1e-8, "{numeric}");
         assert!(numeric < 0.0 && !turned.unfolded_at(n));
     }
