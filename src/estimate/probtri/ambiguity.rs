@@ -28,6 +28,7 @@
 //! - Resection needs two other views of a joint; with two cameras only the mirror is offered.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
 
 use super::proposal::Hypothesis;
 use crate::geometry::align::normalize_poses;
@@ -55,32 +56,48 @@ pub struct Alternative {
 /// somewhere else, its resection; each in the normalised gauge. `robust_scale` is the Cauchy scale
 /// (normalised image units) of the triangulation and of the pose refinement.
 pub fn alternatives(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>], robust_scale: f64) -> Vec<Alternative> {
-    let mut out = Vec::new();
-    if let Some(centroid) = centroid(frames, camera_from_cam0, robust_scale) {
-        if let Some(poses) = normalized(mirror(camera_from_cam0, &centroid)) {
-            out.push(Alternative {
-                source: "mirror".to_string(),
-                poses,
-            });
-        }
-    }
-    for k in 1..camera_from_cam0.len() {
-        let Some(pose) = resection(frames, camera_from_cam0, k, robust_scale) else {
-            continue;
-        };
-        if pose.rotation.angle_to(&camera_from_cam0[k].rotation).to_degrees() >= RESECTION_MIN_TURN_DEG {
+    mirror_alternative(frames, camera_from_cam0, robust_scale)
+        .into_iter()
+        .chain(resection_alternatives(frames, camera_from_cam0, robust_scale))
+        .collect()
+}
+
+/// The mirror of [`alternatives`] (`None` where no joint triangulates in front of the cameras).
+pub fn mirror_alternative(
+    frames: &[Frame],
+    camera_from_cam0: &[Isometry3<f64>],
+    robust_scale: f64,
+) -> Option<Alternative> {
+    let centroid = centroid(frames, camera_from_cam0, robust_scale)?;
+    normalized(mirror(camera_from_cam0, &centroid)).map(|poses| Alternative {
+        source: "mirror".to_string(),
+        poses,
+    })
+}
+
+/// The resections of [`alternatives`], cameras in order (each camera's in parallel: none reads
+/// another's).
+pub fn resection_alternatives(
+    frames: &[Frame],
+    camera_from_cam0: &[Isometry3<f64>],
+    robust_scale: f64,
+) -> Vec<Alternative> {
+    (1..camera_from_cam0.len())
+        .into_par_iter()
+        .filter_map(|k| {
+            let pose = resection(frames, camera_from_cam0, k, robust_scale)?;
+            if pose.rotation.angle_to(&camera_from_cam0[k].rotation).to_degrees() < RESECTION_MIN_TURN_DEG {
+                return None;
+            }
             let mut poses = camera_from_cam0.to_vec();
             poses[k] = pose;
-            if let Some(poses) = normalized(poses) {
-                // Numbered from 1, as the estimator's errors and the datasets' cam_01 … are.
-                out.push(Alternative {
-                    source: format!("camera {} resected", k + 1),
-                    poses,
-                });
-            }
-        }
-    }
-    out
+            // Numbered from 1, as the estimator's errors and the datasets' cam_01 … are.
+            normalized(poses).map(|poses| Alternative {
+                source: format!("camera {} resected", k + 1),
+                poses,
+            })
+        })
+        .collect()
 }
 
 /// The weak-perspective mirror about the plane through `centroid` normal to camera 0's axis.

@@ -242,12 +242,27 @@ impl StageTimes {
     }
 }
 
-/// Seconds since `clock`, which moves to now.
-fn lap(clock: &mut std::time::Instant) -> f64 {
-    let now = std::time::Instant::now();
-    let seconds = (now - *clock).as_secs_f64();
-    *clock = now;
-    seconds
+/// A run's [`StageTimes`], each stage lapped as it ends.
+struct Stopwatch {
+    clock: std::time::Instant,
+    stages: StageTimes,
+}
+
+impl Stopwatch {
+    fn start() -> Self {
+        Self {
+            clock: std::time::Instant::now(),
+            stages: StageTimes::default(),
+        }
+    }
+
+    /// Seconds since the last lap (or the start).
+    fn lap(&mut self) -> f64 {
+        let now = std::time::Instant::now();
+        let seconds = (now - self.clock).as_secs_f64();
+        self.clock = now;
+        seconds
+    }
 }
 
 /// Joints seen by at least two views, needed in at least one frame of the window.
@@ -342,12 +357,115 @@ pub fn run_pt_from(
     start: Option<Hypothesis>,
     rng: &mut (impl Rng + Clone),
 ) -> Result<PtResult, EstimateError> {
-    let mut clock = std::time::Instant::now();
-    let mut stages = StageTimes::default();
+    let mut watch = Stopwatch::start();
     let k = cameras.len();
-    if k < 2 {
+    check_evidence(frames, k)?;
+    let users_heatmaps = match (&heatmaps, options.likelihood.kind) {
+        (Some(maps), kind) if kind != LikelihoodKind::Points => maps.iter().flatten().flatten().count(),
+        _ => 0,
+    };
+    // All frames for the readout; at most `likelihood_frames` of them score the hypotheses.
+    let readout = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
+    let subset = scoring_subset(&readout, options.likelihood_frames);
+    let evidence = subset.as_ref().unwrap_or(&readout);
+    let m = options.samples.max(8);
+    let start = initial_proposal(frames, cameras, evidence, options, start, rng);
+    watch.stages.start = watch.lap();
+
+    let sampled = importance_sampling(evidence, start.proposal, truth, options, m, rng, &mut watch);
+    let Sampled {
+        samples,
+        log_l,
+        final_weights,
+        records,
+        best_so_far,
+    } = sampled;
+    let best = (0..samples.len())
+        .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
+        .expect("samples were drawn");
+    if !log_l[best].is_finite() {
+        return Err(EstimateError::NoValidHypothesis);
+    }
+    // The most likely hypothesis the run has evaluated: the best sample, or the centre of the
+    // initial proposal where that is better (a continuous proposal never draws its centre).
+    let closed_form = start.closed_form;
+    let centre_l = closed_form
+        .as_ref()
+        .map_or(f64::NEG_INFINITY, |c| log_likelihood(evidence, c, &options.likelihood));
+    let map = if centre_l > log_l[best] {
+        closed_form.clone().expect("a finite centre likelihood has a centre")
+    } else {
+        samples[best].clone()
+    };
+    let mean = match records.last() {
+        Some(last) if final_weights.iter().sum::<f64>() > 0.0 => last.posterior_mean.clone(),
+        _ => map.clone(),
+    };
+    let output = match (options.strategy, options.output) {
+        (Strategy::Is, Output::Mean) => mean.clone(),
+        _ => map.clone(),
+    };
+    let joints_algebraic: Vec<Skeleton3> = readout
+        .frames
+        .iter()
+        .map(|f| {
+            triangulate_frame(f, &output, readout.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p))
+        })
+        .collect();
+
+    let uses_heatmaps = options.likelihood.kind != LikelihoodKind::Points;
+    let mut volumes = Vec::new();
+    let joints_volume = uses_heatmaps.then(|| {
+        let hypotheses = readout_hypotheses(&samples, &final_weights, &output, options);
+        let (joints, recorded) = average_volumes(&readout, &joints_algebraic, &hypotheses, options);
+        volumes.extend(recorded);
+        joints
+    });
+    if uses_heatmaps && options.record_sample_volumes {
+        volumes.extend(best_sample_volumes(
+            &readout,
+            &joints_algebraic,
+            &samples,
+            &best_so_far,
+            m,
+            options,
+        ));
+    }
+    let trace = Trace {
+        frames: frames.iter().map(|f| f.number).collect(),
+        cameras: k,
+        closed_form,
+        closed_form_note: start.note,
+        iterations: records,
+        posterior_mean: mean,
+        map,
+        answer: output.clone(),
+        final_ess: ess(&final_weights),
+        joints_algebraic: joints_algebraic.clone(),
+        joints_volume,
+        volumes,
+        likelihood: Some(options.likelihood),
+        users_heatmaps,
+        start_candidates: start.candidates,
+        options: Some(*options),
+        seed: None,
+    };
+    watch.stages.readout = watch.lap();
+    Ok(PtResult {
+        estimate: Estimate {
+            camera_from_cam0: output,
+            joints: joints_algebraic,
+        },
+        trace,
+        stages: watch.stages,
+    })
+}
+
+/// At least two cameras, and [`MIN_JOINTS`] joints seen in two views in some frame.
+fn check_evidence(frames: &[Frame], cameras: usize) -> Result<(), EstimateError> {
+    if cameras < 2 {
         return Err(EstimateError::Geometry(crate::geometry::GeometryError::TooFewCameras(
-            k,
+            cameras,
         )));
     }
     let best_frame_joints = frames
@@ -365,32 +483,50 @@ pub fn run_pt_from(
             needed: MIN_JOINTS,
         });
     }
-    // All frames for the readout; at most `likelihood_frames` of them, evenly spaced, score
-    // the hypotheses (the cameras are static: a few dozen frames pin them, and the cost of a
-    // likelihood grows with every frame).
-    let users_heatmaps = match (&heatmaps, options.likelihood.kind) {
-        (Some(maps), kind) if kind != LikelihoodKind::Points => maps.iter().flatten().flatten().count(),
-        _ => 0,
-    };
-    let readout = Evidence::new(frames, cameras, &options.likelihood, heatmaps);
-    let subset;
-    let evidence: &Evidence = if frames.len() > options.likelihood_frames.max(1) {
-        let n = options.likelihood_frames.max(1);
-        let step = frames.len() as f64 / n as f64;
-        subset = Evidence {
-            frames: (0..n)
-                .map(|i| readout.frames[((i as f64 + 0.5) * step) as usize].clone())
-                .collect(),
-            cameras: readout.cameras,
-            robust_scale: readout.robust_scale,
-        };
-        &subset
-    } else {
-        &readout
-    };
-    let m = options.samples.max(8);
+    Ok(())
+}
 
-    // Initial proposal.
+/// At most `likelihood_frames` of the window's frames, evenly spaced, to score the hypotheses
+/// (the cameras are static: a few dozen frames pin them, and the cost of a likelihood grows
+/// with every frame); `None` where the window is no longer than that.
+fn scoring_subset(readout: &Evidence, likelihood_frames: usize) -> Option<Evidence> {
+    let n = likelihood_frames.max(1);
+    if readout.frames.len() <= n {
+        return None;
+    }
+    let step = readout.frames.len() as f64 / n as f64;
+    Some(Evidence {
+        frames: (0..n)
+            .map(|i| readout.frames[((i as f64 + 0.5) * step) as usize].clone())
+            .collect(),
+        cameras: readout.cameras,
+        robust_scale: readout.robust_scale,
+    })
+}
+
+/// The initial proposal and where its centre came from, for the trace.
+struct Start {
+    proposal: Proposal,
+    /// The centre of its local components (none: the broad prior alone).
+    closed_form: Option<Hypothesis>,
+    /// Where the centre came from, or why there is none.
+    note: Option<String>,
+    /// Every refined start candidate, in order.
+    candidates: Vec<StartCandidate>,
+}
+
+/// The initial proposal of `options.init`: the broad prior, mixed with local components around
+/// a start (`start` where given; otherwise found by the person search, eight-point + PnP, or
+/// the prior's best draws, refined by bundle adjustment as the option says).
+fn initial_proposal(
+    frames: &[Frame],
+    cameras: &[Camera],
+    evidence: &Evidence,
+    options: &PtOptions,
+    start: Option<Hypothesis>,
+    rng: &mut (impl Rng + Clone),
+) -> Start {
+    let k = cameras.len();
     let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
     let mut laplace: Option<DMatrix<f64>> = None;
     // The best candidate after bundle adjustment (its Laplace covariance into `laplace`) and
@@ -424,7 +560,7 @@ pub fn run_pt_from(
             None => (None, Some(format!("{nothing}; initialised from the broad prior"))),
         }
     };
-    let (closed_form, closed_form_note) = match (options.init, start) {
+    let (closed_form, note) = match (options.init, start) {
         (Init::Uniform, _) => (
             None,
             Some("uniform initialisation: no closed-form estimate used".to_string()),
@@ -476,7 +612,6 @@ pub fn run_pt_from(
             ),
         },
     };
-    let broad = Proposal::broad(k);
     let local: Vec<Proposal> = match (&closed_form, &laplace) {
         (Some(c), Some(covariance)) => Coupled::gaussians_at_scales(c, covariance, &LAPLACE_SCALES)
             .into_iter()
@@ -489,112 +624,71 @@ pub fn run_pt_from(
             .collect(),
         (None, _) => Vec::new(),
     };
-    let initial = Proposal::Mixture {
-        local_fraction: if closed_form.is_some() {
-            options.local_fraction
-        } else {
-            0.0
+    Start {
+        proposal: Proposal::Mixture {
+            local_fraction: if closed_form.is_some() {
+                options.local_fraction
+            } else {
+                0.0
+            },
+            local,
+            broad: Proposal::broad(k),
         },
-        local,
-        broad,
-    };
+        closed_form,
+        note,
+        candidates: start_candidates,
+    }
+}
 
+/// What the Monte Carlo loop drew and recorded.
+struct Sampled {
+    /// Every iteration's hypotheses, batch after batch (`m` each).
+    samples: Vec<Hypothesis>,
+    log_l: Vec<f64>,
+    /// The estimate's weights of every sample: importance weights at T = 1.
+    final_weights: Vec<f64>,
+    records: Vec<IterationRecord>,
+    /// Index into `samples` of each iteration's best so far (batches are `m` long, so it names
+    /// the iteration and sample it was drawn in).
+    best_so_far: Vec<usize>,
+}
+
+/// The loop: each iteration draws `m` hypotheses from its proposal, scores them, weighs every
+/// sample so far against the mixture of the proposals used, records the iteration and refits
+/// the next proposal. Each stage's time is added to `watch`.
+fn importance_sampling(
+    evidence: &Evidence,
+    initial: Proposal,
+    truth: Option<&[Isometry3<f64>]>,
+    options: &PtOptions,
+    m: usize,
+    rng: &mut impl Rng,
+    watch: &mut Stopwatch,
+) -> Sampled {
+    let k = evidence.cameras;
     let mut proposals: Vec<Proposal> = vec![initial];
     let mut samples: Vec<Hypothesis> = Vec::new();
     let mut log_l: Vec<f64> = Vec::new();
-    // log qₗ(yₛ) for every sample s and proposal l.
-    let mut log_q: Vec<Vec<f64>> = Vec::new();
-    let mut log_prior: Vec<f64> = Vec::new();
+    let mut densities = Densities::default();
     let prior = Proposal::Independent(Proposal::broad(k));
     let mut final_weights: Vec<f64> = Vec::new();
     let mut records = Vec::with_capacity(options.iterations);
-    // Index into `samples` of each iteration's best so far (batches are `m` long, so it names
-    // the iteration and sample it was drawn in).
     let mut best_so_far: Vec<usize> = Vec::with_capacity(options.iterations);
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
-    stages.start = lap(&mut clock);
     let iterations = options.iterations.max(1);
     for i in 0..iterations {
-        let proposal = &proposals[i];
-        let batch: Vec<Hypothesis> = (0..m).map(|_| proposal.sample(rng)).collect();
-        stages.drawing += lap(&mut clock);
+        let batch: Vec<Hypothesis> = (0..m).map(|_| proposals[i].sample(rng)).collect();
+        watch.stages.drawing += watch.lap();
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
-        stages.likelihood += lap(&mut clock);
-        // Densities: old samples under the new proposal, new samples under every proposal, and
-        // each sample's log q̄ − log π (π the broad prior: proper, flat at the scale of any
-        // posterior), in one parallel region (on this host each costs tens of µs to start);
-        // collected in order, and each value is computed alone, so threads do not change it.
-        let (old_mixture, new) = rayon::join(
-            || {
-                log_q
-                    .par_iter_mut()
-                    .zip(&samples)
-                    .zip(&log_prior)
-                    .map(|((q, y), p)| {
-                        q.push(proposal.log_density(y));
-                        log_mean_exp(q) - p
-                    })
-                    .collect::<Vec<f64>>()
-            },
-            || {
-                batch
-                    .par_iter()
-                    .map(|y| {
-                        // Room for the later proposals' densities, which are pushed as they come.
-                        let mut q = Vec::with_capacity(iterations);
-                        q.extend(proposals.iter().map(|p| p.log_density(y)));
-                        let p = prior.log_density(y);
-                        let mixture = log_mean_exp(&q) - p;
-                        (q, p, mixture)
-                    })
-                    .collect::<Vec<_>>()
-            },
-        );
-        let mut mixture = old_mixture;
-        for (q, p, sample_mixture) in new {
-            log_q.push(q);
-            log_prior.push(p);
-            mixture.push(sample_mixture);
-        }
+        watch.stages.likelihood += watch.lap();
+        let mixture = densities.extend(&proposals, &prior, &samples, &batch, iterations);
         samples.extend(batch);
         log_l.extend(batch_l);
-        stages.densities += lap(&mut clock);
+        watch.stages.densities += watch.lap();
         let last = i + 1 == iterations;
         let start = i * m;
-        let (temperature, weights) = match options.strategy {
-            Strategy::Is => {
-                // Refit weights: the batch, tempered likelihood (its proposal is the implicit
-                // prior of the refit). The estimate's weights stay proper IS weights.
-                // Earlier batches weigh exactly 0, so the batch alone gives the same sums.
-                let batch_l = &log_l[start..];
-                let zeros = vec![0.0; batch_l.len()];
-                let t = if last {
-                    1.0
-                } else {
-                    choose_temperature(batch_l, &zeros, m as f64 / 6.0)
-                };
-                let mut weights = vec![0.0; start];
-                weights.extend(tempered(batch_l, &zeros, t));
-                (t, weights)
-            }
-            Strategy::Elite => {
-                let mut order: Vec<usize> = (start..samples.len()).collect();
-                order.sort_by(|a, b| log_l[*b].total_cmp(&log_l[*a]));
-                let elite = (m / 8).max(1);
-                let mut w = vec![0.0; samples.len()];
-                for &s in order.iter().take(elite) {
-                    if log_l[s].is_finite() {
-                        w[s] = 1.0;
-                    }
-                }
-                let total: f64 = w.iter().sum();
-                if total > 0.0 {
-                    w.iter_mut().for_each(|x| *x /= total);
-                }
-                (1.0, w)
-            }
-        };
+        let (temperature, weights) = refit_weights(options.strategy, &log_l, start, m, last);
         // The iteration's record and the next proposal side by side: neither reads the other.
         let record = || {
             // The estimate's weights, all samples so far at T = 1 (kept after the loop).
@@ -616,7 +710,7 @@ pub fn run_pt_from(
                     .map(|s| SampleRecord {
                         poses: samples[s].clone(),
                         log_likelihood: log_l[s],
-                        log_proposal: mixture[s] + log_prior[s],
+                        log_proposal: mixture[s] + densities.log_prior[s],
                         weight: final_weights[s],
                         refit_weight: weights[s],
                     })
@@ -630,144 +724,248 @@ pub fn run_pt_from(
             };
             (final_weights, best, record)
         };
-        let refit = || -> Option<Proposal> {
-            if last {
-                return None;
-            }
-            if weights.iter().sum::<f64>() <= 0.0 {
-                // Every hypothesis masked: keep exploring with the same proposal.
-                return Some(proposals[i].clone());
-            }
-            Some(match options.proposal {
-                ProposalKind::Independent => {
-                    let previous = match &proposals[i] {
-                        Proposal::Independent(c) => c.clone(),
-                        Proposal::Mixture { local, broad, .. } => match local.last() {
-                            Some(Proposal::Independent(c)) => c.clone(),
-                            _ => broad.clone(),
-                        },
-                        Proposal::Coupled(_) => Proposal::broad(k),
-                    };
-                    Proposal::Independent(Proposal::fit_independent(&samples, &weights, &previous))
-                }
-                ProposalKind::Coupled => {
-                    let centre = posterior_mean(&samples, &weights);
-                    Proposal::Coupled(Coupled::fit(
-                        &centre,
-                        &samples,
-                        &weights,
-                        TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt()),
-                    ))
-                }
-            })
-        };
+        let refit = || (!last).then(|| next_proposal(options.proposal, &proposals[i], &samples, &weights, k));
         let ((weights_now, best, record), next) = rayon::join(record, refit);
         final_weights = weights_now;
         best_so_far.push(best);
         records.push(record);
-        stages.refit += lap(&mut clock);
+        watch.stages.refit += watch.lap();
         match next {
             Some(next) => proposals.push(next),
             None => break,
         }
     }
-
-    let best = (0..samples.len())
-        .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
-        .expect("samples were drawn");
-    if !log_l[best].is_finite() {
-        return Err(EstimateError::NoValidHypothesis);
+    Sampled {
+        samples,
+        log_l,
+        final_weights,
+        records,
+        best_so_far,
     }
-    // The most likely hypothesis the run has evaluated: the best sample, or the centre of the
-    // initial proposal where that is better (a continuous proposal never draws its centre).
-    let centre_l = closed_form
-        .as_ref()
-        .map_or(f64::NEG_INFINITY, |c| log_likelihood(evidence, c, &options.likelihood));
-    let map = if centre_l > log_l[best] {
-        closed_form.clone().expect("a finite centre likelihood has a centre")
+}
+
+/// Every sample's log-density under every proposal so far, and under the broad prior.
+#[derive(Default)]
+struct Densities {
+    /// log qₗ(yₛ) for every sample s and proposal l.
+    log_q: Vec<Vec<f64>>,
+    /// log π(yₛ), π the broad prior: proper, and flat at the scale of any posterior.
+    log_prior: Vec<f64>,
+}
+
+impl Densities {
+    /// Adds the densities of the newest of `proposals` at the `old` samples, and of every
+    /// proposal and the `prior` at the `batch` drawn from it; returns each sample's (old, then
+    /// new) log q̄ − log π, q̄ the mixture of the proposals. One parallel region (on this host
+    /// each costs tens of µs to start), collected in order, and each value is computed alone,
+    /// so threads do not change it.
+    fn extend(
+        &mut self,
+        proposals: &[Proposal],
+        prior: &Proposal,
+        old: &[Hypothesis],
+        batch: &[Hypothesis],
+        iterations: usize,
+    ) -> Vec<f64> {
+        let newest = proposals.last().expect("a batch is drawn from a proposal");
+        let (old_mixture, new) = rayon::join(
+            || {
+                self.log_q
+                    .par_iter_mut()
+                    .zip(old)
+                    .zip(&self.log_prior)
+                    .map(|((q, y), p)| {
+                        q.push(newest.log_density(y));
+                        log_mean_exp(q) - p
+                    })
+                    .collect::<Vec<f64>>()
+            },
+            || {
+                batch
+                    .par_iter()
+                    .map(|y| {
+                        // Room for the later proposals' densities, which are pushed as they come.
+                        let mut q = Vec::with_capacity(iterations);
+                        q.extend(proposals.iter().map(|p| p.log_density(y)));
+                        let p = prior.log_density(y);
+                        let mixture = log_mean_exp(&q) - p;
+                        (q, p, mixture)
+                    })
+                    .collect::<Vec<_>>()
+            },
+        );
+        let mut mixture = old_mixture;
+        for (q, p, sample_mixture) in new {
+            self.log_q.push(q);
+            self.log_prior.push(p);
+            mixture.push(sample_mixture);
+        }
+        mixture
+    }
+}
+
+/// The refit's temperature and weights of every sample so far, of which only the batch that
+/// starts at `start` (`m` long) weighs anything.
+fn refit_weights(strategy: Strategy, log_l: &[f64], start: usize, m: usize, last: bool) -> (f64, Vec<f64>) {
+    match strategy {
+        Strategy::Is => {
+            // Refit weights: the batch, tempered likelihood (its proposal is the implicit
+            // prior of the refit). The estimate's weights stay proper IS weights.
+            // Earlier batches weigh exactly 0, so the batch alone gives the same sums.
+            let batch_l = &log_l[start..];
+            let zeros = vec![0.0; batch_l.len()];
+            let t = if last {
+                1.0
+            } else {
+                choose_temperature(batch_l, &zeros, m as f64 / 6.0)
+            };
+            let mut weights = vec![0.0; start];
+            weights.extend(tempered(batch_l, &zeros, t));
+            (t, weights)
+        }
+        Strategy::Elite => {
+            let mut order: Vec<usize> = (start..log_l.len()).collect();
+            order.sort_by(|a, b| log_l[*b].total_cmp(&log_l[*a]));
+            let elite = (m / 8).max(1);
+            let mut w = vec![0.0; log_l.len()];
+            for &s in order.iter().take(elite) {
+                if log_l[s].is_finite() {
+                    w[s] = 1.0;
+                }
+            }
+            let total: f64 = w.iter().sum();
+            if total > 0.0 {
+                w.iter_mut().for_each(|x| *x /= total);
+            }
+            (1.0, w)
+        }
+    }
+}
+
+/// The proposal refitted to the weighted `samples` (of `cameras` cameras), of the family `kind`,
+/// from `current`.
+fn next_proposal(
+    kind: ProposalKind,
+    current: &Proposal,
+    samples: &[Hypothesis],
+    weights: &[f64],
+    cameras: usize,
+) -> Proposal {
+    if weights.iter().sum::<f64>() <= 0.0 {
+        // Every hypothesis masked: keep exploring with the same proposal.
+        return current.clone();
+    }
+    match kind {
+        ProposalKind::Independent => {
+            let previous = match current {
+                Proposal::Independent(c) => c.clone(),
+                Proposal::Mixture { local, broad, .. } => match local.last() {
+                    Some(Proposal::Independent(c)) => c.clone(),
+                    _ => broad.clone(),
+                },
+                Proposal::Coupled(_) => Proposal::broad(cameras),
+            };
+            Proposal::Independent(Proposal::fit_independent(samples, weights, &previous))
+        }
+        ProposalKind::Coupled => {
+            let centre = posterior_mean(samples, weights);
+            Proposal::Coupled(Coupled::fit(
+                &centre,
+                samples,
+                weights,
+                TRANSLATION_FLOOR.max(ACG_FLOOR.sqrt()),
+            ))
+        }
+    }
+}
+
+/// The hypotheses the readout volumes average, with their weights: the heaviest samples (at
+/// most 32, up to 99 % of the weight) for the posterior mean, the answer alone for the MAP and
+/// for `elite`.
+fn readout_hypotheses<'a>(
+    samples: &'a [Hypothesis],
+    final_weights: &[f64],
+    output: &'a Hypothesis,
+    options: &PtOptions,
+) -> Vec<(&'a Hypothesis, f64)> {
+    let mut order: Vec<usize> = (0..samples.len()).filter(|&s| final_weights[s] > 0.0).collect();
+    order.sort_by(|a, b| final_weights[*b].total_cmp(&final_weights[*a]));
+    let mut kept = Vec::new();
+    let mut mass = 0.0;
+    for &s in order.iter().take(32) {
+        kept.push(s);
+        mass += final_weights[s];
+        if mass > 0.99 {
+            break;
+        }
+    }
+    let answer_only = kept.is_empty()
+        || (options.output == Output::Map && options.strategy == Strategy::Is)
+        || options.strategy == Strategy::Elite;
+    if answer_only {
+        vec![(output, 1.0)]
     } else {
-        samples[best].clone()
-    };
-    let mean = match records.last() {
-        Some(last) if final_weights.iter().sum::<f64>() > 0.0 => last.posterior_mean.clone(),
-        _ => map.clone(),
-    };
-    let output = match (options.strategy, options.output) {
-        (Strategy::Is, Output::Mean) => mean.clone(),
-        _ => map.clone(),
-    };
-    let joints_algebraic: Vec<Skeleton3> = readout
-        .frames
-        .iter()
+        kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect()
+    }
+}
+
+/// Every frame's joints read out of the weighted-average volume of `hypotheses`, and the
+/// volumes recorded (the first frame's, or every frame's with `record_all_volumes`).
+fn average_volumes(
+    readout: &Evidence,
+    joints_algebraic: &[Skeleton3],
+    hypotheses: &[(&Hypothesis, f64)],
+    options: &PtOptions,
+) -> (Vec<Skeleton3>, Vec<VolumeRecord>) {
+    let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..readout.frames.len())
+        .into_par_iter()
         .map(|f| {
-            triangulate_frame(f, &output, readout.robust_scale).map(|j| j.filter(|(_, front)| *front).map(|(p, _)| p))
+            let record = f == 0 || options.record_all_volumes;
+            let (joints, vols) = super::volume::average_volume(
+                readout,
+                f,
+                &joints_algebraic[f],
+                hypotheses,
+                &options.likelihood,
+                options.volume_points,
+                record,
+            );
+            (
+                joints,
+                record.then_some(VolumeRecord {
+                    frame: f,
+                    sample: None,
+                    joints: vols,
+                }),
+            )
         })
         .collect();
-
-    // Readout volumes: weighted average over the heaviest hypotheses.
-    let uses_heatmaps = options.likelihood.kind != LikelihoodKind::Points;
+    let mut joints = Vec::with_capacity(per_frame.len());
     let mut volumes = Vec::new();
-    let joints_volume = uses_heatmaps.then(|| {
-        let mut order: Vec<usize> = (0..samples.len()).filter(|&s| final_weights[s] > 0.0).collect();
-        order.sort_by(|a, b| final_weights[*b].total_cmp(&final_weights[*a]));
-        let mut kept = Vec::new();
-        let mut mass = 0.0;
-        for &s in order.iter().take(32) {
-            kept.push(s);
-            mass += final_weights[s];
-            if mass > 0.99 {
-                break;
-            }
-        }
-        // The readout follows the output: the weighted average over hypotheses for the
-        // posterior mean, the answer's own volume for the MAP.
-        let answer_only = kept.is_empty()
-            || (options.output == Output::Map && options.strategy == Strategy::Is)
-            || options.strategy == Strategy::Elite;
-        let hypotheses: Vec<(&Hypothesis, f64)> = if answer_only {
-            vec![(&output, 1.0)]
-        } else {
-            kept.iter().map(|&s| (&samples[s], final_weights[s] / mass)).collect()
-        };
-        let per_frame: Vec<(Skeleton3, Option<VolumeRecord>)> = (0..readout.frames.len())
-            .into_par_iter()
-            .map(|f| {
-                let record = f == 0 || options.record_all_volumes;
-                let (joints, vols) = super::volume::average_volume(
-                    &readout,
-                    f,
-                    &joints_algebraic[f],
-                    &hypotheses,
-                    &options.likelihood,
-                    options.volume_points,
-                    record,
-                );
-                (
-                    joints,
-                    record.then_some(VolumeRecord {
-                        frame: f,
-                        sample: None,
-                        joints: vols,
-                    }),
-                )
-            })
-            .collect();
-        let mut joints = Vec::with_capacity(per_frame.len());
-        for (j, v) in per_frame {
-            joints.push(j);
-            volumes.extend(v);
-        }
-        joints
-    });
-    if uses_heatmaps && options.record_sample_volumes {
-        // Each iteration's best hypothesis so far, named by where it was drawn (iteration,
-        // index), once: the best of a later iteration may be an earlier one's sample.
-        let mut distinct = best_so_far.clone();
-        distinct.dedup();
-        for best in distinct {
-            let drawn = (best / m, best % m);
-            let (_, vols) = super::volume::average_volume(
-                &readout,
+    for (j, v) in per_frame {
+        joints.push(j);
+        volumes.extend(v);
+    }
+    (joints, volumes)
+}
+
+/// The first frame's volume of each iteration's best hypothesis so far, named by where it was
+/// drawn (iteration, index), once: the best of a later iteration may be an earlier one's sample.
+fn best_sample_volumes(
+    readout: &Evidence,
+    joints_algebraic: &[Skeleton3],
+    samples: &[Hypothesis],
+    best_so_far: &[usize],
+    m: usize,
+    options: &PtOptions,
+) -> Vec<VolumeRecord> {
+    let mut distinct = best_so_far.to_vec();
+    distinct.dedup();
+    distinct
+        .into_iter()
+        .map(|best| {
+            let (_, joints) = super::volume::average_volume(
+                readout,
                 0,
                 &joints_algebraic[0],
                 &[(&samples[best], 1.0)],
@@ -775,41 +973,13 @@ pub fn run_pt_from(
                 options.volume_points,
                 true,
             );
-            volumes.push(VolumeRecord {
+            VolumeRecord {
                 frame: 0,
-                sample: Some(drawn),
-                joints: vols,
-            });
-        }
-    }
-    let trace = Trace {
-        frames: frames.iter().map(|f| f.number).collect(),
-        cameras: k,
-        closed_form,
-        closed_form_note,
-        iterations: records,
-        posterior_mean: mean,
-        map,
-        answer: output.clone(),
-        final_ess: ess(&final_weights),
-        joints_algebraic: joints_algebraic.clone(),
-        joints_volume,
-        volumes,
-        likelihood: Some(options.likelihood),
-        users_heatmaps,
-        start_candidates,
-        options: Some(*options),
-        seed: None,
-    };
-    stages.readout = lap(&mut clock);
-    Ok(PtResult {
-        estimate: Estimate {
-            camera_from_cam0: output,
-            joints: joints_algebraic,
-        },
-        trace,
-        stages,
-    })
+                sample: Some((best / m, best % m)),
+                joints,
+            }
+        })
+        .collect()
 }
 
 /// Inflations of the Laplace covariance for the local components of `--init search`.
@@ -900,9 +1070,18 @@ fn refine_candidates(
     let mut sources: Vec<String> = candidates.iter().map(|(s, _)| s.to_string()).collect();
     let mut refined: Vec<Refined> = candidates.par_iter().map(|(_, c)| refine(c)).collect();
     let offer = |base: usize, refined: &mut Vec<Refined>, sources: &mut Vec<String>| {
-        let offered = super::ambiguity::alternatives(frames, &refined[base].1, bundle_options.robust_scale);
-        refined.extend(offered.par_iter().map(|a| refine(&a.poses)).collect::<Vec<_>>());
-        sources.extend(offered.into_iter().map(|a| a.source));
+        // The mirror's refinement beside the resections (each, alone, a few tenths of a ms of
+        // a frame's start), then the resections' refinements; in that order.
+        let (poses, scale) = (&refined[base].1, bundle_options.robust_scale);
+        let (mirror, resections) = rayon::join(
+            || super::ambiguity::mirror_alternative(frames, poses, scale).map(|a| (a.source, refine(&a.poses))),
+            || super::ambiguity::resection_alternatives(frames, poses, scale),
+        );
+        let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
+        for (source, r) in mirror.into_iter().chain(resections.into_iter().map(|a| a.source).zip(resected)) {
+            sources.push(source);
+            refined.push(r);
+        }
     };
     match best_of(&refined) {
         // The alternatives of the best.
