@@ -1904,6 +1904,34 @@ fn a_clicked_point_away_from_the_detections_shows_its_epipolar_lines_and_ray() {
         (1..4).any(|b| !lines_of(point, b).is_empty()),
         "no other view sees the ray of {pixel:?}"
     );
+    // Each method's lines in another view start at its epipole, cam_01's centre seen there,
+    // which the side panel tables; some view sees cam_01 in the picture.
+    let mut seen = 0;
+    for b in 1..4 {
+        let all = analysis.runs.iter().map(|r| r.method).collect::<Vec<_>>();
+        for (method, epipole) in cameras_view::epipoles(scene, analysis, &all, 0, b) {
+            let Some(e) = epipole.filter(|e| scene.cameras[b].contains_pixel(*e)) else {
+                continue;
+            };
+            seen += 1;
+            let curves = cameras_view::epipolar_curves(scene, analysis, &[method], point, b);
+            let start = curves
+                .first()
+                .and_then(|(_, c)| c.first())
+                .expect("a line from a seen epipole");
+            assert!(
+                (start - e).norm() < 1e-6,
+                "{method:?} in camera {b}: {start:?} against {e:?}"
+            );
+            assert!(
+                h.query_all_by_label(&format!("{:.0}, {:.0}", e.x, e.y))
+                    .next()
+                    .is_some(),
+                "{method:?}'s epipole in camera {b} is not in the side panel"
+            );
+        }
+    }
+    assert!(seen > 0, "no view sees cam_01's centre under any method");
     // A point at a detection's pixel has that detection's lines.
     let (joint, detection) = scene.frames[0].views[0]
         .iter()

@@ -11,6 +11,7 @@ use super::style::{inferno, method_color};
 use super::table::{method_of, number_text};
 use super::Selection;
 use crate::estimate::Method;
+use crate::geometry::camera_center;
 use crate::geometry::epipolar::{epipolar_curve, epipolar_distance_of_normalized_px};
 use crate::scene::heatmap::Heatmaps;
 use crate::scene::skeleton::{BONES, JOINT_NAMES};
@@ -463,6 +464,20 @@ fn camera_ui(
                 let points: Vec<Pos2> = curve.iter().map(&to_screen).collect();
                 painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
             }
+            // Where each method's lines meet: the source camera seen from this one.
+            for (method, epipole) in epipoles(scene, analysis, &options.methods, from.camera(), camera) {
+                let Some(at) = epipole.map(|e| to_screen(&e)).filter(|at| rect.contains(*at)) else {
+                    continue;
+                };
+                let diamond = [
+                    egui::vec2(0.0, -6.0),
+                    egui::vec2(6.0, 0.0),
+                    egui::vec2(0.0, 6.0),
+                    egui::vec2(-6.0, 0.0),
+                ];
+                let points: Vec<Pos2> = diamond.iter().map(|d| at + *d).collect();
+                painter.add(egui::Shape::closed_line(points, Stroke::new(2.0, method_color(method))));
+            }
             if let Some(o) = from.joint().and_then(|j| view[j].as_ref()) {
                 painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
             }
@@ -528,6 +543,31 @@ pub fn epipolar_curves(
             let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
             let curve = epipolar_curve(a, poses.get(from)?, pixel, b, poses.get(to)?, CURVE_POINTS);
             (!curve.is_empty()).then_some((run.method, curve))
+        })
+        .collect()
+}
+
+/// Where camera `from`'s centre is seen in camera `to` (its epipole: every epipolar curve of a
+/// point of `from` starts there) under each of `methods'` cameras that has an answer, in
+/// `to`'s pixels; `None` where the centre is behind `to` or past its lens's fold.
+pub fn epipoles(
+    scene: &Scene,
+    analysis: &FrameAnalysis,
+    methods: &[Method],
+    from: usize,
+    to: usize,
+) -> Vec<(Method, Option<Vector2<f64>>)> {
+    let Some(b) = scene.cameras.get(to) else {
+        return Vec::new();
+    };
+    analysis
+        .runs
+        .iter()
+        .filter(|run| methods.contains(&run.method))
+        .filter_map(|run| {
+            let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
+            let centre = nalgebra::Point3::from(camera_center(poses.get(from)?));
+            Some((run.method, b.project_to_drawn_pixel(poses.get(to)?, &centre)))
         })
         .collect()
 }
@@ -684,6 +724,58 @@ pub fn image_point_text(scene: &Scene, camera: usize, pixel: Vector2<f64>) -> St
          and its ray in 3D, under each shown method's cameras",
         pixel.x, pixel.y
     )
+}
+
+/// An epipole's pixel, or why there is none.
+fn epipole_text(epipole: Option<Vector2<f64>>) -> String {
+    epipole.map_or("behind".to_string(), |e| format!("{:.0}, {:.0}", e.x, e.y))
+}
+
+/// [`image_point_text`], then a table of where each method puts the point's camera in every other
+/// view ([`epipoles`]), the side panel's selection.
+pub fn image_point_ui(ui: &mut egui::Ui, scene: &Scene, analysis: &FrameAnalysis, camera: usize, pixel: Vector2<f64>) {
+    ui.label(image_point_text(scene, camera, pixel));
+    let others: Vec<usize> = (0..scene.cameras.len()).filter(|&b| b != camera).collect();
+    let methods: Vec<Method> = analysis.runs.iter().map(|r| r.method).collect();
+    let columns: Vec<Vec<(Method, Option<Vector2<f64>>)>> = others
+        .iter()
+        .map(|&b| epipoles(scene, analysis, &methods, camera, b))
+        .collect();
+    if columns.iter().all(|c| c.is_empty()) {
+        return;
+    }
+    egui::Grid::new("epipole-numbers")
+        .striped(true)
+        .spacing([6.0, 2.0])
+        .show(ui, |ui| {
+            let small = |text: &str| egui::RichText::new(text).small();
+            ui.label(small("method").strong());
+            for &b in &others {
+                ui.label(small(&scene.cameras[b].name).strong());
+            }
+            ui.end_row();
+            for method in methods {
+                ui.label(small(method.name()).color(method_color(method)));
+                for (column, &b) in columns.iter().zip(&others) {
+                    let cell = column.iter().find(|(m, _)| *m == method).map(|(_, e)| *e);
+                    let text = small(&cell.map_or("–".to_string(), epipole_text));
+                    // Outside the view's image: its lines meet off the picture.
+                    let outside = cell.flatten().is_some_and(|e| !scene.cameras[b].contains_pixel(e));
+                    ui.label(if outside { text.weak() } else { text });
+                }
+                ui.end_row();
+            }
+        });
+    let name = scene.cameras.get(camera).map_or("?", |c| c.name.as_str());
+    ui.label(
+        egui::RichText::new(format!(
+            "px: where {name}'s centre is seen in each other view (its epipole, a diamond there), under \
+             the method's cameras: every epipolar line of {name} runs through it. Grey: outside that \
+             view's image; behind: {name} is behind that camera"
+        ))
+        .small()
+        .weak(),
+    );
 }
 
 /// [`detection_numbers`] as a table (the side panel's selection).

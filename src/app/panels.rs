@@ -216,9 +216,10 @@ impl TriscopeApp {
                     super::cameras_view::detection_ui(ui, scene, analysis, *camera, *joint);
                 }
             }
-            // Prose, not a column of numbers.
-            Some(s @ Selection::ImagePoint { .. }) => {
-                ui.label(self.selection_text(s));
+            Some(Selection::ImagePoint { camera, pixel }) => {
+                if let (Some(scene), Some(analysis)) = (&self.scene, &self.analysis) {
+                    super::cameras_view::image_point_ui(ui, scene, analysis, *camera, *pixel);
+                }
             }
             Some(s) => {
                 let text = self.selection_text(s);

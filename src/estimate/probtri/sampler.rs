@@ -1078,7 +1078,10 @@ fn refine_candidates(
             || super::ambiguity::resection_alternatives(frames, poses, scale),
         );
         let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
-        for (source, r) in mirror.into_iter().chain(resections.into_iter().map(|a| a.source).zip(resected)) {
+        for (source, r) in mirror
+            .into_iter()
+            .chain(resections.into_iter().map(|a| a.source).zip(resected))
+        {
             sources.push(source);
             refined.push(r);
         }
