@@ -280,6 +280,35 @@ pub fn cameras_ui(
     event
 }
 
+/// Where a camera's pixels are drawn: the heatmap grid's box (or the whole image), fitted in a
+/// square and zoomed.
+#[derive(Clone, Copy)]
+struct PixelMapping {
+    /// The framed box's top-left pixel and its larger side, in pixels.
+    offset: Vector2<f64>,
+    extent: f64,
+    /// The square the box is fitted in, on screen.
+    square: Rect,
+    zoom: ViewZoom,
+}
+
+impl PixelMapping {
+    fn screen_from_pixel(&self, pixel: &Vector2<f64>) -> Pos2 {
+        let u = ((pixel - self.offset) / self.extent).map(|v| v as f32);
+        self.zoom.apply(
+            self.square.center(),
+            self.square.min + egui::vec2(u.x, u.y) * self.square.width(),
+        )
+    }
+
+    fn pixel_from_screen(&self, at: Pos2) -> Vector2<f64> {
+        let u = (self.zoom.unapply(self.square.center(), at) - self.square.min) / self.square.width();
+        self.offset + Vector2::new(u.x as f64, u.y as f64) * self.extent
+    }
+}
+
+/// One camera's view in `rect`: its heatmaps, title, detections, each shown method's
+/// reprojections and the selection's lines; returns what a click on it picked.
 #[allow(clippy::too_many_arguments)]
 fn camera_ui(
     ui: &mut egui::Ui,
@@ -331,12 +360,13 @@ fn camera_ui(
     if response.dragged() && zoom.scale > 1.0 {
         zoom.pan += response.drag_delta();
     }
-    let zoom_state = zoom;
-    let zoom = *zoom_state;
-    let to_screen = |p: &Vector2<f64>| -> Pos2 {
-        let u = ((p - offset) / extent).map(|v| v as f32);
-        zoom.apply(square.center(), square.min + egui::vec2(u.x, u.y) * side)
+    let mapping = PixelMapping {
+        offset,
+        extent,
+        square,
+        zoom: *zoom,
     };
+    let to_screen = |p: &Vector2<f64>| mapping.screen_from_pixel(p);
     // Below the title, so a zoomed image does not cover it.
     let painter = ui.painter_at(image_rect);
     let mut peak = None;
@@ -356,18 +386,59 @@ fn camera_ui(
         mesh.add_triangle(0, 2, 3);
         painter.add(egui::Shape::mesh(mesh));
     }
-    // Which joints this view gives the estimator (every detected one, weighted by confidence)
-    // and the heatmap's scale; a label, so it can be read back.
-    // A zoomed view has a button at the title's right end that shows all of it again.
+    view_title_ui(
+        ui,
+        rect,
+        title_height,
+        &zoomed_title(view_title(scene, camera, view, peak), zoom),
+        zoom,
+    );
+    paint_detections(&painter, view, &to_screen);
+    paint_reprojections(&painter, rect, scene, analysis, options, camera, &to_screen);
+    if let Some(from) = options.epipolar_from {
+        paint_selection(&painter, rect, scene, analysis, options, from, camera, &to_screen);
+    }
+    // The detection nearest the pointer, within 10 points.
+    let nearest = |at: Pos2| {
+        (0..JOINT_COUNT)
+            .filter_map(|j| view[j].as_ref().map(|o| (j, to_screen(&o.pixel).distance(at))))
+            .filter(|(_, d)| *d < 10.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(joint, _)| joint)
+    };
+    if let Some(joint) = response.hover_pos().and_then(nearest) {
+        response
+            .clone()
+            .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
+    }
+    let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
+    if let Some(joint) = nearest(click) {
+        return Some(Selection::Detection { camera, joint });
+    }
+    // Elsewhere on the image: that pixel, if the sensor has it and the lens model can
+    // undistort it.
+    if !image_rect.contains(click) {
+        return None;
+    }
+    let pixel = mapping.pixel_from_screen(click);
+    let lens = &scene.cameras[camera];
+    (lens.contains_pixel(pixel) && lens.normalized_from_pixel(pixel).is_some())
+        .then_some(Selection::ImagePoint { camera, pixel })
+}
+
+/// The view's title at the top of `rect` (which joints the view gives the estimator, the
+/// heatmap's scale; a label, so it can be read back), and on a zoomed view a button at its
+/// right end that shows all of it again.
+fn view_title_ui(ui: &mut egui::Ui, rect: Rect, height: f32, title: &str, zoom: &mut ViewZoom) {
     let reset_width = if zoom.scale > 1.0 { 36.0 } else { 0.0 };
     let title_rect = Rect::from_min_size(
         rect.min + egui::vec2(4.0, 0.0),
-        egui::vec2(rect.width() - 8.0 - reset_width, title_height),
+        egui::vec2(rect.width() - 8.0 - reset_width, height),
     );
     if reset_width > 0.0 {
         let button_rect = Rect::from_min_size(
             egui::pos2(title_rect.max.x + 2.0, rect.min.y),
-            egui::vec2(reset_width - 2.0, title_height),
+            egui::vec2(reset_width - 2.0, height),
         );
         let reset = ui
             .put(
@@ -378,22 +449,21 @@ fn camera_ui(
             )
             .on_hover_text("Unzoomed: the whole view");
         if reset.clicked() {
-            *zoom_state = ViewZoom::default();
+            *zoom = ViewZoom::default();
         }
     }
     ui.scope_builder(egui::UiBuilder::new().max_rect(title_rect), |ui| {
         ui.add(
-            egui::Label::new(
-                egui::RichText::new(zoomed_title(view_title(scene, camera, view, peak), &zoom))
-                    .size(13.0)
-                    .color(Color32::WHITE),
-            )
-            // Clicks go through to the view (a double-click shows it alone).
-            .selectable(false)
-            .truncate(),
+            egui::Label::new(egui::RichText::new(title).size(13.0).color(Color32::WHITE))
+                // Clicks go through to the view (a double-click shows it alone).
+                .selectable(false)
+                .truncate(),
         );
     });
-    // Detections: bones, then joints sized and lit by confidence.
+}
+
+/// Detections: bones, then joints sized and lit by confidence.
+fn paint_detections(painter: &egui::Painter, view: &View, to_screen: &impl Fn(&Vector2<f64>) -> Pos2) {
     for &(a, b) in BONES.iter() {
         if let (Some(oa), Some(ob)) = (&view[a], &view[b]) {
             painter.line_segment(
@@ -410,7 +480,22 @@ fn camera_ui(
             Stroke::new(1.5, Color32::from_white_alpha((80.0 + 175.0 * c) as u8)),
         );
     }
-    // Reprojections and residuals of each shown method.
+}
+
+/// Each shown method's reprojections (crosses) in `camera`, and their residuals to the
+/// detections where asked.
+fn paint_reprojections(
+    painter: &egui::Painter,
+    rect: Rect,
+    scene: &Scene,
+    analysis: &FrameAnalysis,
+    options: &CamerasOptions,
+    camera: usize,
+    to_screen: &impl Fn(&Vector2<f64>) -> Pos2,
+) {
+    let Some(view) = scene.frames.get(analysis.frames.start).map(|f| &f.views[camera]) else {
+        return;
+    };
     for run in &analysis.runs {
         if !options.methods.contains(&run.method) {
             continue;
@@ -445,71 +530,59 @@ fn camera_ui(
             }
         }
     }
-    // The selected detection or point, ringed where it is and, in the other views, where the
-    // same joint is detected, with the line each method's cameras say it must lie on.
-    if let Some(from) = options.epipolar_from {
-        let ring = Stroke::new(2.0, SELECTED_COLOR);
-        if from.camera() == camera {
-            if let Some(pixel) = from.pixel(scene, analysis) {
-                let at = to_screen(&pixel);
-                painter.circle_stroke(at, 9.0, ring);
-                if from.joint().is_none() {
-                    // A point, not a detection: its centre marked as well.
-                    painter.line_segment([at - egui::vec2(4.0, 0.0), at + egui::vec2(4.0, 0.0)], ring);
-                    painter.line_segment([at - egui::vec2(0.0, 4.0), at + egui::vec2(0.0, 4.0)], ring);
-                }
-            }
-        } else {
-            for (method, curve) in epipolar_curves(scene, analysis, &options.methods, from, camera) {
-                let points: Vec<Pos2> = curve.iter().map(&to_screen).collect();
-                painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
-            }
-            // Where each method's lines meet: the source camera seen from this one.
-            for (method, epipole) in epipoles(scene, analysis, &options.methods, from.camera(), camera) {
-                let Some(at) = epipole.map(|e| to_screen(&e)).filter(|at| rect.contains(*at)) else {
-                    continue;
-                };
-                let diamond = [
-                    egui::vec2(0.0, -6.0),
-                    egui::vec2(6.0, 0.0),
-                    egui::vec2(0.0, 6.0),
-                    egui::vec2(-6.0, 0.0),
-                ];
-                let points: Vec<Pos2> = diamond.iter().map(|d| at + *d).collect();
-                painter.add(egui::Shape::closed_line(points, Stroke::new(2.0, method_color(method))));
-            }
-            if let Some(o) = from.joint().and_then(|j| view[j].as_ref()) {
-                painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
+}
+
+/// The selected detection or point, ringed where it is; in the other views, each method's line
+/// it must lie on and where that method sees its camera, and the same joint's detection ringed.
+#[allow(clippy::too_many_arguments)]
+fn paint_selection(
+    painter: &egui::Painter,
+    rect: Rect,
+    scene: &Scene,
+    analysis: &FrameAnalysis,
+    options: &CamerasOptions,
+    from: EpipolarFrom,
+    camera: usize,
+    to_screen: &impl Fn(&Vector2<f64>) -> Pos2,
+) {
+    let ring = Stroke::new(2.0, SELECTED_COLOR);
+    if from.camera() == camera {
+        if let Some(pixel) = from.pixel(scene, analysis) {
+            let at = to_screen(&pixel);
+            painter.circle_stroke(at, 9.0, ring);
+            if from.joint().is_none() {
+                // A point, not a detection: its centre marked as well.
+                painter.line_segment([at - egui::vec2(4.0, 0.0), at + egui::vec2(4.0, 0.0)], ring);
+                painter.line_segment([at - egui::vec2(0.0, 4.0), at + egui::vec2(0.0, 4.0)], ring);
             }
         }
+        return;
     }
-    // The detection nearest the pointer, within 10 points.
-    let nearest = |at: Pos2| {
-        (0..JOINT_COUNT)
-            .filter_map(|j| view[j].as_ref().map(|o| (j, to_screen(&o.pixel).distance(at))))
-            .filter(|(_, d)| *d < 10.0)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(joint, _)| joint)
-    };
-    if let Some(joint) = response.hover_pos().and_then(nearest) {
-        response
-            .clone()
-            .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
+    for (method, curve) in epipolar_curves(scene, analysis, &options.methods, from, camera) {
+        let points: Vec<Pos2> = curve.iter().map(to_screen).collect();
+        painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
     }
-    let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
-    if let Some(joint) = nearest(click) {
-        return Some(Selection::Detection { camera, joint });
+    // Where each method's lines meet: the source camera seen from this one.
+    for (method, epipole) in epipoles(scene, analysis, &options.methods, from.camera(), camera) {
+        let Some(at) = epipole.map(|e| to_screen(&e)).filter(|at| rect.contains(*at)) else {
+            continue;
+        };
+        let diamond = [
+            egui::vec2(0.0, -6.0),
+            egui::vec2(6.0, 0.0),
+            egui::vec2(0.0, 6.0),
+            egui::vec2(-6.0, 0.0),
+        ];
+        let points: Vec<Pos2> = diamond.iter().map(|d| at + *d).collect();
+        painter.add(egui::Shape::closed_line(points, Stroke::new(2.0, method_color(method))));
     }
-    // Elsewhere on the image: that pixel, if the sensor has it and the lens model can
-    // undistort it.
-    if !image_rect.contains(click) {
-        return None;
+    let detected = scene.frames.get(analysis.frames.start).and_then(|f| {
+        let joint = from.joint()?;
+        f.views[camera][joint].as_ref()
+    });
+    if let Some(o) = detected {
+        painter.circle_stroke(to_screen(&o.pixel), 9.0, ring);
     }
-    let u = (zoom.unapply(square.center(), click) - square.min) / side;
-    let pixel = offset + Vector2::new(u.x as f64, u.y as f64) * extent;
-    let lens = &scene.cameras[camera];
-    (lens.contains_pixel(pixel) && lens.normalized_from_pixel(pixel).is_some())
-        .then_some(Selection::ImagePoint { camera, pixel })
 }
 
 /// The ring around a selected detection and its joint in the other views.
