@@ -128,42 +128,123 @@ pub fn bundle_adjust(
     if cameras > 1 && poses[1].translation.vector.norm() > 0.0 {
         poses[1].translation.vector = poses[1].translation.vector.normalize();
     }
-    // Points seen in ≥ 2 views with a starting position.
-    let mut point_ids: Vec<(usize, usize)> = Vec::new();
-    let mut points: Vec<Point3<f64>> = Vec::new();
-    let mut residuals: Vec<Residual> = Vec::new();
-    // Each point's residuals, consecutive and in camera order.
-    let mut point_residuals: Vec<std::ops::Range<usize>> = Vec::new();
-    for (f, frame) in frames.iter().enumerate() {
-        for j in 0..JOINT_COUNT {
-            let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else {
-                continue;
-            };
-            let seen: Vec<usize> = (0..cameras)
-                .filter(|&k| frame.views[k][j].is_some_and(|o| o.confidence > 0.0))
-                .collect();
-            if seen.len() < 2 {
-                continue;
+    let problem = Problem::new(frames, initial_joints, cameras, options);
+    let mut points = problem.starts.clone();
+    let mut cost = problem.cost(&poses, &points);
+    let initial_cost = cost;
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    let mut scratch = Vec::with_capacity(cameras);
+    if problem.reduced > 0 && !points.is_empty() {
+        for _ in 0..options.max_iterations {
+            iterations += 1;
+            let normal = problem.normal_equations(&poses, &points);
+            let mut accepted = false;
+            for _ in 0..12 {
+                let Some((new_poses, new_points)) = problem.damped_step(&normal, &poses, &points, lambda, &mut scratch)
+                else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let new_cost = problem.cost(&new_poses, &new_points);
+                if new_cost.is_finite() && new_cost < cost {
+                    let relative = (cost - new_cost) / cost.max(1e-300);
+                    poses = new_poses;
+                    points = new_points;
+                    cost = new_cost;
+                    lambda = (lambda / 3.0).max(1e-12);
+                    accepted = relative > options.min_relative_decrease;
+                    break;
+                }
+                lambda *= 4.0;
             }
-            let id = points.len();
-            point_ids.push((f, j));
-            points.push(start);
-            point_residuals.push(residuals.len()..residuals.len() + seen.len());
-            for k in seen {
-                let o = frame.views[k][j].expect("filtered to observed joints");
-                residuals.push(Residual {
-                    point: id,
-                    camera: k,
-                    observed: o.normalized,
-                    confidence: o.confidence,
-                });
+            if !accepted {
+                break;
             }
         }
     }
-    let reduced = if cameras > 1 { 6 * (cameras - 1) - 1 } else { 0 };
-    let c2 = options.robust_scale * options.robust_scale;
-    let cost_of = |poses: &[Isometry3<f64>], points: &[Point3<f64>]| -> f64 {
-        residuals
+    let mut joints: Vec<Skeleton3> = vec![[None; JOINT_COUNT]; frames.len()];
+    for ((f, j), p) in problem.point_ids.iter().zip(&points) {
+        joints[*f][*j] = Some(*p);
+    }
+    let camera_information =
+        (problem.reduced > 0 && !points.is_empty()).then(|| problem.camera_information(&poses, &points, &mut scratch));
+    BundleResult {
+        camera_information,
+        camera_from_cam0: poses,
+        joints,
+        initial_cost,
+        final_cost: cost,
+        iterations,
+    }
+}
+
+/// Cameras and joints after a step.
+type Step = (Vec<Isometry3<f64>>, Vec<Point3<f64>>);
+
+/// The residuals of a bundle adjustment: every joint seen in at least two views (with a start)
+/// and its observations.
+struct Problem {
+    /// (frame, joint) of each point.
+    point_ids: Vec<(usize, usize)>,
+    /// Each point's starting position.
+    starts: Vec<Point3<f64>>,
+    residuals: Vec<Residual>,
+    /// Each point's residuals, consecutive and in camera order.
+    point_residuals: Vec<std::ops::Range<usize>>,
+    /// Size of the reduced camera system (the module docs' parameters).
+    reduced: usize,
+    robust: Robust,
+    /// The robust loss's scale, squared.
+    c2: f64,
+}
+
+impl Problem {
+    fn new(frames: &[Frame], initial_joints: &[Skeleton3], cameras: usize, options: &BundleOptions) -> Self {
+        let mut point_ids: Vec<(usize, usize)> = Vec::new();
+        let mut starts: Vec<Point3<f64>> = Vec::new();
+        let mut residuals: Vec<Residual> = Vec::new();
+        let mut point_residuals: Vec<std::ops::Range<usize>> = Vec::new();
+        for (f, frame) in frames.iter().enumerate() {
+            for j in 0..JOINT_COUNT {
+                let Some(start) = initial_joints.get(f).and_then(|s| s[j]) else {
+                    continue;
+                };
+                let seen: Vec<usize> = (0..cameras)
+                    .filter(|&k| frame.views[k][j].is_some_and(|o| o.confidence > 0.0))
+                    .collect();
+                if seen.len() < 2 {
+                    continue;
+                }
+                let id = starts.len();
+                point_ids.push((f, j));
+                starts.push(start);
+                point_residuals.push(residuals.len()..residuals.len() + seen.len());
+                for k in seen {
+                    let o = frame.views[k][j].expect("filtered to observed joints");
+                    residuals.push(Residual {
+                        point: id,
+                        camera: k,
+                        observed: o.normalized,
+                        confidence: o.confidence,
+                    });
+                }
+            }
+        }
+        Self {
+            point_ids,
+            starts,
+            residuals,
+            point_residuals,
+            reduced: if cameras > 1 { 6 * (cameras - 1) - 1 } else { 0 },
+            robust: options.robust,
+            c2: options.robust_scale * options.robust_scale,
+        }
+    }
+
+    /// `Σ c ρ(e²)`; a point behind a camera costs as a residual of 10 (normalised units).
+    fn cost(&self, poses: &[Isometry3<f64>], points: &[Point3<f64>]) -> f64 {
+        self.residuals
             .iter()
             .map(|r| {
                 let p = poses[r.camera] * points[r.point];
@@ -172,26 +253,28 @@ pub fn bundle_adjust(
                 } else {
                     1e2
                 };
-                r.confidence * rho(options.robust, c2, e2).0
+                r.confidence * rho(self.robust, self.c2, e2).0
             })
             .sum()
-    };
-    let build = |poses: &[Isometry3<f64>], points: &[Point3<f64>]| -> Normal {
+    }
+
+    /// The re-weighted normal equations at (poses, points).
+    fn normal_equations(&self, poses: &[Isometry3<f64>], points: &[Point3<f64>]) -> Normal {
         let basis = tangent_basis(&poses[1].translation.vector);
         let mut normal = Normal {
-            u: DMatrix::zeros(reduced, reduced),
-            g_c: DVector::zeros(reduced),
+            u: DMatrix::zeros(self.reduced, self.reduced),
+            g_c: DVector::zeros(self.reduced),
             v: vec![Matrix3::zeros(); points.len()],
             g_p: vec![Vector3::zeros(); points.len()],
-            w: vec![Matrix6x3::zeros(); residuals.len()],
+            w: vec![Matrix6x3::zeros(); self.residuals.len()],
             basis,
         };
-        for (i, r) in residuals.iter().enumerate() {
+        for (i, r) in self.residuals.iter().enumerate() {
             let Some((proj, j_pose, j_point)) = projection_jacobian(&poses[r.camera], &points[r.point]) else {
                 continue;
             };
             let e = proj - r.observed;
-            let weight = r.confidence * rho(options.robust, c2, e.norm_squared()).1;
+            let weight = r.confidence * rho(self.robust, self.c2, e.norm_squared()).1;
             normal.v[r.point] += weight * j_point.transpose() * j_point;
             normal.g_p[r.point] += weight * j_point.transpose() * e;
             if r.camera == 0 {
@@ -213,119 +296,86 @@ pub fn bundle_adjust(
             }
         }
         normal
-    };
-    let mut cost = cost_of(&poses, &points);
-    let initial_cost = cost;
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    let mut scratch = Vec::with_capacity(cameras);
-    if reduced > 0 && !points.is_empty() {
-        for _ in 0..options.max_iterations {
-            iterations += 1;
-            let normal = build(&poses, &points);
-            let (u, g_c, v, g_p) = (&normal.u, &normal.g_c, &normal.v, &normal.g_p);
-            let mut accepted = false;
-            for _ in 0..12 {
-                let mut s = u.clone();
-                for i in 0..reduced {
-                    s[(i, i)] += lambda * (u[(i, i)] + 1e-9);
-                }
-                let mut rhs = -g_c.clone();
-                let mut v_inv = Vec::with_capacity(points.len());
-                let mut ok = true;
-                for p in 0..points.len() {
-                    let mut vp = v[p];
-                    for i in 0..3 {
-                        vp[(i, i)] += lambda * (v[p][(i, i)] + 1e-9);
-                    }
-                    let Some(inv) = vp.try_inverse() else {
-                        ok = false;
-                        break;
-                    };
-                    let blocks = camera_blocks(&residuals, &normal.w, point_residuals[p].clone());
-                    eliminate_point(&mut s, true, Some((&mut rhs, &g_p[p])), blocks, &inv, &mut scratch);
-                    v_inv.push(inv);
-                }
-                if !ok {
-                    lambda *= 10.0;
-                    continue;
-                }
-                // (Only the lower triangle of `s` is filled in, and only it is read.)
-                let Some(chol) = s.cholesky() else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let dc = chol.solve(&rhs);
-                let mut new_poses = poses.clone();
-                for (k, pose) in new_poses.iter_mut().enumerate().skip(1) {
-                    let (offset, _) = camera_block(k);
-                    let omega = Vector3::new(dc[offset], dc[offset + 1], dc[offset + 2]);
-                    let rotation = UnitQuaternion::from_scaled_axis(omega) * pose.rotation;
-                    let t = if k == 1 {
-                        let (b1, b2) = normal.basis;
-                        (pose.translation.vector + b1 * dc[offset + 3] + b2 * dc[offset + 4]).normalize()
-                    } else {
-                        pose.translation.vector + Vector3::new(dc[offset + 3], dc[offset + 4], dc[offset + 5])
-                    };
-                    *pose = Isometry3::from_parts(Translation3::from(t), rotation);
-                }
-                let new_points: Vec<Point3<f64>> = (0..points.len())
-                    .map(|p| {
-                        // Wᵀ δc, each component one running sum over the point's camera rows
-                        // in order.
-                        let mut wt_dc = Vector3::zeros();
-                        for (offset, size, w) in camera_blocks(&residuals, &normal.w, point_residuals[p].clone()) {
-                            for i in 0..size {
-                                for l in 0..3 {
-                                    wt_dc[l] += w[(i, l)] * dc[offset + i];
-                                }
-                            }
-                        }
-                        let dp = -(v_inv[p] * (g_p[p] + wt_dc));
-                        points[p] + dp
-                    })
-                    .collect();
-                let new_cost = cost_of(&new_poses, &new_points);
-                if new_cost.is_finite() && new_cost < cost {
-                    let relative = (cost - new_cost) / cost.max(1e-300);
-                    poses = new_poses;
-                    points = new_points;
-                    cost = new_cost;
-                    lambda = (lambda / 3.0).max(1e-12);
-                    accepted = relative > options.min_relative_decrease;
-                    break;
-                }
-                lambda *= 4.0;
-            }
-            if !accepted {
-                break;
-            }
+    }
+
+    /// The Levenberg–Marquardt step at damping `lambda`: the joints eliminated, the reduced
+    /// camera system solved, the joints back-substituted; `None` where a damped block or the
+    /// reduced system is singular.
+    fn damped_step(
+        &self,
+        normal: &Normal,
+        poses: &[Isometry3<f64>],
+        points: &[Point3<f64>],
+        lambda: f64,
+        scratch: &mut Vec<Block>,
+    ) -> Option<Step> {
+        let (u, g_c, v, g_p) = (&normal.u, &normal.g_c, &normal.v, &normal.g_p);
+        let mut s = u.clone();
+        for i in 0..self.reduced {
+            s[(i, i)] += lambda * (u[(i, i)] + 1e-9);
         }
+        let mut rhs = -g_c.clone();
+        let mut v_inv = Vec::with_capacity(points.len());
+        for p in 0..points.len() {
+            let mut vp = v[p];
+            for i in 0..3 {
+                vp[(i, i)] += lambda * (v[p][(i, i)] + 1e-9);
+            }
+            let inv = vp.try_inverse()?;
+            let blocks = camera_blocks(&self.residuals, &normal.w, self.point_residuals[p].clone());
+            eliminate_point(&mut s, true, Some((&mut rhs, &g_p[p])), blocks, &inv, scratch);
+            v_inv.push(inv);
+        }
+        // (Only the lower triangle of `s` is filled in, and only it is read.)
+        let dc = s.cholesky()?.solve(&rhs);
+        let mut new_poses = poses.to_vec();
+        for (k, pose) in new_poses.iter_mut().enumerate().skip(1) {
+            let (offset, _) = camera_block(k);
+            let omega = Vector3::new(dc[offset], dc[offset + 1], dc[offset + 2]);
+            let rotation = UnitQuaternion::from_scaled_axis(omega) * pose.rotation;
+            let t = if k == 1 {
+                let (b1, b2) = normal.basis;
+                (pose.translation.vector + b1 * dc[offset + 3] + b2 * dc[offset + 4]).normalize()
+            } else {
+                pose.translation.vector + Vector3::new(dc[offset + 3], dc[offset + 4], dc[offset + 5])
+            };
+            *pose = Isometry3::from_parts(Translation3::from(t), rotation);
+        }
+        let new_points: Vec<Point3<f64>> = (0..points.len())
+            .map(|p| {
+                // Wᵀ δc, each component one running sum over the point's camera rows in order.
+                let mut wt_dc = Vector3::zeros();
+                for (offset, size, w) in camera_blocks(&self.residuals, &normal.w, self.point_residuals[p].clone()) {
+                    for i in 0..size {
+                        for l in 0..3 {
+                            wt_dc[l] += w[(i, l)] * dc[offset + i];
+                        }
+                    }
+                }
+                let dp = -(v_inv[p] * (g_p[p] + wt_dc));
+                points[p] + dp
+            })
+            .collect();
+        Some((new_poses, new_points))
     }
-    let mut joints: Vec<Skeleton3> = vec![[None; JOINT_COUNT]; frames.len()];
-    for ((f, j), p) in point_ids.iter().zip(&points) {
-        joints[*f][*j] = Some(*p);
-    }
-    // The reduced camera system at the solution, undamped: the inverse of the cameras'
-    // Gauss–Newton information (joints marginalised).
-    let camera_information = (reduced > 0 && !points.is_empty()).then(|| {
-        let normal = build(&poses, &points);
+
+    /// The reduced camera system at (poses, points), undamped: the cameras' Gauss–Newton
+    /// information with the joints marginalised (its inverse is their Laplace covariance).
+    fn camera_information(
+        &self,
+        poses: &[Isometry3<f64>],
+        points: &[Point3<f64>],
+        scratch: &mut Vec<Block>,
+    ) -> DMatrix<f64> {
+        let normal = self.normal_equations(poses, points);
         let mut s = normal.u;
-        for (v, range) in normal.v.iter().zip(&point_residuals) {
+        for (v, range) in normal.v.iter().zip(&self.point_residuals) {
             if let Some(inv) = v.try_inverse() {
-                let blocks = camera_blocks(&residuals, &normal.w, range.clone());
-                eliminate_point(&mut s, false, None, blocks, &inv, &mut scratch);
+                let blocks = camera_blocks(&self.residuals, &normal.w, range.clone());
+                eliminate_point(&mut s, false, None, blocks, &inv, scratch);
             }
         }
         s
-    });
-    BundleResult {
-        camera_information,
-        camera_from_cam0: poses,
-        joints,
-        initial_cost,
-        final_cost: cost,
-        iterations,
     }
 }
 
