@@ -486,135 +486,199 @@ fn summarize(
 ) -> MethodReport {
     let cameras = scene.cameras.len();
     let scale_mm = truth.map_or(f64::NAN, |(g, _)| g.scale * scene.mm_per_unit);
-    let truth_normalized: Option<Vec<Isometry3<f64>>> =
-        truth.map(|(g, poses)| poses.iter().map(|p| g.normalize_pose(p)).collect());
-    let mut per_camera_errors: Vec<Vec<CameraError>> = vec![Vec::new(); cameras];
-    let mut reprojection: Vec<Vec<f64>> = vec![Vec::new(); cameras];
-    let mut epipolar: Vec<Vec<f64>> = vec![Vec::new(); cameras];
-    let mut joint_errors = Vec::new();
-    let mut aligned_errors = Vec::new();
-    let mut volume_errors = Vec::new();
-    let mut worst = Vec::new();
-    let mut failed_windows = Vec::new();
-    let mut reasons: Vec<(String, usize)> = Vec::new();
+    let truth_normalized: Option<(&Gauge, Vec<Isometry3<f64>>)> =
+        truth.map(|(g, poses)| (g, poses.iter().map(|p| g.normalize_pose(p)).collect()));
+    let mut tallies = Tallies::new(cameras);
     for (range, w) in ranges.iter().zip(per_window) {
         let frames = &scene.frames[range.clone()];
         let estimate = match &w.result {
             Ok(e) => e,
             Err(err) => {
-                let reason = err.to_string();
-                failed_windows.push(FailedWindow {
-                    first_frame: range.start,
-                    why: reason.clone(),
-                });
-                match reasons.iter_mut().find(|(r, _)| *r == reason) {
-                    Some((_, n)) => *n += 1,
-                    None => reasons.push((reason, 1)),
-                }
+                tallies.failed(range.start, err.to_string());
                 continue;
             }
         };
+        tallies.add_fit(scene, frames, estimate);
+        if let Some((gauge, truth_poses)) = &truth_normalized {
+            tallies.add_truth(scene, range.start, frames, w, estimate, gauge, truth_poses, scale_mm);
+        }
+    }
+    tallies.report(scene, method, per_window, scale_mm)
+}
+
+/// What a method's windows add up to, before their means and medians.
+struct Tallies {
+    /// Per camera, its error in every window that answered (with ground truth).
+    per_camera_errors: Vec<Vec<CameraError>>,
+    /// Per camera, reprojection errors and epipolar distances (px).
+    reprojection: Vec<Vec<f64>>,
+    epipolar: Vec<Vec<f64>>,
+    /// Joint errors (mm): as estimated, after a similarity per frame, and of the volume's
+    /// readout.
+    joint_errors: Vec<f64>,
+    aligned_errors: Vec<f64>,
+    volume_errors: Vec<f64>,
+    /// Each window's worst rotation error (°).
+    worst: Vec<f64>,
+    failed_windows: Vec<FailedWindow>,
+    /// Why windows had no estimate, and how many, in the order first met.
+    reasons: Vec<(String, usize)>,
+}
+
+impl Tallies {
+    fn new(cameras: usize) -> Self {
+        Self {
+            per_camera_errors: vec![Vec::new(); cameras],
+            reprojection: vec![Vec::new(); cameras],
+            epipolar: vec![Vec::new(); cameras],
+            joint_errors: Vec::new(),
+            aligned_errors: Vec::new(),
+            volume_errors: Vec::new(),
+            worst: Vec::new(),
+            failed_windows: Vec::new(),
+            reasons: Vec::new(),
+        }
+    }
+
+    /// A window from `first_frame` with no estimate, for `reason`.
+    fn failed(&mut self, first_frame: usize, reason: String) {
+        self.failed_windows.push(FailedWindow {
+            first_frame,
+            why: reason.clone(),
+        });
+        match self.reasons.iter_mut().find(|(r, _)| *r == reason) {
+            Some((_, n)) => *n += 1,
+            None => self.reasons.push((reason, 1)),
+        }
+    }
+
+    /// The estimate's fit to the window's detections (no ground truth needed).
+    fn add_fit(&mut self, scene: &Scene, frames: &[Frame], estimate: &Estimate) {
         for (k, errors) in reprojection_errors(scene, frames, estimate).into_iter().enumerate() {
-            reprojection[k].extend(errors);
+            self.reprojection[k].extend(errors);
         }
         for (k, distances) in epipolar_distances_px(scene, frames, &estimate.camera_from_cam0)
             .into_iter()
             .enumerate()
         {
-            epipolar[k].extend(distances);
+            self.epipolar[k].extend(distances);
         }
-        if let (Some(truth_poses), Some((gauge, _))) = (&truth_normalized, truth) {
-            let errors: Vec<CameraError> = (0..cameras)
-                .map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k]))
-                .collect();
-            // The worst camera and its error (0 when every error is NaN, as `f64::max` folds).
-            let (worst_camera, worst_here) = (1..cameras).fold((None, 0.0), |(k, w), j| {
-                if errors[j].rot_err_deg > w {
-                    (Some(j), errors[j].rot_err_deg)
-                } else {
-                    (k, w)
-                }
+    }
+
+    /// The estimate against the ground truth (`truth_poses` in `gauge`'s normalised frame): its
+    /// cameras' errors, the window's failure where the worst is past [`FAILURE_DEG`], and its
+    /// joints' and readout's errors against the reference.
+    #[allow(clippy::too_many_arguments)]
+    fn add_truth(
+        &mut self,
+        scene: &Scene,
+        first_frame: usize,
+        frames: &[Frame],
+        window: &WindowResult,
+        estimate: &Estimate,
+        gauge: &Gauge,
+        truth_poses: &[Isometry3<f64>],
+        scale_mm: f64,
+    ) {
+        let cameras = self.per_camera_errors.len();
+        let errors: Vec<CameraError> = (0..cameras)
+            .map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k]))
+            .collect();
+        // The worst camera and its error (0 when every error is NaN, as `f64::max` folds).
+        let (worst_camera, worst_here) = (1..cameras).fold((None, 0.0), |(k, w), j| {
+            if errors[j].rot_err_deg > w {
+                (Some(j), errors[j].rot_err_deg)
+            } else {
+                (k, w)
+            }
+        });
+        if worst_here > FAILURE_DEG || worst_here.is_nan() {
+            let worst_camera = worst_camera.map_or("a camera", |k| scene.cameras[k].name.as_str());
+            self.failed_windows.push(FailedWindow {
+                first_frame,
+                why: format!("{worst_camera} {worst_here:.1}° off"),
             });
-            if worst_here > FAILURE_DEG || worst_here.is_nan() {
-                let worst_camera = worst_camera.map_or("a camera", |k| scene.cameras[k].name.as_str());
-                failed_windows.push(FailedWindow {
-                    first_frame: range.start,
-                    why: format!("{worst_camera} {worst_here:.1}° off"),
-                });
+        }
+        self.worst.push(worst_here);
+        for (k, e) in errors.into_iter().enumerate() {
+            self.per_camera_errors[k].push(e);
+        }
+        for (frame, joints) in frames.iter().zip(&estimate.joints) {
+            let Some(reference) = &frame.joints_world else {
+                continue;
+            };
+            let (mut estimated, mut referenced) = (Vec::new(), Vec::new());
+            for (est, refp) in joints.iter().zip(reference) {
+                if let (Some(e), Some(r)) = (est, refp) {
+                    let r = gauge.normalize_point(r);
+                    self.joint_errors.push((e - r).norm() * scale_mm);
+                    estimated.push(*e);
+                    referenced.push(r);
+                }
             }
-            worst.push(worst_here);
-            for (k, e) in errors.into_iter().enumerate() {
-                per_camera_errors[k].push(e);
-            }
-            for (frame, joints) in frames.iter().zip(&estimate.joints) {
-                let Some(reference) = &frame.joints_world else {
-                    continue;
-                };
-                let (mut estimated, mut referenced) = (Vec::new(), Vec::new());
+            self.aligned_errors.extend(
+                procrustes_errors(&estimated, &referenced)
+                    .into_iter()
+                    .map(|e| e * scale_mm),
+            );
+        }
+        if let Some(volume) = &window.volume_joints {
+            for (frame, joints) in frames.iter().zip(volume) {
+                let Some(reference) = &frame.joints_world else { continue };
                 for (est, refp) in joints.iter().zip(reference) {
                     if let (Some(e), Some(r)) = (est, refp) {
-                        let r = gauge.normalize_point(r);
-                        joint_errors.push((e - r).norm() * scale_mm);
-                        estimated.push(*e);
-                        referenced.push(r);
-                    }
-                }
-                aligned_errors.extend(
-                    procrustes_errors(&estimated, &referenced)
-                        .into_iter()
-                        .map(|e| e * scale_mm),
-                );
-            }
-            if let Some(volume) = &w.volume_joints {
-                for (frame, joints) in frames.iter().zip(volume) {
-                    let Some(reference) = &frame.joints_world else { continue };
-                    for (est, refp) in joints.iter().zip(reference) {
-                        if let (Some(e), Some(r)) = (est, refp) {
-                            volume_errors.push((e - gauge.normalize_point(r)).norm() * scale_mm);
-                        }
+                        self.volume_errors
+                            .push((e - gauge.normalize_point(r)).norm() * scale_mm);
                     }
                 }
             }
         }
     }
-    let field =
-        |k: usize, f: &dyn Fn(&CameraError) -> f64| -> Vec<f64> { per_camera_errors[k].iter().map(f).collect() };
-    let per_camera: Vec<CameraReport> = (0..cameras)
-        .map(|k| CameraReport {
-            camera: scene.cameras[k].name.clone(),
-            rot_err_deg: mean(&field(k, &|e| e.rot_err_deg)),
-            trans_dir_err_deg: mean(&field(k, &|e| e.trans_dir_err_deg)),
-            e_t_mm: mean(&field(k, &|e| e.translation_distance * scale_mm)),
-            rot_err_deg_median: median(&field(k, &|e| e.rot_err_deg)),
-            e_2d_px: mean(&reprojection[k]),
-            e_2d_px_median: median(&reprojection[k]),
-            epipolar_px_median: median(&epipolar[k]),
-        })
-        .collect();
-    let all_cameras =
-        |f: &dyn Fn(&CameraError) -> f64| -> f64 { mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>()) };
-    let seconds: Vec<f64> = per_window.iter().map(|w| w.seconds).collect();
-    let stages: Vec<&StageTimes> = per_window.iter().filter_map(|w| w.stages.as_ref()).collect();
-    MethodReport {
-        name: method.name().to_string(),
-        rot_err_deg: all_cameras(&|e| e.rot_err_deg),
-        trans_dir_err_deg: all_cameras(&|e| e.trans_dir_err_deg),
-        e_r: all_cameras(&|e| e.quaternion_distance),
-        e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
-        e_2d_px: mean(&reprojection.concat()),
-        epipolar_px_median: median(&epipolar.concat()),
-        mpjpe_mm: mean(&joint_errors),
-        pa_mpjpe_mm: mean(&aligned_errors),
-        mpjpe_volume_mm: (!volume_errors.is_empty()).then(|| mean(&volume_errors)),
-        seconds: mean(&seconds),
-        stage_seconds: (!stages.is_empty())
-            .then(|| StageTimes::from_stages(|stage| mean(&stages.iter().map(|s| stage(s)).collect::<Vec<_>>()))),
-        failures: failed_windows.len(),
-        failed_windows,
-        per_camera,
-        estimates: per_window.len(),
-        worst_rot_err_deg_median: median(&worst),
-        notes: reasons.into_iter().map(|(r, n)| format!("{n}× {r}")).collect(),
+
+    /// The means and medians of the report.
+    fn report(self, scene: &Scene, method: Method, per_window: &[WindowResult], scale_mm: f64) -> MethodReport {
+        let cameras = scene.cameras.len();
+        let field = |k: usize, f: &dyn Fn(&CameraError) -> f64| -> Vec<f64> {
+            self.per_camera_errors[k].iter().map(f).collect()
+        };
+        let per_camera: Vec<CameraReport> = (0..cameras)
+            .map(|k| CameraReport {
+                camera: scene.cameras[k].name.clone(),
+                rot_err_deg: mean(&field(k, &|e| e.rot_err_deg)),
+                trans_dir_err_deg: mean(&field(k, &|e| e.trans_dir_err_deg)),
+                e_t_mm: mean(&field(k, &|e| e.translation_distance * scale_mm)),
+                rot_err_deg_median: median(&field(k, &|e| e.rot_err_deg)),
+                e_2d_px: mean(&self.reprojection[k]),
+                e_2d_px_median: median(&self.reprojection[k]),
+                epipolar_px_median: median(&self.epipolar[k]),
+            })
+            .collect();
+        let all_cameras = |f: &dyn Fn(&CameraError) -> f64| -> f64 {
+            mean(&(1..cameras).flat_map(|k| field(k, f)).collect::<Vec<_>>())
+        };
+        let seconds: Vec<f64> = per_window.iter().map(|w| w.seconds).collect();
+        let stages: Vec<&StageTimes> = per_window.iter().filter_map(|w| w.stages.as_ref()).collect();
+        MethodReport {
+            name: method.name().to_string(),
+            rot_err_deg: all_cameras(&|e| e.rot_err_deg),
+            trans_dir_err_deg: all_cameras(&|e| e.trans_dir_err_deg),
+            e_r: all_cameras(&|e| e.quaternion_distance),
+            e_t_mm: all_cameras(&|e| e.translation_distance * scale_mm),
+            e_2d_px: mean(&self.reprojection.concat()),
+            epipolar_px_median: median(&self.epipolar.concat()),
+            mpjpe_mm: mean(&self.joint_errors),
+            pa_mpjpe_mm: mean(&self.aligned_errors),
+            mpjpe_volume_mm: (!self.volume_errors.is_empty()).then(|| mean(&self.volume_errors)),
+            seconds: mean(&seconds),
+            stage_seconds: (!stages.is_empty())
+                .then(|| StageTimes::from_stages(|stage| mean(&stages.iter().map(|s| stage(s)).collect::<Vec<_>>()))),
+            failures: self.failed_windows.len(),
+            failed_windows: self.failed_windows,
+            per_camera,
+            estimates: per_window.len(),
+            worst_rot_err_deg_median: median(&self.worst),
+            notes: self.reasons.into_iter().map(|(r, n)| format!("{n}× {r}")).collect(),
+        }
     }
 }
 

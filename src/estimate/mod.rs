@@ -75,17 +75,30 @@ impl Method {
     }
 }
 
+/// "s" after a count other than one.
+fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EstimateError {
     #[error("{method} needs ground-truth cameras, and this scene has none")]
     NeedsGroundTruth { method: &'static str },
-    #[error("the first two cameras share {got} joints in this window; the eight-point algorithm needs 8")]
+    #[error("the first two cameras share {got} joint{} in this window; the eight-point algorithm needs 8", plural(*.got))]
     TooFewCorrespondences { got: usize },
     /// `camera` is an index (0 = the first); the message numbers cameras from 1, as the
     /// datasets' `cam_01` … do.
     #[error("camera {}: {source}", .camera + 1)]
     Camera { camera: usize, source: GeometryError },
-    #[error("too little evidence: at most {got} joints are seen in two views in any frame, {needed} needed")]
+    #[error(
+        "too little evidence: at most {got} joint{} {} seen in two views in any frame, {needed} needed",
+        plural(*.got),
+        if *.got == 1 { "is" } else { "are" }
+    )]
     TooLittleEvidence { got: usize, needed: usize },
     #[error("every sampled hypothesis put the person behind a camera")]
     NoValidHypothesis,

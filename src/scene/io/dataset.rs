@@ -626,7 +626,13 @@ fn assemble(
     };
     let shared: usize = frames.iter().map(|f| Scene::shared_joints(f, 0, 1)).sum();
     if shared < 8 {
-        return Err(LoadError::invalid(dir, format!("only {shared} joints are seen by both of the first two cameras over the whole clip; at least 8 are needed")));
+        let seen = if shared == 1 { "joint is" } else { "joints are" };
+        return Err(LoadError::invalid(
+            dir,
+            format!(
+                "only {shared} {seen} seen by both of the first two cameras over the whole clip; at least 8 are needed"
+            ),
+        ));
     }
     Ok(Scene {
         name: dir
