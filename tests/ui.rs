@@ -2070,7 +2070,26 @@ fn a_point_named_on_the_command_line_is_selected() {
         })
     );
     h.get_by_label_contains("a point of cam_02 at pixel (600.5, 300.0)");
-    // The side panel's Clear selects nothing again.
+    // Escape while a drop-down is open only closes it; then it selects nothing.
+    // (cam_03 is also a column of the point's epipole table.)
+    let picked = h.state().selection();
+    let cam_03 =
+        |h: &egui_kittest::Harness<'static, triscope::app::TriscopeApp>| h.query_all_by_label("cam_03").count();
+    let closed = cam_03(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Camera")
+        .click();
+    h.run_steps(2);
+    assert_eq!(cam_03(&h), closed + 1, "the camera drop-down is open");
+    h.key_press(Key::Escape);
+    h.run_steps(2);
+    assert_eq!(cam_03(&h), closed, "Escape closes the drop-down");
+    assert_eq!(h.state().selection(), picked);
+    h.key_press(Key::Escape);
+    h.run_steps(2);
+    assert_eq!(h.state().selection(), None);
+    // As does the side panel's Clear.
+    h.state_mut().select(picked);
+    h.run_steps(2);
     h.get_by_label("Clear").click();
     h.run_steps(2);
     assert_eq!(h.state().selection(), None);

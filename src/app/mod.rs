@@ -1018,6 +1018,10 @@ impl TriscopeApp {
                 i.modifiers.shift,
             )
         });
+        // Escape selects nothing, unless it is closing a menu or a drop-down.
+        if ctx.input(|i| i.key_pressed(Key::Escape)) && !egui::Popup::is_any_open(ctx) {
+            self.view.selection = None;
+        }
         let delta = right as isize - left as isize;
         if delta != 0 {
             if shift {

@@ -198,7 +198,7 @@ impl TriscopeApp {
             if self.view.selection.is_some()
                 && ui
                     .small_button("Clear")
-                    .on_hover_text("Select nothing: no ring, lines or rays drawn")
+                    .on_hover_text("Select nothing: no ring, lines or rays drawn (or press Esc)")
                     .clicked()
             {
                 self.view.selection = None;
@@ -521,7 +521,7 @@ impl TriscopeApp {
                         .on_hover_text(format!("the traces of {}; Run re-runs every method", file.display()));
                 }
             }
-            ui.label(RichText::new("keys: Left/Right iteration, Shift+Left/Right frame").weak());
+            ui.label(RichText::new("keys: Left/Right iteration, Shift+Left/Right frame, Esc select nothing").weak());
             for job in [
                 self.scene_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
                 self.analysis_job.as_ref().map(|j| (j.label.clone(), j.fraction())),
