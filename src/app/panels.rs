@@ -81,7 +81,19 @@ impl TriscopeApp {
         }
     }
 
+    /// The side panel: the scene, the run's settings, what is shown, and the selection.
     pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
+        self.scene_ui(ui);
+        ui.separator();
+        self.run_ui(ui);
+        ui.separator();
+        self.show_ui(ui);
+        ui.separator();
+        self.selection_ui(ui);
+    }
+
+    /// The scene shown and where another comes from: the demo, a dataset, a synthetic scene.
+    fn scene_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Scene");
         ui.label(self.scene_label());
         ui.horizontal(|ui| {
@@ -116,7 +128,10 @@ impl TriscopeApp {
                 self.load_scene(source);
             }
         });
-        ui.separator();
+    }
+
+    /// The window, the seed and Probabilistic Triangulation's settings, and the buttons that run.
+    fn run_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Run");
         let frames = self.scene.as_ref().map_or(1, |s| s.frames.len());
         ui.horizontal(|ui| {
@@ -162,7 +177,10 @@ impl TriscopeApp {
                 self.start_clip();
             }
         });
-        ui.separator();
+    }
+
+    /// Which methods and layers the views draw, and whose trace.
+    fn show_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Show");
         let methods = self.scene.as_ref().map_or_else(Vec::new, |s| default_methods(s));
         ui.horizontal_wrapped(|ui| {
@@ -192,7 +210,10 @@ impl TriscopeApp {
             egui::CollapsingHeader::new("Start candidates").show(ui, |ui| self.start_candidates_ui(ui));
         }
         egui::CollapsingHeader::new("Export scale").show(ui, |ui| self.export_scale_ui(ui));
-        ui.separator();
+    }
+
+    /// What was clicked, and its numbers.
+    fn selection_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.heading("Selection");
             if self.view.selection.is_some()
