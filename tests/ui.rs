@@ -1803,6 +1803,55 @@ fn hovering_a_detection_shows_its_numbers() {
     assert!(tip.contains("confidence") && tip.contains("pt: residual"), "{tip}");
 }
 
+/// With a point of cam_01 picked, hovering where a method puts cam_01 in cam_03's view (its
+/// epipole, a diamond) names it: found by moving the pointer over that view on a grid finer than
+/// the 8-point reach (11 points: every spot is within 7.8 of a grid point), not by a known
+/// position.
+#[test]
+fn hovering_an_epipole_names_the_camera_seen_there() {
+    let Some(mut h) = harness(
+        AppConfig {
+            point: Some("cam_01:250,800".into()),
+            ..config(Tab::Cameras)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    let title = h.get_by_label_contains("cam_03 · ").rect();
+    let across = h.get_by_label_contains("cam_04 · ").rect().min.x - title.min.x;
+    let bottom = h.get_by_label_contains("cam_04 · ").rect().min.y + across;
+    let mut found = None;
+    'scan: for row in 1..((bottom - title.min.y) / 11.0) as usize {
+        for col in 0..(across / 11.0) as usize {
+            let at = title.min + egui::vec2(col as f32 * 11.0, row as f32 * 11.0);
+            h.input_mut().events.push(egui::Event::PointerMoved(at));
+            h.run_steps(2);
+            if let Some(tip) = h.query_by_label_contains("cam_01 seen from cam_03 under ") {
+                found = egui_kittest::kittest::NodeT::accesskit_node(&tip).label();
+                break 'scan;
+            }
+        }
+    }
+    let tip = found.expect("some method's epipole of cam_01 lies in cam_03's view and names itself when hovered");
+    assert!(tip.contains("'s cameras (the epipole"), "{tip}");
+    // The methods it names put cam_01 there.
+    let (scene, analysis) = (h.state().scene().unwrap(), h.state().analysis().unwrap());
+    let inside: Vec<&str> = cameras_view::epipoles(
+        scene,
+        analysis,
+        &analysis.runs.iter().map(|r| r.method).collect::<Vec<_>>(),
+        0,
+        2,
+    )
+    .into_iter()
+    .filter(|(_, e)| e.is_some_and(|e| scene.cameras[2].contains_pixel(e)))
+    .map(|(m, _)| m.name())
+    .collect();
+    assert!(inside.iter().any(|m| tip.contains(m)), "{tip} names none of {inside:?}");
+}
+
 /// A detection clicked in one view is ringed, each shown method's epipolar line of it is drawn
 /// in the other views, and the side panel gives the distances from the same joint's detections
 /// there to those lines: the curves drawn and the numbers shown agree. Found by clicking over

@@ -406,10 +406,31 @@ fn camera_ui(
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(joint, _)| joint)
     };
-    if let Some(joint) = response.hover_pos().and_then(nearest) {
-        response
-            .clone()
-            .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
+    // Else the epipoles under the pointer (they may coincide), within 8 points.
+    let epipoles_at = |at: Pos2| -> Option<String> {
+        let from = options.epipolar_from.filter(|f| f.camera() != camera)?.camera();
+        let names: Vec<&str> = epipoles(scene, analysis, &options.methods, from, camera)
+            .into_iter()
+            .filter(|(_, e)| e.is_some_and(|e| to_screen(&e).distance(at) < 8.0))
+            .map(|(method, _)| method.name())
+            .collect();
+        (!names.is_empty()).then(|| {
+            format!(
+                "{} seen from {} under {}'s cameras (the epipole: its epipolar lines meet here)",
+                scene.cameras[from].name,
+                scene.cameras[camera].name,
+                names.join(", ")
+            )
+        })
+    };
+    if let Some(at) = response.hover_pos() {
+        if let Some(joint) = nearest(at) {
+            response
+                .clone()
+                .on_hover_text_at_pointer(detection_text(scene, analysis, camera, joint));
+        } else if let Some(text) = epipoles_at(at) {
+            response.clone().on_hover_text_at_pointer(text);
+        }
     }
     let click = response.clicked().then(|| response.interact_pointer_pos()).flatten()?;
     if let Some(joint) = nearest(click) {
