@@ -1828,14 +1828,14 @@ fn hovering_an_epipole_names_the_camera_seen_there() {
             let at = title.min + egui::vec2(col as f32 * 11.0, row as f32 * 11.0);
             h.input_mut().events.push(egui::Event::PointerMoved(at));
             h.run_steps(2);
-            if let Some(tip) = h.query_by_label_contains("cam_01 seen from cam_03 under ") {
+            if let Some(tip) = h.query_by_label_contains("cam_01 seen from cam_03, where ") {
                 found = egui_kittest::kittest::NodeT::accesskit_node(&tip).label();
                 break 'scan;
             }
         }
     }
     let tip = found.expect("some method's epipole of cam_01 lies in cam_03's view and names itself when hovered");
-    assert!(tip.contains("'s cameras (the epipole"), "{tip}");
+    assert!(tip.contains(" it (the epipole: its epipolar lines meet here)"), "{tip}");
     // The methods it names put cam_01 there.
     let (scene, analysis) = (h.state().scene().unwrap(), h.state().analysis().unwrap());
     let inside: Vec<&str> = cameras_view::epipoles(

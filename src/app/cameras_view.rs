@@ -414,14 +414,18 @@ fn camera_ui(
             .filter(|(_, e)| e.is_some_and(|e| to_screen(&e).distance(at) < 8.0))
             .map(|(method, _)| method.name())
             .collect();
-        (!names.is_empty()).then(|| {
-            format!(
-                "{} seen from {} under {}'s cameras (the epipole: its epipolar lines meet here)",
-                scene.cameras[from].name,
-                scene.cameras[camera].name,
-                names.join(", ")
-            )
-        })
+        let (last, rest) = names.split_last()?;
+        let methods = if rest.is_empty() {
+            last.to_string()
+        } else {
+            format!("{} and {last}", rest.join(", "))
+        };
+        Some(format!(
+            "{} seen from {}, where {methods} put{} it (the epipole: its epipolar lines meet here)",
+            scene.cameras[from].name,
+            scene.cameras[camera].name,
+            if rest.is_empty() { "s" } else { "" }
+        ))
     };
     if let Some(at) = response.hover_pos() {
         if let Some(joint) = nearest(at) {
