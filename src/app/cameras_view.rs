@@ -587,16 +587,20 @@ fn paint_selection(
         let points: Vec<Pos2> = curve.iter().map(to_screen).collect();
         painter.add(egui::Shape::line(points, Stroke::new(1.5, method_color(method))));
     }
-    // Where each method's lines meet: the source camera seen from this one.
+    // Where each method's lines meet: the source camera seen from this one. Diamonds of methods
+    // that agree nest around each other, so that each stays visible.
+    let mut drawn: Vec<Pos2> = Vec::new();
     for (method, epipole) in epipoles(scene, analysis, &options.methods, from.camera(), camera) {
         let Some(at) = epipole.map(|e| to_screen(&e)).filter(|at| rect.contains(*at)) else {
             continue;
         };
+        let size = 6.0 + 3.0 * drawn.iter().filter(|p| p.distance(at) < 3.0).count() as f32;
+        drawn.push(at);
         let diamond = [
-            egui::vec2(0.0, -6.0),
-            egui::vec2(6.0, 0.0),
-            egui::vec2(0.0, 6.0),
-            egui::vec2(-6.0, 0.0),
+            egui::vec2(0.0, -size),
+            egui::vec2(size, 0.0),
+            egui::vec2(0.0, size),
+            egui::vec2(-size, 0.0),
         ];
         let points: Vec<Pos2> = diamond.iter().map(|d| at + *d).collect();
         painter.add(egui::Shape::closed_line(points, Stroke::new(2.0, method_color(method))));
