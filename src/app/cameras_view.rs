@@ -637,16 +637,24 @@ pub fn epipolar_curves(
     let (Some(a), Some(b)) = (scene.cameras.get(from), scene.cameras.get(to)) else {
         return Vec::new();
     };
+    answered(analysis, methods)
+        .filter_map(|(method, poses)| {
+            let curve = epipolar_curve(a, poses.get(from)?, pixel, b, poses.get(to)?, CURVE_POINTS);
+            (!curve.is_empty()).then_some((method, curve))
+        })
+        .collect()
+}
+
+/// Each of `methods` that has an answer on the analysis, with its cameras (`camera_from_cam0`).
+fn answered<'a>(
+    analysis: &'a FrameAnalysis,
+    methods: &'a [Method],
+) -> impl Iterator<Item = (Method, &'a [nalgebra::Isometry3<f64>])> + 'a {
     analysis
         .runs
         .iter()
         .filter(|run| methods.contains(&run.method))
-        .filter_map(|run| {
-            let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
-            let curve = epipolar_curve(a, poses.get(from)?, pixel, b, poses.get(to)?, CURVE_POINTS);
-            (!curve.is_empty()).then_some((run.method, curve))
-        })
-        .collect()
+        .filter_map(|run| Some((run.method, run.estimate.as_ref().ok()?.camera_from_cam0.as_slice())))
 }
 
 /// Where camera `from`'s centre is seen in camera `to` (its epipole: every epipolar curve of a
@@ -662,14 +670,10 @@ pub fn epipoles(
     let Some(b) = scene.cameras.get(to) else {
         return Vec::new();
     };
-    analysis
-        .runs
-        .iter()
-        .filter(|run| methods.contains(&run.method))
-        .filter_map(|run| {
-            let poses = &run.estimate.as_ref().ok()?.camera_from_cam0;
+    answered(analysis, methods)
+        .filter_map(|(method, poses)| {
             let centre = nalgebra::Point3::from(camera_center(poses.get(from)?));
-            Some((run.method, b.project_to_drawn_pixel(poses.get(to)?, &centre)))
+            Some((method, b.project_to_drawn_pixel(poses.get(to)?, &centre)))
         })
         .collect()
 }
