@@ -103,8 +103,8 @@ pub fn run(repeats: usize, headline: bool) -> String {
     let threads = rayon::current_num_threads();
     out += &format!(
         "Probabilistic Triangulation, synthetic h36m (4 px noise), median of {repeats} run{}, {threads} thread{}, {} build of the hot loops\n{}\n\n",
-        if repeats == 1 { "" } else { "s" },
-        if threads == 1 { "" } else { "s" },
+        crate::estimate::plural(repeats),
+        crate::estimate::plural(threads),
         crate::estimate::probtri::likelihood::hot_loop_build(),
         cpu_description()
     );

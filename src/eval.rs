@@ -484,11 +484,12 @@ fn summarize(
     per_window: &[WindowResult],
     truth: Option<(&Gauge, &[Isometry3<f64>])>,
 ) -> MethodReport {
-    let cameras = scene.cameras.len();
-    let scale_mm = truth.map_or(f64::NAN, |(g, _)| g.scale * scene.mm_per_unit);
-    let truth_normalized: Option<(&Gauge, Vec<Isometry3<f64>>)> =
-        truth.map(|(g, poses)| (g, poses.iter().map(|p| g.normalize_pose(p)).collect()));
-    let mut tallies = Tallies::new(cameras);
+    let truth = truth.map(|(gauge, poses)| Truth {
+        gauge,
+        poses: poses.iter().map(|p| gauge.normalize_pose(p)).collect(),
+        scale_mm: gauge.scale * scene.mm_per_unit,
+    });
+    let mut tallies = Tallies::new(scene.cameras.len());
     for (range, w) in ranges.iter().zip(per_window) {
         let frames = &scene.frames[range.clone()];
         let estimate = match &w.result {
@@ -499,11 +500,21 @@ fn summarize(
             }
         };
         tallies.add_fit(scene, frames, estimate);
-        if let Some((gauge, truth_poses)) = &truth_normalized {
-            tallies.add_truth(scene, range.start, frames, w, estimate, gauge, truth_poses, scale_mm);
+        if let Some(truth) = &truth {
+            tallies.add_truth(scene, range.start, frames, w, estimate, truth);
         }
     }
+    let scale_mm = truth.as_ref().map_or(f64::NAN, |t| t.scale_mm);
     tallies.report(scene, method, per_window, scale_mm)
+}
+
+/// The ground truth an estimate is measured against.
+struct Truth<'a> {
+    gauge: &'a Gauge,
+    /// The cameras in `gauge`'s normalised frame.
+    poses: Vec<Isometry3<f64>>,
+    /// Millimetres per normalised unit.
+    scale_mm: f64,
 }
 
 /// What a method's windows add up to, before their means and medians.
@@ -565,10 +576,9 @@ impl Tallies {
         }
     }
 
-    /// The estimate against the ground truth (`truth_poses` in `gauge`'s normalised frame): its
-    /// cameras' errors, the window's failure where the worst is past [`FAILURE_DEG`], and its
-    /// joints' and readout's errors against the reference.
-    #[allow(clippy::too_many_arguments)]
+    /// The estimate against the ground truth: its cameras' errors, the window's failure where
+    /// the worst is past [`FAILURE_DEG`], and its joints' and readout's errors against the
+    /// reference.
     fn add_truth(
         &mut self,
         scene: &Scene,
@@ -576,10 +586,9 @@ impl Tallies {
         frames: &[Frame],
         window: &WindowResult,
         estimate: &Estimate,
-        gauge: &Gauge,
-        truth_poses: &[Isometry3<f64>],
-        scale_mm: f64,
+        truth: &Truth,
     ) {
+        let (gauge, truth_poses, scale_mm) = (truth.gauge, &truth.poses, truth.scale_mm);
         let cameras = self.per_camera_errors.len();
         let errors: Vec<CameraError> = (0..cameras)
             .map(|k| camera_error(&estimate.camera_from_cam0[k], &truth_poses[k]))

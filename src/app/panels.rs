@@ -587,7 +587,7 @@ impl TriscopeApp {
         }
         if !self.notices.is_empty() {
             let count = self.notices.len();
-            egui::CollapsingHeader::new(format!("{count} note{}", if count == 1 { "" } else { "s" }))
+            egui::CollapsingHeader::new(format!("{count} note{}", crate::estimate::plural(count)))
                 .id_salt("notices")
                 .show(ui, |ui| {
                     for n in &self.notices {

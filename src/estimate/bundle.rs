@@ -128,8 +128,7 @@ pub fn bundle_adjust(
     if cameras > 1 && poses[1].translation.vector.norm() > 0.0 {
         poses[1].translation.vector = poses[1].translation.vector.normalize();
     }
-    let problem = Problem::new(frames, initial_joints, cameras, options);
-    let mut points = problem.starts.clone();
+    let (problem, mut points) = Problem::new(frames, initial_joints, cameras, options);
     let mut cost = problem.cost(&poses, &points);
     let initial_cost = cost;
     let mut lambda = 1e-3;
@@ -187,8 +186,6 @@ type Step = (Vec<Isometry3<f64>>, Vec<Point3<f64>>);
 struct Problem {
     /// (frame, joint) of each point.
     point_ids: Vec<(usize, usize)>,
-    /// Each point's starting position.
-    starts: Vec<Point3<f64>>,
     residuals: Vec<Residual>,
     /// Each point's residuals, consecutive and in camera order.
     point_residuals: Vec<std::ops::Range<usize>>,
@@ -200,7 +197,13 @@ struct Problem {
 }
 
 impl Problem {
-    fn new(frames: &[Frame], initial_joints: &[Skeleton3], cameras: usize, options: &BundleOptions) -> Self {
+    /// The problem and each point's starting position.
+    fn new(
+        frames: &[Frame],
+        initial_joints: &[Skeleton3],
+        cameras: usize,
+        options: &BundleOptions,
+    ) -> (Self, Vec<Point3<f64>>) {
         let mut point_ids: Vec<(usize, usize)> = Vec::new();
         let mut starts: Vec<Point3<f64>> = Vec::new();
         let mut residuals: Vec<Residual> = Vec::new();
@@ -231,15 +234,15 @@ impl Problem {
                 }
             }
         }
-        Self {
+        let problem = Self {
             point_ids,
-            starts,
             residuals,
             point_residuals,
             reduced: if cameras > 1 { 6 * (cameras - 1) - 1 } else { 0 },
             robust: options.robust,
             c2: options.robust_scale * options.robust_scale,
-        }
+        };
+        (problem, starts)
     }
 
     /// `Σ c ρ(e²)`; a point behind a camera costs as a residual of 10 (normalised units).

@@ -76,7 +76,7 @@ impl Method {
 }
 
 /// "s" after a count other than one.
-fn plural(n: usize) -> &'static str {
+pub(crate) fn plural(n: usize) -> &'static str {
     if n == 1 {
         ""
     } else {

@@ -548,7 +548,7 @@ fn initial_proposal(
                         "best of {} {source} candidates and {offered} alternative{} to {}, \
                          refined by bundle adjustment",
                         candidates.len(),
-                        if offered == 1 { "" } else { "s" },
+                        crate::estimate::plural(offered),
                         if masked {
                             "them (each put the person behind a camera)"
                         } else {
