@@ -52,17 +52,9 @@ pub struct Alternative {
     pub poses: Hypothesis,
 }
 
-/// The mirror of `camera_from_cam0` and, for each camera `k ≥ 1` that the others place
-/// somewhere else, its resection; each in the normalised gauge. `robust_scale` is the Cauchy scale
-/// (normalised image units) of the triangulation and of the pose refinement.
-pub fn alternatives(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>], robust_scale: f64) -> Vec<Alternative> {
-    mirror_alternative(frames, camera_from_cam0, robust_scale)
-        .into_iter()
-        .chain(resection_alternatives(frames, camera_from_cam0, robust_scale))
-        .collect()
-}
-
-/// The mirror of [`alternatives`] (`None` where no joint triangulates in front of the cameras).
+/// The mirror of `camera_from_cam0`, in the normalised gauge (`None` where no joint
+/// triangulates in front of the cameras). `robust_scale` is the Cauchy scale (normalised image
+/// units) of the triangulation.
 pub fn mirror_alternative(
     frames: &[Frame],
     camera_from_cam0: &[Isometry3<f64>],
@@ -75,8 +67,9 @@ pub fn mirror_alternative(
     })
 }
 
-/// The resections of [`alternatives`], cameras in order (each camera's in parallel: none reads
-/// another's).
+/// For each camera `k ≥ 1` that the others place somewhere else, its resection, in the
+/// normalised gauge; cameras in order (each camera's in parallel: none reads another's).
+/// `robust_scale` is the Cauchy scale of the triangulation and of the pose refinement.
 pub fn resection_alternatives(
     frames: &[Frame],
     camera_from_cam0: &[Isometry3<f64>],
@@ -199,6 +192,14 @@ mod tests {
     use super::*;
     use crate::geometry::metrics::worst_rotation_deg;
     use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+
+    /// Every alternative, in the order the start offers them: the mirror, then the resections.
+    fn alternatives(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>], robust_scale: f64) -> Vec<Alternative> {
+        mirror_alternative(frames, camera_from_cam0, robust_scale)
+            .into_iter()
+            .chain(resection_alternatives(frames, camera_from_cam0, robust_scale))
+            .collect()
+    }
 
     fn scene(noise_px: f64) -> crate::scene::Scene {
         generate(&SyntheticOptions {
