@@ -341,7 +341,7 @@ pub fn run_pt(
     truth: Option<&[Isometry3<f64>]>,
     heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     options: &PtOptions,
-    rng: &mut (impl Rng + Clone),
+    rng: &mut (impl Rng + Clone + Send),
 ) -> Result<PtResult, EstimateError> {
     run_pt_from(frames, cameras, truth, heatmaps, options, None, rng)
 }
@@ -355,9 +355,32 @@ pub fn run_pt_from(
     heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     options: &PtOptions,
     start: Option<Hypothesis>,
-    rng: &mut (impl Rng + Clone),
+    rng: &mut (impl Rng + Clone + Send),
 ) -> Result<PtResult, EstimateError> {
-    let mut watch = Stopwatch::start();
+    // Started here, so that the stages cover the whole call, the hand-over below included.
+    let watch = Stopwatch::start();
+    let run = || run_on_worker(frames, cameras, truth, heatmaps, options, start, rng, watch);
+    if rayon::current_thread_index().is_some() {
+        return run();
+    }
+    // From outside rayon's pool (`triscope bench`, a caller's own thread) each of a frame's
+    // thirty-odd parallel regions would start by waking a worker and end by waking this
+    // thread, tens of µs each on this host; on a worker they start at once.
+    rayon::scope(|_| run())
+}
+
+/// [`run_pt_from`] on one of rayon's workers, its stages timed by `watch`.
+#[allow(clippy::too_many_arguments)]
+fn run_on_worker(
+    frames: &[Frame],
+    cameras: &[Camera],
+    truth: Option<&[Isometry3<f64>]>,
+    heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
+    options: &PtOptions,
+    start: Option<Hypothesis>,
+    rng: &mut (impl Rng + Clone),
+    mut watch: Stopwatch,
+) -> Result<PtResult, EstimateError> {
     let k = cameras.len();
     check_evidence(frames, k)?;
     let users_heatmaps = match (&heatmaps, options.likelihood.kind) {
