@@ -90,7 +90,12 @@ impl AngularCentralGaussian {
     }
 
     pub fn sample(&self, rng: &mut impl Rng) -> UnitQuaternion<f64> {
-        let z = Vector4::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
+        self.draw_of(Vector4::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal)))
+    }
+
+    /// The draw made of four standard normal deviates `z` (what [`Self::sample`] takes from
+    /// the generator): `L z` normalised, `L` the Cholesky factor of Λ.
+    pub fn draw_of(&self, z: Vector4<f64>) -> UnitQuaternion<f64> {
         let x = self.cache().chol * z;
         // nalgebra's Quaternion::from(Vector4) reads (i, j, k, w).
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(x))
@@ -209,7 +214,17 @@ impl StudentT {
 
     pub fn sample(&self, rng: &mut impl Rng) -> Vector3<f64> {
         let z = Vector3::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
-        let u: f64 = ChiSquared::new(NU).expect("ν > 0").sample(rng);
+        self.draw_of(z, Self::chi_squared(rng))
+    }
+
+    /// A χ²(ν) deviate, the scale mixture's part of a draw.
+    pub fn chi_squared(rng: &mut impl Rng) -> f64 {
+        ChiSquared::new(NU).expect("ν > 0").sample(rng)
+    }
+
+    /// The draw made of three standard normal deviates `z` and a χ²(ν) deviate `u` (what
+    /// [`Self::sample`] takes from the generator, in that order): `μ + L z / √(u/ν)`.
+    pub fn draw_of(&self, z: Vector3<f64>, u: f64) -> Vector3<f64> {
         self.mean + self.cache().0 * z / (u / NU).sqrt()
     }
 

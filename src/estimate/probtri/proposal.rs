@@ -20,7 +20,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3, Vector4};
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
@@ -178,19 +178,54 @@ pub enum Proposal {
     Coupled(Coupled),
 }
 
-fn sample_independent(cameras: &[CameraProposal], rng: &mut impl Rng) -> Hypothesis {
+/// The random deviates of draws, in the order [`Proposal::sample`] takes them from the
+/// generator, read back in that order by [`Proposal::draw_of`].
+struct Deviates<'a> {
+    values: &'a [f64],
+}
+
+impl Deviates<'_> {
+    fn next(&mut self) -> f64 {
+        let (first, rest) = self
+            .values
+            .split_first()
+            .expect("read back by the proposal that drew them, which takes as many as it drew");
+        self.values = rest;
+        *first
+    }
+}
+
+fn standard_normal(rng: &mut impl Rng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+/// Per camera: the rotation's four normal deviates, the translation's three and its χ².
+fn draw_independent(cameras: usize, rng: &mut impl Rng, out: &mut Vec<f64>) {
+    for _ in 0..cameras {
+        out.extend((0..7).map(|_| standard_normal(rng)));
+        out.push(StudentT::chi_squared(rng));
+    }
+}
+
+fn independent_from(cameras: &[CameraProposal], deviates: &mut Deviates) -> Hypothesis {
     // Sized once: a hypothesis is made for every draw.
     let mut poses = Vec::with_capacity(cameras.len() + 1);
     poses.push(Isometry3::identity());
     for (i, c) in cameras.iter().enumerate() {
-        let rotation = c.rotation.sample(rng);
-        let mut t = c.translation.sample(rng);
+        let rotation = c.rotation.draw_of(Vector4::from_fn(|_, _| deviates.next()));
+        let z = Vector3::from_fn(|_, _| deviates.next());
+        let mut t = c.translation.draw_of(z, deviates.next());
         if i == 0 {
             t = t.normalize();
         }
         poses.push(Isometry3::from_parts(Translation3::from(t), rotation));
     }
     poses
+}
+
+/// The local component that a mixture's uniform deviate `u < local_fraction` picks.
+fn local_component(u: f64, local_fraction: f64, components: usize) -> usize {
+    (((u / local_fraction) * components as f64) as usize).min(components - 1)
 }
 
 fn log_density_independent(cameras: &[CameraProposal], y: &Hypothesis) -> f64 {
@@ -437,8 +472,13 @@ impl Coupled {
         self.log_norm - 0.5 * quadratic / self.precision_scale + log_jacobian
     }
 
+    #[cfg(test)]
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
-        let z = DVector::from_fn(self.chol.nrows(), |_, _| rng.sample::<f64, _>(StandardNormal));
+        self.draw_of(DVector::from_fn(self.chol.nrows(), |_, _| standard_normal(rng)))
+    }
+
+    /// The draw made of standard normal deviates `z` (one per dimension): `centre ⊕ (μ + L z)`.
+    fn draw_of(&self, z: DVector<f64>) -> Hypothesis {
         self.retract(&(&self.precision.mean + &self.chol * z))
     }
 
@@ -503,22 +543,71 @@ pub const TRANSLATION_FLOOR: f64 = 1e-3;
 
 impl Proposal {
     pub fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
+        let mut values = Vec::new();
+        self.draw_deviates(rng, &mut values);
+        self.draw_of(&mut Deviates { values: &values })
+    }
+
+    /// `m` draws, [`Self::sample`]'s to the bit: the generator's part (each draw's deviates,
+    /// in order) on this thread, and what turns them into poses (the Cholesky products and
+    /// exponential maps, most of a draw's time) in parallel, collected in order. On 2 threads
+    /// a frame's four batches of 256 took 0.42 ms against 0.60 drawn one by one.
+    pub fn sample_batch(&self, m: usize, rng: &mut impl Rng) -> Vec<Hypothesis> {
+        let mut values = Vec::new();
+        let mut starts = Vec::with_capacity(m + 1);
+        for _ in 0..m {
+            starts.push(values.len());
+            self.draw_deviates(rng, &mut values);
+        }
+        starts.push(values.len());
+        starts
+            .par_windows(2)
+            .map(|w| {
+                self.draw_of(&mut Deviates {
+                    values: &values[w[0]..w[1]],
+                })
+            })
+            .collect()
+    }
+
+    /// One draw's deviates, appended to `out` in the order they are taken from `rng`.
+    fn draw_deviates(&self, rng: &mut impl Rng, out: &mut Vec<f64>) {
         match self {
-            Self::Independent(c) => sample_independent(c, rng),
+            Self::Independent(c) => draw_independent(c.len(), rng, out),
             Self::Mixture {
                 local_fraction,
                 local,
                 broad,
             } => {
                 let u: f64 = rng.random();
+                out.push(u);
                 if u < *local_fraction && !local.is_empty() {
-                    let i = ((u / local_fraction) * local.len() as f64) as usize;
-                    local[i.min(local.len() - 1)].sample(rng)
+                    local[local_component(u, *local_fraction, local.len())].draw_deviates(rng, out);
                 } else {
-                    sample_independent(broad, rng)
+                    draw_independent(broad.len(), rng, out);
                 }
             }
-            Self::Coupled(c) => c.sample(rng),
+            Self::Coupled(c) => out.extend((0..c.chol.nrows()).map(|_| standard_normal(rng))),
+        }
+    }
+
+    /// The draw made of the deviates [`Self::draw_deviates`] took.
+    fn draw_of(&self, deviates: &mut Deviates) -> Hypothesis {
+        match self {
+            Self::Independent(c) => independent_from(c, deviates),
+            Self::Mixture {
+                local_fraction,
+                local,
+                broad,
+            } => {
+                let u = deviates.next();
+                if u < *local_fraction && !local.is_empty() {
+                    local[local_component(u, *local_fraction, local.len())].draw_of(deviates)
+                } else {
+                    independent_from(broad, deviates)
+                }
+            }
+            Self::Coupled(c) => c.draw_of(DVector::from_fn(c.chol.nrows(), |_, _| deviates.next())),
         }
     }
 
@@ -837,6 +926,43 @@ mod tests {
         for (f, a) in family.iter().zip(&alone) {
             let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
             assert_eq!(f.sample(&mut r1), a.sample(&mut r2));
+        }
+    }
+
+    #[test]
+    fn a_batch_is_its_draws_one_by_one_whatever_the_threads() {
+        // Every kind of proposal the sampler draws from: the initial mixture (coupled local
+        // components and the broad prior), the paper's independent ACG / t, the coupled Gaussian.
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        let c = centre();
+        let covariance = random_covariance(Coupled::dimension(3), &mut rng);
+        let proposals = [
+            Proposal::Mixture {
+                local_fraction: 0.6,
+                local: Coupled::gaussians_at_scales(&c, &covariance, &[1.0, 4.0])
+                    .into_iter()
+                    .map(Proposal::Coupled)
+                    .collect(),
+                broad: Proposal::broad(3),
+            },
+            Proposal::Independent(Proposal::around(&c, 0.1, 0.05)),
+            Proposal::Coupled(Coupled::gaussian(c.clone(), covariance)),
+        ];
+        for (p, proposal) in proposals.iter().enumerate() {
+            let mut one_by_one = ChaCha8Rng::seed_from_u64(11);
+            let want: Vec<Hypothesis> = (0..300).map(|_| proposal.sample(&mut one_by_one)).collect();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut batched = ChaCha8Rng::seed_from_u64(11);
+                let got = pool.install(|| proposal.sample_batch(300, &mut batched));
+                assert_eq!(got, want, "proposal {p}, {threads} threads");
+                // The generator is left where the single draws leave it.
+                assert_eq!(
+                    batched.random::<u64>(),
+                    one_by_one.clone().random::<u64>(),
+                    "proposal {p}"
+                );
+            }
         }
     }
 }

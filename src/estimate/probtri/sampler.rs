@@ -701,7 +701,7 @@ fn importance_sampling(
 
     let iterations = options.iterations.max(1);
     for i in 0..iterations {
-        let batch: Vec<Hypothesis> = (0..m).map(|_| proposals[i].sample(rng)).collect();
+        let batch = proposals[i].sample_batch(m, rng);
         watch.stages.drawing += watch.lap();
         let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
         watch.stages.likelihood += watch.lap();
@@ -1026,7 +1026,7 @@ fn uniform_starts(evidence: &Evidence, options: &PtOptions, rng: &mut impl Rng) 
     let mut survivors: Vec<(f64, Hypothesis)> = Vec::new();
     let mut drawn = 0;
     while survivors.len() < UNIFORM_STARTS && drawn < UNIFORM_MAX_DRAWS {
-        let draws: Vec<Hypothesis> = (0..batch).map(|_| prior.sample(rng)).collect();
+        let draws = prior.sample_batch(batch, rng);
         drawn += batch;
         let scores = log_likelihoods(evidence, &draws, &points);
         survivors.extend(scores.into_iter().zip(draws).filter(|(l, _)| l.is_finite()));
