@@ -178,10 +178,11 @@ fn iteration_steps(input: GridInput) -> [f64; 3] {
     })
 }
 
-/// A convergence plot: iterations along x.
+/// A convergence plot: iterations along x (0 is the initial proposal's draws).
 fn plot(id: &str, height: f32, legend: bool) -> Plot<'static> {
     let plot = Plot::new(id.to_string())
         .height(height)
+        .x_axis_label("iteration")
         .allow_scroll(false)
         .x_grid_spacer(egui_plot::uniform_grid_spacer(iteration_steps))
         .y_grid_spacer(egui_plot::uniform_grid_spacer(one_two_five_steps))
