@@ -21,9 +21,10 @@
 //! hypothesis, joints by robust algebraic triangulation with the output cameras, and, when the
 //! likelihood uses heatmaps, the soft-argmax of the weighted-average 3D heatmaps.
 //!
-//! Determinism: hypotheses are drawn sequentially from one seeded generator; likelihoods and
-//! proposal densities are evaluated in parallel but collected in order, so results are
-//! identical for any number of threads.
+//! Determinism: the random deviates of each batch are drawn sequentially from one seeded
+//! generator (their poses are then computed in parallel); likelihoods and proposal densities
+//! are evaluated in parallel but collected in order, so results are identical for any number
+//! of threads.
 //!
 //! # Pitfalls
 //! - The weights are against the density the hypotheses were drawn from: the mixture of every
