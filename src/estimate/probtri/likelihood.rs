@@ -772,24 +772,16 @@ fn cube_products_with<const AVX2: bool>(cube: &[CubeView], n: usize, eps: f32, s
                 (s.x[i], s.y[i], s.z[i]) = (p[0], p[1], p[2]);
             }
         }
+        // Plane c from plane c − 1, as disjoint slices, so that it vectorises whatever the
+        // arrays' length (indexed as one array, it did only where the compiler knew the length,
+        // `cube_product_fixed`: on 10³ that loop was a third of the walk's instructions).
         let points = s.z.len();
-        if n <= 8 {
-            // Arrays of a length the compiler knows (`cube_product_fixed`): it vectorises this.
-            for i in 0..points - lines {
-                s.x[i + lines] = s.x[i] + v.dc[0];
-                s.y[i + lines] = s.y[i] + v.dc[1];
-                s.z[i + lines] = s.z[i] + v.dc[2];
-            }
-        } else {
-            // Of any other length it did not (on 10³ this loop was a third of the walk's
-            // instructions): plane c from plane c − 1, as disjoint slices, vectorises.
-            for (coordinate, step) in [(&mut *s.x, v.dc[0]), (&mut *s.y, v.dc[1]), (&mut *s.z, v.dc[2])] {
-                for c in 1..n {
-                    let (done, rest) = coordinate[..points].split_at_mut(c * lines);
-                    let previous = &done[(c - 1) * lines..];
-                    for (next, last) in rest[..lines].iter_mut().zip(previous) {
-                        *next = *last + step;
-                    }
+        for (coordinate, step) in [(&mut *s.x, v.dc[0]), (&mut *s.y, v.dc[1]), (&mut *s.z, v.dc[2])] {
+            for c in 1..n {
+                let (done, rest) = coordinate[..points].split_at_mut(c * lines);
+                let previous = &done[(c - 1) * lines..];
+                for (next, last) in rest[..lines].iter_mut().zip(previous) {
+                    *next = *last + step;
                 }
             }
         }
