@@ -223,9 +223,10 @@ fn independent_from(cameras: &[CameraProposal], deviates: &mut Deviates) -> Hypo
     poses
 }
 
-/// The local component that a mixture's uniform deviate `u < local_fraction` picks.
-fn local_component(u: f64, local_fraction: f64, components: usize) -> usize {
-    (((u / local_fraction) * components as f64) as usize).min(components - 1)
+/// The local component that a mixture's uniform deviate `u` picks; `None`: the broad part.
+fn local_component(u: f64, local_fraction: f64, local: &[Proposal]) -> Option<&Proposal> {
+    (u < local_fraction && !local.is_empty())
+        .then(|| &local[(((u / local_fraction) * local.len() as f64) as usize).min(local.len() - 1)])
 }
 
 fn log_density_independent(cameras: &[CameraProposal], y: &Hypothesis) -> f64 {
@@ -581,10 +582,9 @@ impl Proposal {
             } => {
                 let u: f64 = rng.random();
                 out.push(u);
-                if u < *local_fraction && !local.is_empty() {
-                    local[local_component(u, *local_fraction, local.len())].draw_deviates(rng, out);
-                } else {
-                    draw_independent(broad.len(), rng, out);
+                match local_component(u, *local_fraction, local) {
+                    Some(component) => component.draw_deviates(rng, out),
+                    None => draw_independent(broad.len(), rng, out),
                 }
             }
             Self::Coupled(c) => out.extend((0..c.chol.nrows()).map(|_| standard_normal(rng))),
@@ -599,14 +599,10 @@ impl Proposal {
                 local_fraction,
                 local,
                 broad,
-            } => {
-                let u = deviates.next();
-                if u < *local_fraction && !local.is_empty() {
-                    local[local_component(u, *local_fraction, local.len())].draw_of(deviates)
-                } else {
-                    independent_from(broad, deviates)
-                }
-            }
+            } => match local_component(deviates.next(), *local_fraction, local) {
+                Some(component) => component.draw_of(deviates),
+                None => independent_from(broad, deviates),
+            },
             Self::Coupled(c) => c.draw_of(DVector::from_fn(c.chol.nrows(), |_, _| deviates.next())),
         }
     }
