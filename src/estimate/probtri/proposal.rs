@@ -151,9 +151,6 @@ impl Precision {
     }
 }
 
-/// Tangent coordinates of a hypothesis at a centre, and the log Jacobian to the base measure.
-type Tangent = (DVector<f64>, f64);
-
 /// `f` on a zeroed buffer of length `n`: on the stack for up to 11 cameras (dimension
 /// 6(K − 1) − 1 ≤ 59), one is needed for every density.
 fn with_tangent_buffer<R>(n: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
@@ -415,17 +412,8 @@ impl Coupled {
         out
     }
 
-    /// Tangent coordinates of `y` at the centre and the log Jacobian to the base measure;
-    /// `None` where `y` has no preimage.
-    fn local(&self, y: &Hypothesis) -> Option<Tangent> {
-        let mut delta = DVector::zeros(self.chol.nrows());
-        self.local_into(y, delta.as_mut_slice())
-            .map(|log_jacobian| (delta, log_jacobian))
-    }
-
-    /// [`Self::local`] into `delta` (of the proposal's dimension), returning the log Jacobian:
-    /// a density needs the coordinates only while it is computed, so they need not be on the
-    /// heap.
+    /// Tangent coordinates of `y` at the centre, into `delta` (of the proposal's dimension),
+    /// and the log Jacobian to the base measure; `None` where `y` has no preimage.
     fn local_into(&self, y: &Hypothesis, delta: &mut [f64]) -> Option<f64> {
         // The product of the Jacobian factors: one `ln` per hypothesis, not one per camera.
         let mut jacobian = 1.0;
@@ -489,14 +477,31 @@ impl Coupled {
         let d = Self::dimension(cameras);
         let at = Self::chart(center.clone());
         // Only the weighted samples' coordinates (a refit weights one batch of several), in
-        // parallel and collected in order.
-        let local: Vec<(DVector<f64>, f64)> = samples
-            .par_iter()
-            .zip(weights)
-            .filter(|(_, &w)| w > 0.0)
-            .filter_map(|(y, &w)| at.local(y).map(|(delta, _)| (delta, w)))
+        // parallel and collected in order: `d` after `d` in one buffer per chunk of samples,
+        // not a vector per sample.
+        let chunks: Vec<(Vec<f64>, Vec<f64>)> = samples
+            .par_chunks(FIT_CHUNK)
+            .zip(weights.par_chunks(FIT_CHUNK))
+            .map(|(ys, ws)| {
+                let (mut coordinates, mut kept) = (Vec::new(), Vec::new());
+                for (y, &w) in ys.iter().zip(ws).filter(|(_, &w)| w > 0.0) {
+                    let end = coordinates.len();
+                    coordinates.resize(end + d, 0.0);
+                    if at.local_into(y, &mut coordinates[end..]).is_some() {
+                        kept.push(w);
+                    } else {
+                        coordinates.truncate(end);
+                    }
+                }
+                (coordinates, kept)
+            })
             .collect();
-        let total: f64 = local.iter().map(|(_, w)| w).sum();
+        let local = || {
+            chunks
+                .iter()
+                .flat_map(|(coordinates, kept)| coordinates.chunks_exact(d).zip(kept))
+        };
+        let total: f64 = local().map(|(_, w)| w).sum();
         if total.is_nan() || total <= 0.0 {
             return Self::new(
                 center.clone(),
@@ -507,18 +512,18 @@ impl Coupled {
         // Accumulated in place (no vector or matrix per sample), in the order and so to the
         // bits of `Σ x·w` and `Σ (e eᵀ)·w`.
         let mut mean = DVector::zeros(d);
-        for (x, w) in &local {
-            for i in 0..d {
-                mean[i] += x[i] * *w;
+        for (x, w) in local() {
+            for (m, x) in mean.iter_mut().zip(x) {
+                *m += x * *w;
             }
         }
         mean /= total;
         let new_center = at.retract(&mean);
         let mut cov = DMatrix::zeros(d, d);
         let mut e = vec![0.0; d];
-        for (x, w) in &local {
-            for i in 0..d {
-                e[i] = x[i] - mean[i];
+        for (x, w) in local() {
+            for ((e, x), m) in e.iter_mut().zip(x).zip(mean.iter()) {
+                *e = x - m;
             }
             // Column by column over slices (column-major), so that it vectorises.
             for (j, column) in cov.as_mut_slice().chunks_exact_mut(d).enumerate() {
@@ -536,6 +541,9 @@ impl Coupled {
         Self::with_eigenvalues(new_center, DVector::zeros(d), sym, values.iter().copied().collect())
     }
 }
+
+/// Samples per parallel task of [`Coupled::fit`]'s tangent coordinates.
+const FIT_CHUNK: usize = 64;
 
 /// Floors of the refits: relative eigenvalue floor of Λ, absolute floor (normalised units) of
 /// translation scales and tangent standard deviations.

@@ -1094,14 +1094,18 @@ fn refine_candidates(
     let mut sources: Vec<String> = candidates.iter().map(|(s, _)| s.to_string()).collect();
     let mut refined: Vec<Refined> = candidates.par_iter().map(|(_, c)| refine(c)).collect();
     let offer = |base: usize, refined: &mut Vec<Refined>, sources: &mut Vec<String>| {
-        // The mirror's refinement beside the resections (each, alone, a few tenths of a ms of
-        // a frame's start), then the resections' refinements; in that order.
+        // The mirror's refinement (its bundle adjustment usually runs to the cap, about 0.65 ms
+        // of a frame's start) beside the resections and their refinements (about 0.3 ms);
+        // collected in that order.
         let (poses, scale) = (&refined[base].1, bundle_options.robust_scale);
-        let (mirror, resections) = rayon::join(
+        let (mirror, (resections, resected)) = rayon::join(
             || super::ambiguity::mirror_alternative(frames, poses, scale).map(|a| (a.source, refine(&a.poses))),
-            || super::ambiguity::resection_alternatives(frames, poses, scale),
+            || {
+                let resections = super::ambiguity::resection_alternatives(frames, poses, scale);
+                let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
+                (resections, resected)
+            },
         );
-        let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
         for (source, r) in mirror
             .into_iter()
             .chain(resections.into_iter().map(|a| a.source).zip(resected))
