@@ -1164,22 +1164,28 @@ fn heatmap_frame_terms(
 
 /// Hypotheses scored together by [`log_likelihoods`]: enough to reuse a frame's maps, few
 /// enough to spread over the threads. Fixed, so the result does not depend on the thread count.
-const LIKELIHOOD_BATCH: usize = 16;
+pub const LIKELIHOOD_BATCH: usize = 16;
 
 /// [`log_likelihood`] of every hypothesis, in parallel, in order; each value bit-identical to
 /// its own evaluation.
 pub fn log_likelihoods(evidence: &Evidence, hypotheses: &[Hypothesis], options: &LikelihoodOptions) -> Vec<f64> {
     let scored: Vec<Vec<f64>> = hypotheses
         .par_chunks(LIKELIHOOD_BATCH)
-        .map(|chunk| match options.kind {
-            LikelihoodKind::Points => chunk.iter().map(|y| log_likelihood(evidence, y, options)).collect(),
-            _ => {
-                let poses: Vec<&[Isometry3<f64>]> = chunk.iter().map(|y| y.as_slice()).collect();
-                heatmap_log_likelihoods(evidence, &poses, options)
-            }
-        })
+        .map(|chunk| log_likelihoods_together(evidence, chunk, options))
         .collect();
     scored.concat()
+}
+
+/// [`log_likelihoods`] of at most [`LIKELIHOOD_BATCH`] hypotheses, on this thread. Each value
+/// is that of [`log_likelihoods`], whose chunks are these (from the first hypothesis on).
+pub fn log_likelihoods_together(evidence: &Evidence, chunk: &[Hypothesis], options: &LikelihoodOptions) -> Vec<f64> {
+    match options.kind {
+        LikelihoodKind::Points => chunk.iter().map(|y| log_likelihood(evidence, y, options)).collect(),
+        _ => {
+            let poses: Vec<&[Isometry3<f64>]> = chunk.iter().map(|y| y.as_slice()).collect();
+            heatmap_log_likelihoods(evidence, &poses, options)
+        }
+    }
 }
 
 #[cfg(test)]

@@ -24,7 +24,9 @@
 //! Determinism: the random deviates of each batch are drawn sequentially from one seeded
 //! generator (their poses are then computed in parallel); likelihoods and proposal densities
 //! are evaluated in parallel but collected in order, so results are identical for any number
-//! of threads.
+//! of threads. The first batch may be drawn and partly scored ahead, on the core that waits for
+//! the start's last bundle adjustment, from a copy of the generator ([`FirstBatch`]); it is kept
+//! only where the start it was drawn around stays the start, so that too changes nothing.
 //!
 //! # Pitfalls
 //! - The weights are against the density the hypotheses were drawn from: the mixture of every
@@ -45,7 +47,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::likelihood::{
-    log_likelihood, log_likelihoods, triangulate_frame, Evidence, LikelihoodKind, LikelihoodOptions,
+    log_likelihood, log_likelihoods, log_likelihoods_together, triangulate_frame, Evidence, LikelihoodKind,
+    LikelihoodOptions, LIKELIHOOD_BATCH,
 };
 use super::proposal::{posterior_mean, Coupled, Hypothesis, Proposal, ACG_FLOOR, TRANSLATION_FLOOR};
 use super::search::SearchOptions;
@@ -58,6 +61,7 @@ use crate::scene::heatmap::Heatmaps;
 use crate::scene::{Frame, Skeleton3, JOINT_COUNT};
 use crate::trace::{IterationRecord, SampleRecord, StartCandidate, Trace, VolumeRecord};
 use nalgebra::DMatrix;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum Init {
@@ -189,7 +193,9 @@ pub struct StageTimes {
     /// The evidence and the initial proposal: its centre's search, eight-point estimate and
     /// bundle adjustment of the candidates and their alternatives.
     pub start: f64,
-    /// Drawing every iteration's samples.
+    /// Drawing every iteration's samples. The first batch is drawn and scored beside the
+    /// mirror's bundle adjustment where that runs ([`FirstBatch`]): its times count here and
+    /// under `likelihood`, not under `start`.
     pub drawing: f64,
     /// Their likelihoods.
     pub likelihood: f64,
@@ -379,7 +385,7 @@ fn run_on_worker(
     heatmaps: Option<&[Vec<Option<Heatmaps>>]>,
     options: &PtOptions,
     start: Option<Hypothesis>,
-    rng: &mut (impl Rng + Clone),
+    rng: &mut (impl Rng + Clone + Send),
     mut watch: Stopwatch,
 ) -> Result<PtResult, EstimateError> {
     let k = cameras.len();
@@ -393,10 +399,20 @@ fn run_on_worker(
     let subset = scoring_subset(&readout, options.likelihood_frames);
     let evidence = subset.as_ref().unwrap_or(&readout);
     let m = options.samples.max(8);
-    let start = initial_proposal(frames, cameras, evidence, options, start, rng);
-    watch.stages.start = watch.lap();
+    let start = initial_proposal(frames, cameras, evidence, options, start, m, rng);
+    let ahead = start.first.as_ref().map_or(0.0, |f| f.drawing + f.likelihood);
+    watch.stages.start = watch.lap() - ahead;
 
-    let sampled = importance_sampling(evidence, start.proposal, truth, options, m, rng, &mut watch);
+    let sampled = importance_sampling(
+        evidence,
+        start.proposal,
+        start.first,
+        truth,
+        options,
+        m,
+        rng,
+        &mut watch,
+    );
     let Sampled {
         samples,
         log_l,
@@ -529,7 +545,7 @@ fn scoring_subset(readout: &Evidence, likelihood_frames: usize) -> Option<Eviden
 }
 
 /// The initial proposal and where its centre came from, for the trace.
-struct Start {
+struct Start<R> {
     proposal: Proposal,
     /// The centre of its local components (none: the broad prior alone).
     closed_form: Option<Hypothesis>,
@@ -537,27 +553,145 @@ struct Start {
     note: Option<String>,
     /// Every refined start candidate, in order.
     candidates: Vec<StartCandidate>,
+    /// The first iteration's batch, drawn from `proposal` ahead of the loop.
+    first: Option<FirstBatch<R>>,
+}
+
+/// The first iteration's batch and the likelihoods of its first hypotheses, drawn and scored on
+/// the core that would otherwise wait for the mirror's bundle adjustment (about 0.65 ms of a
+/// frame's start, which usually runs to its iteration cap), around the best start found without
+/// the mirror and from a copy of the generator; scoring stops when the mirror is refined. Kept
+/// only where the mirror does not win, so it is what the loop would draw and score (the same
+/// bits), and dropped otherwise, having used only that core's wait.
+struct FirstBatch<R> {
+    batch: Vec<Hypothesis>,
+    /// The likelihoods of the batch's first hypotheses: whole chunks of [`LIKELIHOOD_BATCH`],
+    /// as [`log_likelihoods`] scores them.
+    log_l: Vec<f64>,
+    /// The generator after the batch's draws.
+    rng: R,
+    /// Seconds spent drawing and scoring it.
+    drawing: f64,
+    likelihood: f64,
+}
+
+/// Whether the first batch is drawn beside the mirror's refinement: off only in the test that
+/// compares the two.
+#[cfg(test)]
+static DRAW_AHEAD: AtomicBool = AtomicBool::new(true);
+
+/// First batches drawn ahead and used by the loop (any test's runs).
+#[cfg(test)]
+static AHEAD_KEPT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+fn draw_ahead() -> bool {
+    #[cfg(test)]
+    return DRAW_AHEAD.load(Ordering::Relaxed);
+    #[cfg(not(test))]
+    true
+}
+
+/// Chunks a test has the batch drawn ahead scored by, whatever the mirror's refinement does
+/// (`usize::MAX`: as it does, until the mirror is refined), so that its runs do not depend on
+/// timing.
+#[cfg(test)]
+static AHEAD_CHUNKS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(usize::MAX);
+
+/// Whether the batch drawn ahead, `scored` chunks into its scoring, stops there.
+#[cfg_attr(not(test), allow(unused_variables))]
+fn stop_ahead(mirror_done: &AtomicBool, scored: usize) -> bool {
+    #[cfg(test)]
+    {
+        let chunks = AHEAD_CHUNKS.load(Ordering::Relaxed);
+        if chunks != usize::MAX {
+            return scored >= chunks;
+        }
+    }
+    mirror_done.load(Ordering::Acquire)
+}
+
+/// The initial mixture: the broad prior, with local components at `closed_form` (Gaussians
+/// of its Laplace covariance `laplace` at [`LAPLACE_SCALES`] where there is one, else
+/// independent ACG/t of `options.local_scales`).
+fn initial_mixture(
+    closed_form: Option<&Hypothesis>,
+    laplace: Option<&DMatrix<f64>>,
+    options: &PtOptions,
+    cameras: usize,
+) -> Proposal {
+    let local: Vec<Proposal> = match (closed_form, laplace) {
+        (Some(c), Some(covariance)) => Coupled::gaussians_at_scales(c, covariance, &LAPLACE_SCALES)
+            .into_iter()
+            .map(Proposal::Coupled)
+            .collect(),
+        (Some(c), None) => options
+            .local_scales
+            .iter()
+            .map(|&(r, t)| Proposal::Independent(Proposal::around(c, r, t)))
+            .collect(),
+        (None, _) => Vec::new(),
+    };
+    Proposal::Mixture {
+        local_fraction: if closed_form.is_some() {
+            options.local_fraction
+        } else {
+            0.0
+        },
+        local,
+        broad: Proposal::broad(cameras),
+    }
 }
 
 /// The initial proposal of `options.init`: the broad prior, mixed with local components around
 /// a start (`start` where given; otherwise found by the person search, eight-point + PnP, or
 /// the prior's best draws, refined by bundle adjustment as the option says).
-fn initial_proposal(
+fn initial_proposal<R: Rng + Clone + Send>(
     frames: &[Frame],
     cameras: &[Camera],
     evidence: &Evidence,
     options: &PtOptions,
     start: Option<Hypothesis>,
-    rng: &mut (impl Rng + Clone),
-) -> Start {
+    m: usize,
+    rng: &mut R,
+) -> Start<R> {
     let k = cameras.len();
     let focal: Vec<f64> = cameras.iter().map(|c| c.intrinsics.mean_focal()).collect();
     let mut laplace: Option<DMatrix<f64>> = None;
+    // The first batch drawn ahead (`FirstBatch`) around a provisional start, from `rng`, a
+    // copy of the generator as the loop will find it, and scored until `mirror_done`.
+    let ahead = |mut rng: R| {
+        move |centre: &Hypothesis, laplace: Option<&DMatrix<f64>>, mirror_done: &AtomicBool| {
+            if stop_ahead(mirror_done, 0) {
+                return None;
+            }
+            let clock = std::time::Instant::now();
+            let batch = initial_mixture(Some(centre), laplace, options, k).sample_batch(m, &mut rng);
+            let drawing = clock.elapsed().as_secs_f64();
+            let mut log_l = Vec::with_capacity(batch.len());
+            for (scored, chunk) in batch.chunks(LIKELIHOOD_BATCH).enumerate() {
+                if stop_ahead(mirror_done, scored) {
+                    break;
+                }
+                log_l.extend(log_likelihoods_together(evidence, chunk, &options.likelihood));
+            }
+            Some(FirstBatch {
+                batch,
+                log_l,
+                rng,
+                drawing,
+                likelihood: clock.elapsed().as_secs_f64() - drawing,
+            })
+        }
+    };
+    let mut first: Option<FirstBatch<R>> = None;
     // The best candidate after bundle adjustment (its Laplace covariance into `laplace`) and
     // the note that says where it came from.
     let mut start_candidates: Vec<StartCandidate> = Vec::new();
-    let mut refined_start = |candidates: &[(&str, Hypothesis)], source: &str, nothing: &str| {
-        let (best, recorded) = refine_candidates(frames, &focal, candidates, evidence, &options.likelihood);
+    let mut refined_start = |candidates: &[(&str, Hypothesis)], source: &str, nothing: &str, rng: &R| {
+        let speculate = draw_ahead().then(|| ahead(rng.clone()));
+        let (best, recorded, drawn) =
+            refine_candidates(frames, &focal, candidates, evidence, &options.likelihood, speculate);
+        first = drawn.flatten();
         let offered = recorded.len() - candidates.len();
         let masked = recorded[..candidates.len()]
             .iter()
@@ -611,21 +745,27 @@ fn initial_proposal(
                 &candidates,
                 "search / eight-point",
                 "person search and eight-point found nothing",
+                rng,
             )
         }
-        (Init::UniformBa, None) => refined_start(
-            &uniform_starts(evidence, options, rng)
+        (Init::UniformBa, None) => {
+            let starts: Vec<(&str, Hypothesis)> = uniform_starts(evidence, options, rng)
                 .into_iter()
                 .map(|y| ("uniform prior", y))
-                .collect::<Vec<_>>(),
-            "uniform-prior",
-            "no draw of the uniform prior put the person in front of the cameras",
-        ),
+                .collect();
+            refined_start(
+                &starts,
+                "uniform-prior",
+                "no draw of the uniform prior put the person in front of the cameras",
+                rng,
+            )
+        }
         (Init::Mixture | Init::MixtureBa, None) => match ransac8(frames, &focal, &BaselineOptions::quick(), rng) {
             Ok(e) if options.init == Init::MixtureBa => refined_start(
                 &[("eight-point", e.camera_from_cam0)],
                 "eight-point",
                 "the eight-point estimate and its alternatives put the person behind a camera",
+                rng,
             ),
             Ok(e) => (Some(e.camera_from_cam0), None),
             Err(e) => (
@@ -636,31 +776,12 @@ fn initial_proposal(
             ),
         },
     };
-    let local: Vec<Proposal> = match (&closed_form, &laplace) {
-        (Some(c), Some(covariance)) => Coupled::gaussians_at_scales(c, covariance, &LAPLACE_SCALES)
-            .into_iter()
-            .map(Proposal::Coupled)
-            .collect(),
-        (Some(c), None) => options
-            .local_scales
-            .iter()
-            .map(|&(r, t)| Proposal::Independent(Proposal::around(c, r, t)))
-            .collect(),
-        (None, _) => Vec::new(),
-    };
     Start {
-        proposal: Proposal::Mixture {
-            local_fraction: if closed_form.is_some() {
-                options.local_fraction
-            } else {
-                0.0
-            },
-            local,
-            broad: Proposal::broad(k),
-        },
+        proposal: initial_mixture(closed_form.as_ref(), laplace.as_ref(), options, k),
         closed_form,
         note,
         candidates: start_candidates,
+        first,
     }
 }
 
@@ -680,13 +801,15 @@ struct Sampled {
 /// The loop: each iteration draws `m` hypotheses from its proposal, scores them, weighs every
 /// sample so far against the mixture of the proposals used, records the iteration and refits
 /// the next proposal. Each stage's time is added to `watch`.
-fn importance_sampling(
+#[allow(clippy::too_many_arguments)]
+fn importance_sampling<R: Rng>(
     evidence: &Evidence,
     initial: Proposal,
+    mut first: Option<FirstBatch<R>>,
     truth: Option<&[Isometry3<f64>]>,
     options: &PtOptions,
     m: usize,
-    rng: &mut impl Rng,
+    rng: &mut R,
     watch: &mut Stopwatch,
 ) -> Sampled {
     let k = evidence.cameras;
@@ -702,10 +825,33 @@ fn importance_sampling(
 
     let iterations = options.iterations.max(1);
     for i in 0..iterations {
-        let batch = proposals[i].sample_batch(m, rng);
-        watch.stages.drawing += watch.lap();
-        let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
-        watch.stages.likelihood += watch.lap();
+        let (batch, batch_l) = match first.take() {
+            // Drawn from `initial` ahead of the loop, and partly scored: what this iteration
+            // would draw and score.
+            Some(ahead) => {
+                #[cfg(test)]
+                AHEAD_KEPT.fetch_add(1, Ordering::Relaxed);
+                *rng = ahead.rng;
+                watch.stages.drawing += ahead.drawing;
+                watch.stages.likelihood += ahead.likelihood;
+                watch.lap();
+                let mut batch_l = ahead.log_l;
+                batch_l.extend(log_likelihoods(
+                    evidence,
+                    &ahead.batch[batch_l.len()..],
+                    &options.likelihood,
+                ));
+                watch.stages.likelihood += watch.lap();
+                (ahead.batch, batch_l)
+            }
+            None => {
+                let batch = proposals[i].sample_batch(m, rng);
+                watch.stages.drawing += watch.lap();
+                let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
+                watch.stages.likelihood += watch.lap();
+                (batch, batch_l)
+            }
+        };
         let mixture = densities.extend(&proposals, &prior, &samples, &batch, iterations);
         samples.extend(batch);
         log_l.extend(batch_l);
@@ -1048,13 +1194,18 @@ type Refined = (f64, Hypothesis, Option<DMatrix<f64>>);
 /// cameras (inverse Gauss–Newton information of the robust point cost, which is `−log L_points`
 /// up to the factor 1/s²), and every refined candidate with its source and likelihood, in
 /// order, for the trace.
-fn refine_candidates(
+///
+/// `speculate`, where given, is called with the best start found without the mirror (and its
+/// Laplace covariance) while the mirror is refined, and a flag raised once it is; what it
+/// returns comes back only where that start is still the best once the mirror is in.
+fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &AtomicBool) -> S + Send>(
     frames: &[Frame],
     focal: &[f64],
     candidates: &[(&str, Hypothesis)],
     evidence: &Evidence,
     likelihood: &LikelihoodOptions,
-) -> (Option<RefinedStart>, Vec<StartCandidate>) {
+    speculate: Option<F>,
+) -> (Option<RefinedStart>, Vec<StartCandidate>, Option<S>) {
     let mean_focal = focal.iter().sum::<f64>() / focal.len() as f64;
     let baseline = BaselineOptions::default();
     let bundle_options = BundleOptions {
@@ -1083,29 +1234,40 @@ fn refine_candidates(
             covariance,
         )
     };
-    let best_of = |refined: &[Refined]| {
-        refined
-            .iter()
-            .enumerate()
-            .filter(|(_, (l, _, _))| l.is_finite())
-            .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(b.0.cmp(&a.0)))
-            .map(|(i, _)| i)
-    };
     let mut sources: Vec<String> = candidates.iter().map(|(s, _)| s.to_string()).collect();
     let mut refined: Vec<Refined> = candidates.par_iter().map(|(_, c)| refine(c)).collect();
-    let offer = |base: usize, refined: &mut Vec<Refined>, sources: &mut Vec<String>| {
+    // Offers the alternatives of `refined[base]`; with `speculate`, returns what it made of the
+    // best without the mirror, and that one's index among all the refined.
+    let offer = |base: usize, refined: &mut Vec<Refined>, sources: &mut Vec<String>, speculate: Option<F>| {
         // The mirror's refinement (its bundle adjustment usually runs to the cap, about 0.65 ms
-        // of a frame's start) beside the resections and their refinements (about 0.3 ms);
-        // collected in that order.
-        let (poses, scale) = (&refined[base].1, bundle_options.robust_scale);
-        let (mirror, (resections, resected)) = rayon::join(
-            || super::ambiguity::mirror_alternative(frames, poses, scale).map(|a| (a.source, refine(&a.poses))),
+        // of a frame's start) beside the resections, their refinements (about 0.3 ms) and the
+        // speculation; collected in that order.
+        let (before, scale) = (&refined[..], bundle_options.robust_scale);
+        let (poses, before_mirror) = (&before[base].1, before.len());
+        let mirror_done = AtomicBool::new(false);
+        let (mirror, (resections, resected, speculated)) = rayon::join(
+            || {
+                let mirror =
+                    super::ambiguity::mirror_alternative(frames, poses, scale).map(|a| (a.source, refine(&a.poses)));
+                mirror_done.store(true, Ordering::Release);
+                mirror
+            },
             || {
                 let resections = super::ambiguity::resection_alternatives(frames, poses, scale);
                 let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
-                (resections, resected)
+                let speculated = speculate.and_then(|f| {
+                    let i = best_of(before.iter().chain(&resected))?;
+                    let (_, y, c) = before
+                        .iter()
+                        .chain(&resected)
+                        .nth(i)
+                        .expect("best_of names one of them");
+                    Some((i, f(y, c.as_ref(), &mirror_done)))
+                });
+                (resections, resected, speculated)
             },
         );
+        let after_mirror = usize::from(mirror.is_some());
         for (source, r) in mirror
             .into_iter()
             .chain(resections.into_iter().map(|a| a.source).zip(resected))
@@ -1113,17 +1275,22 @@ fn refine_candidates(
             sources.push(source);
             refined.push(r);
         }
+        // The mirror sits between the refined before and the resections.
+        speculated.map(|(i, s)| (if i < before_mirror { i } else { i + after_mirror }, s))
     };
-    match best_of(&refined) {
+    let mut speculated = None;
+    match best_of(refined.iter()) {
         // The alternatives of the best.
-        Some(first) => offer(first, &mut refined, &mut sources),
+        Some(first) => speculated = offer(first, &mut refined, &mut sources, speculate),
         // Every candidate puts the person behind a camera: the alternatives of each, then those
         // of the best of them (a masked eight-point estimate's mirror can be a mirror of the
         // answer in turn).
         None => {
-            (0..refined.len()).for_each(|base| offer(base, &mut refined, &mut sources));
-            if let Some(best) = best_of(&refined) {
-                offer(best, &mut refined, &mut sources);
+            (0..refined.len()).for_each(|base| {
+                offer(base, &mut refined, &mut sources, None);
+            });
+            if let Some(best) = best_of(refined.iter()) {
+                offer(best, &mut refined, &mut sources, None);
             }
         }
     }
@@ -1136,11 +1303,23 @@ fn refine_candidates(
             log_likelihood: *l,
         })
         .collect();
-    let best = best_of(&refined).map(|i| {
+    let best_index = best_of(refined.iter());
+    let speculated = speculated.filter(|(i, _)| Some(*i) == best_index).map(|(_, s)| s);
+    let best = best_index.map(|i| {
         let (_, y, c) = refined.swap_remove(i);
         (y, c)
     });
-    (best, recorded)
+    (best, recorded, speculated)
+}
+
+/// Index of the refined candidate of highest likelihood (the first of equals); `None` where
+/// every one is masked.
+fn best_of<'a>(refined: impl Iterator<Item = &'a Refined>) -> Option<usize> {
+    refined
+        .enumerate()
+        .filter(|(_, (l, _, _))| l.is_finite())
+        .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(b.0.cmp(&a.0)))
+        .map(|(i, _)| i)
 }
 
 /// Soft-argmax of a volume: the centroid of the values above their minimum.
@@ -1206,6 +1385,79 @@ mod tests {
         );
         let biased: f64 = xs.iter().zip(&wrong).map(|(x, w)| x * w).sum();
         assert!((biased - 0.5).abs() > 0.05, "{biased}");
+    }
+
+    #[test]
+    fn drawing_the_first_batch_beside_the_mirror_changes_nothing() {
+        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+        use std::sync::atomic::Ordering;
+        // Per frame with outliers, where the mirror's refinement sometimes wins (and the batch
+        // drawn ahead must be dropped) and mostly does not (and it is used).
+        const FRAMES: usize = 16;
+        let scene = generate(&SyntheticOptions {
+            frames: FRAMES,
+            seed: 1,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.05,
+                ..NoiseModel::default()
+            },
+            ..Default::default()
+        })
+        .expect("the test scene's parameters are valid");
+        let options = PtOptions::default().with_point_likelihood();
+        // Drawn ahead and scored by `chunks` (`usize::MAX`: until the mirror is refined), or not
+        // drawn ahead (`None`).
+        let run = |f: usize, chunks: Option<usize>| {
+            DRAW_AHEAD.store(chunks.is_some(), Ordering::Relaxed);
+            AHEAD_CHUNKS.store(chunks.unwrap_or(usize::MAX), Ordering::Relaxed);
+            let mut rng = ChaCha8Rng::seed_from_u64(f as u64);
+            let result = run_pt(&scene.frames[f..f + 1], &scene.cameras, None, None, &options, &mut rng)
+                .expect("every frame has enough evidence");
+            (result.trace, rng.random::<u64>())
+        };
+        let (mut mirror_won, mut mirror_lost) = (0, 0);
+        let json = |trace: &Trace| serde_json::to_string(trace).expect("a trace serialises");
+        for f in 0..FRAMES {
+            let (plain, rng_plain) = run(f, None);
+            // Partly scored ahead (3 chunks of 16), wholly, and as timing has it.
+            let mut kept = 0;
+            for chunks in [3, 16, usize::MAX] {
+                let kept_before = AHEAD_KEPT.load(Ordering::Relaxed);
+                let (ahead, rng_ahead) = run(f, Some(chunks));
+                if chunks != usize::MAX {
+                    kept += AHEAD_KEPT.load(Ordering::Relaxed) - kept_before;
+                }
+                // (Not `assert_eq!`: a trace is a few hundred kB of text.)
+                assert!(
+                    json(&ahead) == json(&plain),
+                    "frame {f}, {chunks} chunks: the traces differ"
+                );
+                assert_eq!(
+                    rng_ahead, rng_plain,
+                    "frame {f}, {chunks} chunks: the generators end apart"
+                );
+            }
+            let mirror = plain
+                .start_candidates
+                .iter()
+                .find(|c| c.source == "mirror")
+                .expect("every frame's start is offered its mirror");
+            if plain.closed_form.as_ref() == Some(&mirror.poses) {
+                mirror_won += 1;
+            } else {
+                mirror_lost += 1;
+                // Other tests' runs may add to the count, never take from it.
+                assert!(kept >= 2, "frame {f}: the batch drawn ahead was not used");
+            }
+        }
+        DRAW_AHEAD.store(true, Ordering::Relaxed);
+        AHEAD_CHUNKS.store(usize::MAX, Ordering::Relaxed);
+        eprintln!("mirror won {mirror_won}, lost {mirror_lost}");
+        assert!(
+            mirror_won >= 1 && mirror_lost >= 1,
+            "won {mirror_won}, lost {mirror_lost}"
+        );
     }
 
     #[test]
