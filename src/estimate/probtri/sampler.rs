@@ -575,25 +575,13 @@ struct FirstBatch<R> {
     likelihood: f64,
 }
 
-/// Whether the first batch is drawn beside the mirror's refinement: off only in the test that
-/// compares the two.
-#[cfg(test)]
-static DRAW_AHEAD: AtomicBool = AtomicBool::new(true);
-
 /// First batches drawn ahead and used by the loop (any test's runs).
 #[cfg(test)]
 static AHEAD_KEPT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-fn draw_ahead() -> bool {
-    #[cfg(test)]
-    return DRAW_AHEAD.load(Ordering::Relaxed);
-    #[cfg(not(test))]
-    true
-}
-
 /// Chunks a test has the batch drawn ahead scored by, whatever the mirror's refinement does
-/// (`usize::MAX`: as it does, until the mirror is refined), so that its runs do not depend on
-/// timing.
+/// (`usize::MAX`: as it does, until the mirror is refined; 0: not drawn ahead at all), so that
+/// its runs do not depend on timing.
 #[cfg(test)]
 static AHEAD_CHUNKS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(usize::MAX);
 
@@ -688,9 +676,14 @@ fn initial_proposal<R: Rng + Clone + Send>(
     // the note that says where it came from.
     let mut start_candidates: Vec<StartCandidate> = Vec::new();
     let mut refined_start = |candidates: &[(&str, Hypothesis)], source: &str, nothing: &str, rng: &R| {
-        let speculate = draw_ahead().then(|| ahead(rng.clone()));
-        let (best, recorded, drawn) =
-            refine_candidates(frames, &focal, candidates, evidence, &options.likelihood, speculate);
+        let (best, recorded, drawn) = refine_candidates(
+            frames,
+            &focal,
+            candidates,
+            evidence,
+            &options.likelihood,
+            ahead(rng.clone()),
+        );
         first = drawn.flatten();
         let offered = recorded.len() - candidates.len();
         let masked = recorded[..candidates.len()]
@@ -1195,16 +1188,16 @@ type Refined = (f64, Hypothesis, Option<DMatrix<f64>>);
 /// up to the factor 1/s²), and every refined candidate with its source and likelihood, in
 /// order, for the trace.
 ///
-/// `speculate`, where given, is called with the best start found without the mirror (and its
-/// Laplace covariance) while the mirror is refined, and a flag raised once it is; what it
-/// returns comes back only where that start is still the best once the mirror is in.
+/// `speculate` is called with the best start found without the mirror of the best candidate
+/// (and its Laplace covariance) while that mirror is refined, and a flag raised once it is; what
+/// it returns comes back only where that start is still the best once the mirror is in.
 fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &AtomicBool) -> S + Send>(
     frames: &[Frame],
     focal: &[f64],
     candidates: &[(&str, Hypothesis)],
     evidence: &Evidence,
     likelihood: &LikelihoodOptions,
-    speculate: Option<F>,
+    speculate: F,
 ) -> (Option<RefinedStart>, Vec<StartCandidate>, Option<S>) {
     let mean_focal = focal.iter().sum::<f64>() / focal.len() as f64;
     let baseline = BaselineOptions::default();
@@ -1256,12 +1249,7 @@ fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &Ato
                 let resections = super::ambiguity::resection_alternatives(frames, poses, scale);
                 let resected: Vec<Refined> = resections.par_iter().map(|a| refine(&a.poses)).collect();
                 let speculated = speculate.and_then(|f| {
-                    let i = best_of(before.iter().chain(&resected))?;
-                    let (_, y, c) = before
-                        .iter()
-                        .chain(&resected)
-                        .nth(i)
-                        .expect("best_of names one of them");
+                    let (i, (_, y, c)) = best_of(before.iter().chain(&resected))?;
                     Some((i, f(y, c.as_ref(), &mirror_done)))
                 });
                 (resections, resected, speculated)
@@ -1279,9 +1267,9 @@ fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &Ato
         speculated.map(|(i, s)| (if i < before_mirror { i } else { i + after_mirror }, s))
     };
     let mut speculated = None;
-    match best_of(refined.iter()) {
+    match best_of(refined.iter()).map(|(i, _)| i) {
         // The alternatives of the best.
-        Some(first) => speculated = offer(first, &mut refined, &mut sources, speculate),
+        Some(first) => speculated = offer(first, &mut refined, &mut sources, Some(speculate)),
         // Every candidate puts the person behind a camera: the alternatives of each, then those
         // of the best of them (a masked eight-point estimate's mirror can be a mirror of the
         // answer in turn).
@@ -1289,7 +1277,7 @@ fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &Ato
             (0..refined.len()).for_each(|base| {
                 offer(base, &mut refined, &mut sources, None);
             });
-            if let Some(best) = best_of(refined.iter()) {
+            if let Some((best, _)) = best_of(refined.iter()) {
                 offer(best, &mut refined, &mut sources, None);
             }
         }
@@ -1303,7 +1291,7 @@ fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &Ato
             log_likelihood: *l,
         })
         .collect();
-    let best_index = best_of(refined.iter());
+    let best_index = best_of(refined.iter()).map(|(i, _)| i);
     let speculated = speculated.filter(|(i, _)| Some(*i) == best_index).map(|(_, s)| s);
     let best = best_index.map(|i| {
         let (_, y, c) = refined.swap_remove(i);
@@ -1312,14 +1300,13 @@ fn refine_candidates<S: Send, F: FnOnce(&Hypothesis, Option<&DMatrix<f64>>, &Ato
     (best, recorded, speculated)
 }
 
-/// Index of the refined candidate of highest likelihood (the first of equals); `None` where
-/// every one is masked.
-fn best_of<'a>(refined: impl Iterator<Item = &'a Refined>) -> Option<usize> {
+/// The refined candidate of highest likelihood (the first of equals) and its index; `None`
+/// where every one is masked.
+fn best_of<'a>(refined: impl Iterator<Item = &'a Refined>) -> Option<(usize, &'a Refined)> {
     refined
         .enumerate()
         .filter(|(_, (l, _, _))| l.is_finite())
         .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(b.0.cmp(&a.0)))
-        .map(|(i, _)| i)
 }
 
 /// Soft-argmax of a volume: the centroid of the values above their minimum.
@@ -1407,10 +1394,9 @@ mod tests {
         .expect("the test scene's parameters are valid");
         let options = PtOptions::default().with_point_likelihood();
         // Drawn ahead and scored by `chunks` (`usize::MAX`: until the mirror is refined), or not
-        // drawn ahead (`None`).
-        let run = |f: usize, chunks: Option<usize>| {
-            DRAW_AHEAD.store(chunks.is_some(), Ordering::Relaxed);
-            AHEAD_CHUNKS.store(chunks.unwrap_or(usize::MAX), Ordering::Relaxed);
+        // drawn ahead (0).
+        let run = |f: usize, chunks: usize| {
+            AHEAD_CHUNKS.store(chunks, Ordering::Relaxed);
             let mut rng = ChaCha8Rng::seed_from_u64(f as u64);
             let result = run_pt(&scene.frames[f..f + 1], &scene.cameras, None, None, &options, &mut rng)
                 .expect("every frame has enough evidence");
@@ -1419,12 +1405,12 @@ mod tests {
         let (mut mirror_won, mut mirror_lost) = (0, 0);
         let json = |trace: &Trace| serde_json::to_string(trace).expect("a trace serialises");
         for f in 0..FRAMES {
-            let (plain, rng_plain) = run(f, None);
+            let (plain, rng_plain) = run(f, 0);
             // Partly scored ahead (3 chunks of 16), wholly, and as timing has it.
             let mut kept = 0;
             for chunks in [3, 16, usize::MAX] {
                 let kept_before = AHEAD_KEPT.load(Ordering::Relaxed);
-                let (ahead, rng_ahead) = run(f, Some(chunks));
+                let (ahead, rng_ahead) = run(f, chunks);
                 if chunks != usize::MAX {
                     kept += AHEAD_KEPT.load(Ordering::Relaxed) - kept_before;
                 }
@@ -1451,7 +1437,6 @@ mod tests {
                 assert!(kept >= 2, "frame {f}: the batch drawn ahead was not used");
             }
         }
-        DRAW_AHEAD.store(true, Ordering::Relaxed);
         AHEAD_CHUNKS.store(usize::MAX, Ordering::Relaxed);
         eprintln!("mirror won {mirror_won}, lost {mirror_lost}");
         assert!(
