@@ -26,7 +26,9 @@
 //! are evaluated in parallel but collected in order, so results are identical for any number
 //! of threads. The first batch may be drawn and partly scored ahead, on the core that waits for
 //! the start's last bundle adjustment, from a copy of the generator ([`FirstBatch`]); it is kept
-//! only where the start it was drawn around stays the start, so that too changes nothing.
+//! only where the start it was drawn around stays the start, so that too changes nothing. Each
+//! later batch is drawn and scored beside the densities and the record of the iteration before
+//! it, from the generator itself: nothing else draws from it meanwhile.
 //!
 //! # Pitfalls
 //! - The weights are against the density the hypotheses were drawn from: the mixture of every
@@ -187,7 +189,10 @@ pub struct PtResult {
     pub stages: StageTimes,
 }
 
-/// Wall time of a run's stages in seconds (`triscope bench` prints them).
+/// Wall time of a run's stages in seconds (`triscope bench` prints them). Where stages run side
+/// by side (an iteration's densities and record beside the next proposal's fit, drawing and
+/// likelihoods) they share that time in proportion to what each took there, so that the stages
+/// add up to the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimes {
     /// The evidence and the initial proposal: its centre's search, eight-point estimate and
@@ -795,7 +800,7 @@ struct Sampled {
 /// sample so far against the mixture of the proposals used, records the iteration and refits
 /// the next proposal. Each stage's time is added to `watch`.
 #[allow(clippy::too_many_arguments)]
-fn importance_sampling<R: Rng>(
+fn importance_sampling<R: Rng + Send>(
     evidence: &Evidence,
     initial: Proposal,
     mut first: Option<FirstBatch<R>>,
@@ -817,11 +822,13 @@ fn importance_sampling<R: Rng>(
     let errors_of = |poses: &[Isometry3<f64>]| -> Option<Vec<CameraError>> { truth.map(|t| camera_errors(poses, t)) };
 
     let iterations = options.iterations.max(1);
+    // The batch drawn and scored beside the previous iteration's densities (see below).
+    let mut next_batch: Option<(Vec<Hypothesis>, Vec<f64>)> = None;
     for i in 0..iterations {
-        let (batch, batch_l) = match first.take() {
+        let (batch, batch_l) = match (first.take(), next_batch.take()) {
             // Drawn from `initial` ahead of the loop, and partly scored: what this iteration
             // would draw and score.
-            Some(ahead) => {
+            (Some(ahead), _) => {
                 #[cfg(test)]
                 AHEAD_KEPT.fetch_add(1, Ordering::Relaxed);
                 *rng = ahead.rng;
@@ -837,7 +844,8 @@ fn importance_sampling<R: Rng>(
                 watch.stages.likelihood += watch.lap();
                 (ahead.batch, batch_l)
             }
-            None => {
+            (None, Some(drawn)) => drawn,
+            (None, None) => {
                 let batch = proposals[i].sample_batch(m, rng);
                 watch.stages.drawing += watch.lap();
                 let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
@@ -845,17 +853,19 @@ fn importance_sampling<R: Rng>(
                 (batch, batch_l)
             }
         };
-        let mixture = densities.extend(&proposals, &prior, &samples, &batch, iterations);
+        let start = samples.len();
         samples.extend(batch);
         log_l.extend(batch_l);
-        watch.stages.densities += watch.lap();
         let last = i + 1 == iterations;
-        let start = i * m;
         let (temperature, weights) = refit_weights(options.strategy, &log_l, start, m, last);
-        // The iteration's record and the next proposal side by side: neither reads the other.
-        let record = || {
+        // The next proposal reads the refit's weights, not the proposals' densities, and its
+        // batch reads neither: the proposal is fitted, and its batch drawn and scored, while
+        // the densities are computed and the iteration recorded (each alone, collected in
+        // order: the same bits). On a frame of `pt-points` the fit and the record were a
+        // serial 0.6 ms that left the other core idle.
+        let record = |mixture: &[f64], densities: &Densities| {
             // The estimate's weights, all samples so far at T = 1 (kept after the loop).
-            let final_weights = tempered(&log_l, &mixture, 1.0);
+            let final_weights = tempered(&log_l, mixture, 1.0);
             let best = (0..samples.len())
                 .max_by(|a, b| log_l[*a].total_cmp(&log_l[*b]))
                 .expect("samples were drawn");
@@ -887,14 +897,50 @@ fn importance_sampling<R: Rng>(
             };
             (final_weights, best, record)
         };
-        let refit = || (!last).then(|| next_proposal(options.proposal, &proposals[i], &samples, &weights, k));
-        let ((weights_now, best, record), next) = rayon::join(record, refit);
+        let weighed = || {
+            let clock = std::time::Instant::now();
+            let mixture = densities.extend(&proposals, &prior, &samples[..start], &samples[start..], iterations);
+            let densities_seconds = clock.elapsed().as_secs_f64();
+            let recorded = record(&mixture, &densities);
+            (
+                recorded,
+                densities_seconds,
+                clock.elapsed().as_secs_f64() - densities_seconds,
+            )
+        };
+        let refit = || {
+            (!last).then(|| {
+                let clock = std::time::Instant::now();
+                let proposal = next_proposal(options.proposal, &proposals[i], &samples, &weights, k);
+                let fit = clock.elapsed().as_secs_f64();
+                let batch = proposal.sample_batch(m, &mut *rng);
+                let drawing = clock.elapsed().as_secs_f64() - fit;
+                let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
+                let likelihood = clock.elapsed().as_secs_f64() - fit - drawing;
+                (proposal, batch, batch_l, [fit, drawing, likelihood])
+            })
+        };
+        let weights_seconds = watch.lap();
+        let (((weights_now, best, record), densities_seconds, record_seconds), next) = rayon::join(weighed, refit);
         final_weights = weights_now;
         best_so_far.push(best);
         records.push(record);
-        watch.stages.refit += watch.lap();
+        // What ran side by side shares its time in proportion to what each part took alone, so
+        // that the stages still add up to the run; the weights, the fit and the record are the
+        // refit's.
+        let both = watch.lap();
+        let [fit, drawing, likelihood] = next.as_ref().map_or([0.0; 3], |n| n.3);
+        let alone = densities_seconds + record_seconds + fit + drawing + likelihood;
+        let share = if alone > 0.0 { both / alone } else { 0.0 };
+        watch.stages.densities += densities_seconds * share;
+        watch.stages.drawing += drawing * share;
+        watch.stages.likelihood += likelihood * share;
+        watch.stages.refit += weights_seconds + (record_seconds + fit) * share;
         match next {
-            Some(next) => proposals.push(next),
+            Some((proposal, batch, batch_l, _)) => {
+                proposals.push(proposal);
+                next_batch = Some((batch, batch_l));
+            }
             None => break,
         }
     }
