@@ -857,12 +857,12 @@ fn importance_sampling<R: Rng + Send>(
         samples.extend(batch);
         log_l.extend(batch_l);
         let last = i + 1 == iterations;
-        let (temperature, weights) = refit_weights(options.strategy, &log_l, start, m, last);
-        // The next proposal reads the refit's weights, not the proposals' densities, and its
-        // batch reads neither: the proposal is fitted, and its batch drawn and scored, while
-        // the densities are computed and the iteration recorded (each alone, collected in
-        // order: the same bits). On a frame of `pt-points` the fit and the record were a
-        // serial 0.6 ms that left the other core idle.
+        // The refit's weights and the next proposal read the likelihoods, not the proposals'
+        // densities, and the next batch reads neither: the weights are chosen, the proposal
+        // fitted and its batch drawn and scored while the densities are computed and the
+        // iteration recorded (each alone, collected in order: the same bits). On a frame of
+        // `pt-points` the temperature's scan, the fit and the record were a serial 0.6 ms that
+        // left the other core idle. The record's refit weights are filled in after.
         let record = |mixture: &[f64], densities: &Densities| {
             // The estimate's weights, all samples so far at T = 1 (kept after the loop).
             let final_weights = tempered(&log_l, mixture, 1.0);
@@ -876,16 +876,16 @@ fn importance_sampling<R: Rng + Send>(
             };
             let record = IterationRecord {
                 index: i,
-                temperature,
+                temperature: f64::NAN,
                 ess: ess(&final_weights),
-                refit_ess: ess(&weights),
+                refit_ess: f64::NAN,
                 samples: (start..samples.len())
                     .map(|s| SampleRecord {
                         poses: samples[s].clone(),
                         log_likelihood: log_l[s],
                         log_proposal: mixture[s] + densities.log_prior[s],
                         weight: final_weights[s],
-                        refit_weight: weights[s],
+                        refit_weight: f64::NAN,
                     })
                     .collect(),
                 distribution: proposals[i].record(),
@@ -909,19 +909,34 @@ fn importance_sampling<R: Rng + Send>(
             )
         };
         let refit = || {
-            (!last).then(|| {
-                let clock = std::time::Instant::now();
+            let clock = std::time::Instant::now();
+            let (temperature, weights) = refit_weights(options.strategy, &log_l, start, m, last);
+            let next = (!last).then(|| {
                 let proposal = next_proposal(options.proposal, &proposals[i], &samples, &weights, k);
-                let fit = clock.elapsed().as_secs_f64();
+                let drawn = std::time::Instant::now();
                 let batch = proposal.sample_batch(m, &mut *rng);
-                let drawing = clock.elapsed().as_secs_f64() - fit;
+                let drawing = drawn.elapsed().as_secs_f64();
                 let batch_l = log_likelihoods(evidence, &batch, &options.likelihood);
-                let likelihood = clock.elapsed().as_secs_f64() - fit - drawing;
-                (proposal, batch, batch_l, [fit, drawing, likelihood])
-            })
+                (
+                    proposal,
+                    batch,
+                    batch_l,
+                    [drawing, drawn.elapsed().as_secs_f64() - drawing],
+                )
+            });
+            let seconds = clock.elapsed().as_secs_f64();
+            (temperature, weights, next, seconds)
         };
-        let weights_seconds = watch.lap();
-        let (((weights_now, best, record), densities_seconds, record_seconds), next) = rayon::join(weighed, refit);
+        watch.stages.refit += watch.lap();
+        let (
+            ((weights_now, best, mut record), densities_seconds, record_seconds),
+            (temperature, weights, next, refit_seconds),
+        ) = rayon::join(weighed, refit);
+        record.temperature = temperature;
+        record.refit_ess = ess(&weights);
+        for (sample, w) in record.samples.iter_mut().zip(&weights[start..]) {
+            sample.refit_weight = *w;
+        }
         final_weights = weights_now;
         best_so_far.push(best);
         records.push(record);
@@ -929,13 +944,14 @@ fn importance_sampling<R: Rng + Send>(
         // that the stages still add up to the run; the weights, the fit and the record are the
         // refit's.
         let both = watch.lap();
-        let [fit, drawing, likelihood] = next.as_ref().map_or([0.0; 3], |n| n.3);
-        let alone = densities_seconds + record_seconds + fit + drawing + likelihood;
+        let [drawing, likelihood] = next.as_ref().map_or([0.0; 2], |n| n.3);
+        let weights_and_fit = refit_seconds - drawing - likelihood;
+        let alone = densities_seconds + record_seconds + refit_seconds;
         let share = if alone > 0.0 { both / alone } else { 0.0 };
         watch.stages.densities += densities_seconds * share;
         watch.stages.drawing += drawing * share;
         watch.stages.likelihood += likelihood * share;
-        watch.stages.refit += weights_seconds + (record_seconds + fit) * share;
+        watch.stages.refit += (record_seconds + weights_and_fit) * share;
         match next {
             Some((proposal, batch, batch_l, _)) => {
                 proposals.push(proposal);
