@@ -33,6 +33,7 @@ use crate::geometry::triangulate::{projection_matrix, triangulate_lanes, LaneObs
 use crate::geometry::Camera;
 use crate::scene::heatmap::{HeatmapOptions, Heatmaps};
 use crate::scene::{Frame, JOINT_COUNT};
+use smallvec::SmallVec;
 
 /// Which likelihood scores a hypothesis (BRIEF §2 gives the measured reasons). The variants'
 /// docs are the CLI's and the app's help.
@@ -332,7 +333,7 @@ pub fn triangulate_frame(
     poses: &[Isometry3<f64>],
     robust_scale: f64,
 ) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
-    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
+    let projections: Projections = poses.iter().map(projection_matrix).collect();
     triangulate_frame_with(frame, &projections, robust_scale)
 }
 
@@ -342,7 +343,7 @@ fn triangulate_frame_with(
     robust_scale: f64,
 ) -> [Option<(Point3<f64>, bool)>; JOINT_COUNT] {
     let mut joints = [None; JOINT_COUNT];
-    let mut observations = Vec::with_capacity(projections.len());
+    let mut observations = JointObservations::new();
     for first in (0..JOINT_COUNT).step_by(LANES) {
         let lanes = triangulate_joint_lanes(frame, projections, first, robust_scale, &mut observations);
         for (joint, lane) in joints[first..].iter_mut().zip(lanes) {
@@ -352,6 +353,14 @@ fn triangulate_frame_with(
     joints
 }
 
+/// A hypothesis's projection matrices, on the stack for rigs of up to 8 cameras: the point
+/// likelihood needs them for every hypothesis, and these and the scratch below were a fifth of
+/// a `pt-points` frame's allocations (DHAT).
+type Projections = SmallVec<[Matrix3x4<f64>; 8]>;
+
+/// Scratch of [`triangulate_joint_lanes`]: every view's observations of a lane of joints.
+type JointObservations = SmallVec<[LaneObservations; 8]>;
+
 /// Robust triangulation of joints `first .. first + LANES` (those that exist), side by side;
 /// `observations` is scratch space. Each joint's result is its one-point triangulation's, bit
 /// for bit.
@@ -360,7 +369,7 @@ fn triangulate_joint_lanes(
     projections: &[Matrix3x4<f64>],
     first: usize,
     robust_scale: f64,
-    observations: &mut Vec<LaneObservations>,
+    observations: &mut JointObservations,
 ) -> [Option<(Point3<f64>, bool)>; LANES] {
     observations.clear();
     observations.extend(
@@ -976,9 +985,9 @@ fn point_log_likelihood_avx2(evidence: &Evidence, poses: &[Isometry3<f64>], floo
 /// it).
 #[inline(always)]
 fn point_log_likelihood_with<const AVX2: bool>(evidence: &Evidence, poses: &[Isometry3<f64>], floor: f64) -> f64 {
-    let projections: Vec<Matrix3x4<f64>> = poses.iter().map(projection_matrix).collect();
+    let projections: Projections = poses.iter().map(projection_matrix).collect();
     let s2 = evidence.robust_scale * evidence.robust_scale;
-    let mut observations = Vec::with_capacity(projections.len());
+    let mut observations = JointObservations::new();
     let mut lanes = [None; LANES];
     let mut total = 0.0;
     for frame in &evidence.frames {

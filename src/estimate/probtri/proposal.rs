@@ -20,10 +20,13 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Cholesky, DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{
+    Cholesky, DMatrix, DVector, DVectorView, DVectorViewMut, Isometry3, Translation3, UnitQuaternion, Vector3, Vector4,
+};
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
+use smallvec::{smallvec, SmallVec};
 
 use super::distribution::{mean_rotation, AngularCentralGaussian, StudentT};
 use crate::geometry::tangent_basis;
@@ -189,6 +192,16 @@ impl Deviates<'_> {
             .expect("read back by the proposal that drew them, which takes as many as it drew");
         self.values = rest;
         *first
+    }
+
+    /// The next `n` values, as [`Self::next`] would give them one by one.
+    fn take(&mut self, n: usize) -> &[f64] {
+        let (first, rest) = self
+            .values
+            .split_at_checked(n)
+            .expect("read back by the proposal that drew them, which takes as many as it drew");
+        self.values = rest;
+        first
     }
 }
 
@@ -388,7 +401,7 @@ impl Coupled {
         }
     }
 
-    fn retract(&self, delta: &DVector<f64>) -> Hypothesis {
+    fn retract(&self, delta: &[f64]) -> Hypothesis {
         // Sized once: a hypothesis is made for every draw.
         let mut out = Vec::with_capacity(self.center.len());
         out.push(Isometry3::identity());
@@ -463,12 +476,19 @@ impl Coupled {
 
     #[cfg(test)]
     fn sample(&self, rng: &mut impl Rng) -> Hypothesis {
-        self.draw_of(DVector::from_fn(self.chol.nrows(), |_, _| standard_normal(rng)))
+        let z: Vec<f64> = (0..self.chol.nrows()).map(|_| standard_normal(rng)).collect();
+        self.draw_of(&z)
     }
 
     /// The draw made of standard normal deviates `z` (one per dimension): `centre ⊕ (μ + L z)`.
-    fn draw_of(&self, z: DVector<f64>) -> Hypothesis {
-        self.retract(&(&self.precision.mean + &self.chol * z))
+    fn draw_of(&self, z: &[f64]) -> Hypothesis {
+        // `L z` as `&L * z` computes it (`gemv`, β = 0) into the stack, then `μ` added in place:
+        // each sum is `μᵢ + (L z)ᵢ`, and no vector is allocated per draw.
+        let mut buffer: SmallVec<[f64; 64]> = smallvec![0.0; z.len()];
+        let mut delta = DVectorViewMut::from_slice(&mut buffer, z.len());
+        delta.gemv(1.0, &self.chol, &DVectorView::from_slice(z, z.len()), 0.0);
+        delta += &self.precision.mean;
+        self.retract(&buffer)
     }
 
     /// Weighted refit: centre at the weighted mean, covariance of the tangent coordinates.
@@ -518,7 +538,7 @@ impl Coupled {
             }
         }
         mean /= total;
-        let new_center = at.retract(&mean);
+        let new_center = at.retract(mean.as_slice());
         let mut cov = DMatrix::zeros(d, d);
         let mut e = vec![0.0; d];
         for (x, w) in local() {
@@ -611,7 +631,7 @@ impl Proposal {
                 Some(component) => component.draw_of(deviates),
                 None => independent_from(broad, deviates),
             },
-            Self::Coupled(c) => c.draw_of(DVector::from_fn(c.chol.nrows(), |_, _| deviates.next())),
+            Self::Coupled(c) => c.draw_of(deviates.take(c.chol.nrows())),
         }
     }
 

@@ -972,8 +972,11 @@ fn importance_sampling<R: Rng + Send>(
 /// Every sample's log-density under every proposal so far, and under the broad prior.
 #[derive(Default)]
 struct Densities {
-    /// log qₗ(yₛ) for every sample s and proposal l.
-    log_q: Vec<Vec<f64>>,
+    /// log qₗ(yₛ) for every sample s and proposal l: a place per iteration for each sample, of
+    /// which the first `proposals` are filled. One buffer rather than a vector
+    /// per sample: a frame draws 1 024.
+    log_q: Vec<f64>,
+    proposals: usize,
     /// log π(yₛ), π the broad prior: proper, and flat at the scale of any posterior.
     log_prior: Vec<f64>,
 }
@@ -993,38 +996,43 @@ impl Densities {
         iterations: usize,
     ) -> Vec<f64> {
         let newest = proposals.last().expect("a batch is drawn from a proposal");
-        let (old_mixture, new) = rayon::join(
+        let n = proposals.len();
+        debug_assert!(self.proposals + 1 == n && n <= iterations, "one proposal per iteration");
+        let stride = iterations;
+        self.proposals = n;
+        self.log_q.resize((old.len() + batch.len()) * stride, 0.0);
+        let (old_q, new_q) = self.log_q.split_at_mut(old.len() * stride);
+        let mut new_prior = vec![0.0; batch.len()];
+        let (old_mixture, new_mixture) = rayon::join(
             || {
-                self.log_q
-                    .par_iter_mut()
+                old_q
+                    .par_chunks_mut(stride)
                     .zip(old)
                     .zip(&self.log_prior)
                     .map(|((q, y), p)| {
-                        q.push(newest.log_density(y));
-                        log_mean_exp(q) - p
+                        q[n - 1] = newest.log_density(y);
+                        log_mean_exp(&q[..n]) - p
                     })
                     .collect::<Vec<f64>>()
             },
             || {
-                batch
-                    .par_iter()
-                    .map(|y| {
-                        // Room for the later proposals' densities, which are pushed as they come.
-                        let mut q = Vec::with_capacity(iterations);
-                        q.extend(proposals.iter().map(|p| p.log_density(y)));
-                        let p = prior.log_density(y);
-                        let mixture = log_mean_exp(&q) - p;
-                        (q, p, mixture)
+                new_q
+                    .par_chunks_mut(stride)
+                    .zip(batch)
+                    .zip(&mut new_prior)
+                    .map(|((q, y), log_prior)| {
+                        for (q, proposal) in q.iter_mut().zip(proposals) {
+                            *q = proposal.log_density(y);
+                        }
+                        *log_prior = prior.log_density(y);
+                        log_mean_exp(&q[..n]) - *log_prior
                     })
-                    .collect::<Vec<_>>()
+                    .collect::<Vec<f64>>()
             },
         );
+        self.log_prior.extend(new_prior);
         let mut mixture = old_mixture;
-        for (q, p, sample_mixture) in new {
-            self.log_q.push(q);
-            self.log_prior.push(p);
-            mixture.push(sample_mixture);
-        }
+        mixture.extend(new_mixture);
         mixture
     }
 }

@@ -495,40 +495,44 @@ pub fn person_search(
     // Coordinate ascent over the kept candidates, one pass over cameras 2… from each of camera
     // 1's candidates (the starts in parallel, collected in order): a second pass changed little
     // beside keeping more candidates per camera (`SearchOptions::keep`).
-    let assemble = |pick: &[usize]| -> Hypothesis {
-        let mut y = vec![Isometry3::identity()];
-        for (c, &i) in pick.iter().enumerate() {
-            y.push(kept[c][i]);
-        }
+    // Into `y`, reused: a start scores some two dozen trials.
+    let assemble_into = |pick: &[usize], y: &mut Hypothesis| {
+        y.clear();
+        y.push(Isometry3::identity());
+        y.extend(pick.iter().enumerate().map(|(c, &i)| kept[c][i]));
         let scale = y[1].translation.vector.norm();
         for p in y.iter_mut() {
             p.translation.vector /= scale;
         }
-        y
     };
     let mut results: Vec<(f64, Hypothesis)> = (0..kept[0].len())
         .into_par_iter()
         .filter_map(|start| {
             let mut pick = vec![0; k_count - 1];
             pick[0] = start;
-            let mut best = log_likelihood(&full, &assemble(&pick), &likelihood);
+            let mut poses = Vec::with_capacity(k_count);
+            assemble_into(&pick, &mut poses);
+            let mut best = log_likelihood(&full, &poses, &likelihood);
+            let mut trial = pick.clone();
             for c in 1..k_count - 1 {
                 for i in 0..kept[c].len() {
                     if i == pick[c] {
                         // The current pick: its likelihood is `best` (it could not be taken).
                         continue;
                     }
-                    let mut trial = pick.clone();
+                    trial.copy_from_slice(&pick);
                     trial[c] = i;
+                    assemble_into(&trial, &mut poses);
                     // Only a better trial is taken: one below `best` may stop early.
-                    let l = log_likelihood_above(&full, &assemble(&trial), &likelihood, best);
+                    let l = log_likelihood_above(&full, &poses, &likelihood, best);
                     if l > best {
                         best = l;
-                        pick = trial;
+                        pick.copy_from_slice(&trial);
                     }
                 }
             }
-            best.is_finite().then(|| (best, assemble(&pick)))
+            assemble_into(&pick, &mut poses);
+            best.is_finite().then_some((best, poses))
         })
         .collect();
     results.sort_by(|a, b| b.0.total_cmp(&a.0));
