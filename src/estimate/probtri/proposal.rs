@@ -26,7 +26,6 @@ use nalgebra::{
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
-use smallvec::{smallvec, SmallVec};
 
 use super::distribution::{mean_rotation, AngularCentralGaussian, StudentT};
 use crate::geometry::tangent_basis;
@@ -155,7 +154,7 @@ impl Precision {
 }
 
 /// `f` on a zeroed buffer of length `n`: on the stack for up to 11 cameras (dimension
-/// 6(K − 1) − 1 ≤ 59), one is needed for every density.
+/// 6(K − 1) − 1 ≤ 59), one is needed for every density and every draw.
 fn with_tangent_buffer<R>(n: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
     let mut stack = [0.0; 64];
     if n <= stack.len() {
@@ -482,13 +481,14 @@ impl Coupled {
 
     /// The draw made of standard normal deviates `z` (one per dimension): `centre ⊕ (μ + L z)`.
     fn draw_of(&self, z: &[f64]) -> Hypothesis {
-        // `L z` as `&L * z` computes it (`gemv`, β = 0) into the stack, then `μ` added in place:
-        // each sum is `μᵢ + (L z)ᵢ`, and no vector is allocated per draw.
-        let mut buffer: SmallVec<[f64; 64]> = smallvec![0.0; z.len()];
-        let mut delta = DVectorViewMut::from_slice(&mut buffer, z.len());
-        delta.gemv(1.0, &self.chol, &DVectorView::from_slice(z, z.len()), 0.0);
-        delta += &self.precision.mean;
-        self.retract(&buffer)
+        // `L z` as `&L * z` computes it (`gemv`, β = 0), into the stack, then `μ` added in
+        // place: each sum is `μᵢ + (L z)ᵢ`, and no vector is allocated per draw.
+        with_tangent_buffer(z.len(), |buffer| {
+            let mut delta = DVectorViewMut::from_slice(buffer, z.len());
+            delta.gemv(1.0, &self.chol, &DVectorView::from_slice(z, z.len()), 0.0);
+            delta += &self.precision.mean;
+            self.retract(buffer)
+        })
     }
 
     /// Weighted refit: centre at the weighted mean, covariance of the tangent coordinates.

@@ -973,10 +973,9 @@ fn importance_sampling<R: Rng + Send>(
 #[derive(Default)]
 struct Densities {
     /// log qₗ(yₛ) for every sample s and proposal l: a place per iteration for each sample, of
-    /// which the first `proposals` are filled. One buffer rather than a vector
-    /// per sample: a frame draws 1 024.
+    /// which the first as many as there are proposals so far are filled. One buffer rather than
+    /// a vector per sample: a frame draws 1 024.
     log_q: Vec<f64>,
-    proposals: usize,
     /// log π(yₛ), π the broad prior: proper, and flat at the scale of any posterior.
     log_prior: Vec<f64>,
 }
@@ -996,10 +995,8 @@ impl Densities {
         iterations: usize,
     ) -> Vec<f64> {
         let newest = proposals.last().expect("a batch is drawn from a proposal");
-        let n = proposals.len();
-        debug_assert!(self.proposals + 1 == n && n <= iterations, "one proposal per iteration");
-        let stride = iterations;
-        self.proposals = n;
+        let (n, stride) = (proposals.len(), iterations);
+        debug_assert!(n <= stride, "at most one proposal per iteration");
         self.log_q.resize((old.len() + batch.len()) * stride, 0.0);
         let (old_q, new_q) = self.log_q.split_at_mut(old.len() * stride);
         let mut new_prior = vec![0.0; batch.len()];

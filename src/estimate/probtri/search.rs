@@ -513,21 +513,22 @@ pub fn person_search(
             let mut poses = Vec::with_capacity(k_count);
             assemble_into(&pick, &mut poses);
             let mut best = log_likelihood(&full, &poses, &likelihood);
-            let mut trial = pick.clone();
             for c in 1..k_count - 1 {
                 for i in 0..kept[c].len() {
-                    if i == pick[c] {
+                    let current = pick[c];
+                    if i == current {
                         // The current pick: its likelihood is `best` (it could not be taken).
                         continue;
                     }
-                    trial.copy_from_slice(&pick);
-                    trial[c] = i;
-                    assemble_into(&trial, &mut poses);
+                    // Tried in place, and put back unless it is taken.
+                    pick[c] = i;
+                    assemble_into(&pick, &mut poses);
                     // Only a better trial is taken: one below `best` may stop early.
                     let l = log_likelihood_above(&full, &poses, &likelihood, best);
                     if l > best {
                         best = l;
-                        pick.copy_from_slice(&trial);
+                    } else {
+                        pick[c] = current;
                     }
                 }
             }
