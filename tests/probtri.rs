@@ -373,27 +373,34 @@ fn too_little_evidence_is_a_clear_failure() {
 #[test]
 fn pt_is_bit_identical_whatever_the_thread_count() {
     let (scene, truth) = scene(2);
-    let run = |threads: usize| {
+    // The default options (`pt`, then `pt-points`): 256 samples are split into more chunks
+    // than 64 would be.
+    let run = |threads: usize, options: &PtOptions| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let options = PtOptions {
-                samples: 64,
-                iterations: 3,
-                ..Default::default()
-            };
             let r = run_pt(
                 &scene.frames,
                 &scene.cameras,
                 Some(&truth),
                 None,
-                &options,
+                options,
                 &mut ChaCha8Rng::seed_from_u64(5),
             )
             .unwrap();
             serde_json::to_string(&r.trace).unwrap()
         })
     };
-    assert_eq!(run(1), run(2));
+    // Odd and larger pools than this machine's two cores split the work in other places.
+    for options in [PtOptions::default(), PtOptions::default().with_point_likelihood()] {
+        let one = run(1, &options);
+        for threads in [2, 3, 8] {
+            assert!(
+                one == run(threads, &options),
+                "{:?}: the trace on {threads} threads differs from one thread's",
+                options.likelihood
+            );
+        }
+    }
 }
 
 #[test]

@@ -159,7 +159,13 @@ fn same_seed_same_report_whatever_the_thread_count() {
         }
         serde_json::to_string(&report).unwrap()
     };
-    assert_eq!(run(1), run(2));
+    let one = run(1);
+    for threads in [2, 3] {
+        assert!(
+            one == run(threads),
+            "the report on {threads} threads differs from one thread's"
+        );
+    }
 }
 
 /// A method's answer does not depend on which other methods are evaluated beside it.
