@@ -467,10 +467,16 @@ impl TriscopeApp {
     fn start_analysis(&mut self) {
         let Some(scene) = self.scene.clone() else { return };
         let settings = self.settings.clone();
-        let label = format!(
-            "analysing frame {}",
-            scene.frames.get(settings.first_frame).map_or(0, |f| f.number)
-        );
+        // The window's frames, named as the timeline names them.
+        let numbers: Vec<i64> = scene.frames[settings.frame_range(scene.frames.len())]
+            .iter()
+            .map(|f| f.number)
+            .collect();
+        let label = match numbers.as_slice() {
+            [first, .., last] => format!("analysing frames {first}–{last}"),
+            [one] => format!("analysing frame {one}"),
+            [] => "analysing".to_string(),
+        };
         let heatmaps = self.user_heatmaps_for_settings(&scene);
         self.analysis_job = Some(Job::spawn(label, analyse_steps(&scene), self.wake(), move |tick| {
             analyse(&scene, &settings, heatmaps.map(|h| h.get()), tick)
