@@ -466,7 +466,7 @@ impl Coupled {
         })
     }
 
-    /// The log-density from the log Jacobian of `y`'s tangent coordinates ([`Self::local`]),
+    /// The log-density from the log Jacobian of `y`'s tangent coordinates ([`Self::local_into`]),
     /// which Gaussians with one centre share, and the quadratic form of its [`Precision`],
     /// which Gaussians of one family ([`Self::gaussians_at_scales`]) share.
     fn log_density_from(&self, log_jacobian: f64, quadratic: f64) -> f64 {

@@ -25,7 +25,7 @@
 //! generator (their poses are then computed in parallel); likelihoods and proposal densities
 //! are evaluated in parallel but collected in order, so results are identical for any number
 //! of threads. The first batch may be drawn and partly scored ahead, on the core that waits for
-//! the start's last bundle adjustment, from a copy of the generator ([`FirstBatch`]); it is kept
+//! the start's last bundle adjustment, from a copy of the generator; it is kept
 //! only where the start it was drawn around stays the start, so that too changes nothing. Each
 //! later batch is drawn and scored beside the densities and the record of the iteration before
 //! it, from the generator itself: nothing else draws from it meanwhile.
@@ -199,7 +199,7 @@ pub struct StageTimes {
     /// bundle adjustment of the candidates and their alternatives.
     pub start: f64,
     /// Drawing every iteration's samples. The first batch is drawn and scored beside the
-    /// mirror's bundle adjustment where that runs ([`FirstBatch`]): its times count here and
+    /// mirror's bundle adjustment where that runs: its times count here and
     /// under `likelihood`, not under `start`.
     pub drawing: f64,
     /// Their likelihoods.
