@@ -115,6 +115,11 @@ fn not_measured() -> f64 {
     f64::NAN
 }
 
+/// `v` where it was measured (a mean or median of nothing is NaN).
+fn measured(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
 /// An estimate that failed: no answer, or a camera more than 10° off.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FailedWindow {
@@ -122,6 +127,30 @@ pub struct FailedWindow {
     pub first_frame: usize,
     /// Why: the error where the method gave none, else the worst camera's rotation error.
     pub why: String,
+}
+
+/// One estimate of a method (a frame, or a window of frames), so that a clip's errors can be
+/// followed frame by frame. `None` where the value does not exist: no ground truth, or no
+/// answer.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WindowReport {
+    /// Index (into the scene's frames) of the estimate's first frame.
+    pub first_frame: usize,
+    /// Frames the estimate pooled.
+    pub frames: usize,
+    /// Per camera, its rotation error (°; camera 0, the gauge, is 0).
+    pub rot_err_deg: Vec<Option<f64>>,
+    /// The worst camera's rotation error (°).
+    pub worst_rot_err_deg: Option<f64>,
+    /// The mean joint error (mm) and mean reprojection error (px) over the window's joints, and
+    /// the median epipolar distance (px) of its detections.
+    pub mpjpe_mm: Option<f64>,
+    pub e_2d_px: Option<f64>,
+    pub epipolar_px_median: Option<f64>,
+    /// Wall time of the estimate.
+    pub seconds: f64,
+    /// Why the estimate failed, as in [`MethodReport::failed_windows`]; `None` where it did not.
+    pub failed: Option<String>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -159,6 +188,9 @@ pub struct MethodReport {
     pub worst_rot_err_deg_median: f64,
     /// Why estimates failed: each distinct reason once, with its count.
     pub notes: Vec<String>,
+    /// Every estimate, in order.
+    #[serde(default)]
+    pub windows: Vec<WindowReport>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -492,17 +524,27 @@ fn summarize(
     let mut tallies = Tallies::new(scene.cameras.len());
     for (range, w) in ranges.iter().zip(per_window) {
         let frames = &scene.frames[range.clone()];
-        let estimate = match &w.result {
-            Ok(e) => e,
-            Err(err) => {
-                tallies.failed(range.start, err.to_string());
-                continue;
-            }
+        let failures = tallies.failed_windows.len();
+        let mut window = WindowReport {
+            first_frame: range.start,
+            frames: range.len(),
+            rot_err_deg: vec![None; scene.cameras.len()],
+            seconds: w.seconds,
+            ..Default::default()
         };
-        tallies.add_fit(scene, frames, estimate);
-        if let Some(truth) = &truth {
-            tallies.add_truth(scene, range.start, frames, w, estimate, truth);
+        match &w.result {
+            Ok(estimate) => {
+                (window.e_2d_px, window.epipolar_px_median) = tallies.add_fit(scene, frames, estimate);
+                if let Some(truth) = &truth {
+                    let (rot_err_deg, mpjpe_mm) = tallies.add_truth(scene, range.start, frames, w, estimate, truth);
+                    window.worst_rot_err_deg = rot_err_deg.iter().skip(1).flatten().copied().reduce(f64::max);
+                    (window.rot_err_deg, window.mpjpe_mm) = (rot_err_deg, mpjpe_mm);
+                }
+            }
+            Err(err) => tallies.failed(range.start, err.to_string()),
         }
+        window.failed = tallies.failed_windows[failures..].first().map(|f| f.why.clone());
+        tallies.windows.push(window);
     }
     let scale_mm = truth.as_ref().map_or(f64::NAN, |t| t.scale_mm);
     tallies.report(scene, method, per_window, scale_mm)
@@ -534,6 +576,7 @@ struct Tallies {
     failed_windows: Vec<FailedWindow>,
     /// Why windows had no estimate, and how many, in the order first met.
     reasons: Vec<(String, usize)>,
+    windows: Vec<WindowReport>,
 }
 
 impl Tallies {
@@ -548,6 +591,7 @@ impl Tallies {
             worst: Vec::new(),
             failed_windows: Vec::new(),
             reasons: Vec::new(),
+            windows: Vec::new(),
         }
     }
 
@@ -563,22 +607,27 @@ impl Tallies {
         }
     }
 
-    /// The estimate's fit to the window's detections (no ground truth needed).
-    fn add_fit(&mut self, scene: &Scene, frames: &[Frame], estimate: &Estimate) {
-        for (k, errors) in reprojection_errors(scene, frames, estimate).into_iter().enumerate() {
+    /// The estimate's fit to the window's detections (no ground truth needed); returns the
+    /// window's mean reprojection error and median epipolar distance (px).
+    fn add_fit(&mut self, scene: &Scene, frames: &[Frame], estimate: &Estimate) -> (Option<f64>, Option<f64>) {
+        let reprojection = reprojection_errors(scene, frames, estimate);
+        let epipolar = epipolar_distances_px(scene, frames, &estimate.camera_from_cam0);
+        let here = (
+            measured(mean(&reprojection.concat())),
+            measured(median(&epipolar.concat())),
+        );
+        for (k, errors) in reprojection.into_iter().enumerate() {
             self.reprojection[k].extend(errors);
         }
-        for (k, distances) in epipolar_distances_px(scene, frames, &estimate.camera_from_cam0)
-            .into_iter()
-            .enumerate()
-        {
+        for (k, distances) in epipolar.into_iter().enumerate() {
             self.epipolar[k].extend(distances);
         }
+        here
     }
 
     /// The estimate against the ground truth: its cameras' errors, the window's failure where
     /// the worst is past [`FAILURE_DEG`], and its joints' and readout's errors against the
-    /// reference.
+    /// reference. Returns the window's rotation error per camera (°) and mean joint error (mm).
     fn add_truth(
         &mut self,
         scene: &Scene,
@@ -587,7 +636,7 @@ impl Tallies {
         window: &WindowResult,
         estimate: &Estimate,
         truth: &Truth,
-    ) {
+    ) -> (Vec<Option<f64>>, Option<f64>) {
         let (gauge, truth_poses, scale_mm) = (truth.gauge, &truth.poses, truth.scale_mm);
         let cameras = self.per_camera_errors.len();
         let errors: Vec<CameraError> = (0..cameras)
@@ -609,9 +658,11 @@ impl Tallies {
             });
         }
         self.worst.push(worst_here);
+        let rot_err_deg = errors.iter().map(|e| measured(e.rot_err_deg)).collect();
         for (k, e) in errors.into_iter().enumerate() {
             self.per_camera_errors[k].push(e);
         }
+        let joints_before = self.joint_errors.len();
         for (frame, joints) in frames.iter().zip(&estimate.joints) {
             let Some(reference) = &frame.joints_world else {
                 continue;
@@ -642,6 +693,7 @@ impl Tallies {
                 }
             }
         }
+        (rot_err_deg, measured(mean(&self.joint_errors[joints_before..])))
     }
 
     /// The means and medians of the report.
@@ -687,6 +739,7 @@ impl Tallies {
             estimates: per_window.len(),
             worst_rot_err_deg_median: median(&self.worst),
             notes: self.reasons.into_iter().map(|(r, n)| format!("{n}× {r}")).collect(),
+            windows: self.windows,
         }
     }
 }

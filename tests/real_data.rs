@@ -900,6 +900,7 @@ fn the_readme_names_every_field_of_the_eval_json() {
         keys(&pt["per_camera"][0]),
         keys(failed),
         keys(&pt["stage_seconds"]),
+        keys(&pt["windows"][0]),
     ]
     .concat();
     fields.sort();

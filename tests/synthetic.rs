@@ -156,6 +156,7 @@ fn same_seed_same_report_whatever_the_thread_count() {
         for m in &mut report.methods {
             m.seconds = 0.0;
             m.stage_seconds = None;
+            m.windows.iter_mut().for_each(|w| w.seconds = 0.0);
         }
         serde_json::to_string(&report).unwrap()
     };
@@ -631,5 +632,68 @@ fn the_figures_that_need_ground_truth_are_those_only_it_measures() {
             figure.needs_truth(),
             "{figure:?} without ground truth"
         );
+    }
+}
+
+/// Each estimate's own row (`windows`, in `--format json`) adds up to the method's figures, and
+/// names the same failures.
+#[test]
+fn the_per_window_rows_add_up_to_the_report() {
+    let scene = generate(&SyntheticOptions {
+        frames: 12,
+        noise: NoiseModel {
+            noise_px: 4.0,
+            outliers: 0.05,
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let methods = [Method::Ransac8, Method::Ba, Method::BaRansac];
+    for window in [Window::Frames(1), Window::Frames(5)] {
+        let report = evaluate(&scene, &options(&methods, window), &|| {});
+        for m in &report.methods {
+            assert_eq!(m.windows.len(), m.estimates, "{}", m.name);
+            // The windows tile the frames in order.
+            let mut next = 0;
+            for w in &m.windows {
+                assert_eq!(w.first_frame, next, "{}", m.name);
+                next += w.frames;
+            }
+            assert_eq!(next, scene.frames.len());
+            // The same failures, with the same reasons, in the same order.
+            let failed: Vec<(usize, &str)> = m
+                .windows
+                .iter()
+                .filter_map(|w| w.failed.as_deref().map(|why| (w.first_frame, why)))
+                .collect();
+            let expected: Vec<(usize, &str)> = m
+                .failed_windows
+                .iter()
+                .map(|f| (f.first_frame, f.why.as_str()))
+                .collect();
+            assert_eq!(failed, expected, "{}", m.name);
+            // Each camera's mean error is the mean over the windows that answered.
+            for (k, camera) in m.per_camera.iter().enumerate().skip(1) {
+                let errors: Vec<f64> = m.windows.iter().filter_map(|w| w.rot_err_deg[k]).collect();
+                let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+                assert!(
+                    (mean - camera.rot_err_deg).abs() <= 1e-9 * mean.max(1.0),
+                    "{} {}",
+                    m.name,
+                    camera.camera
+                );
+            }
+            let worst: Vec<f64> = m.windows.iter().filter_map(|w| w.worst_rot_err_deg).collect();
+            assert_eq!(triscope::eval::median(&worst), m.worst_rot_err_deg_median, "{}", m.name);
+            // A window that did not fail has joints in front of its cameras to measure.
+            for w in m.windows.iter().filter(|w| w.failed.is_none()) {
+                assert!(w.mpjpe_mm.is_some() && w.e_2d_px.is_some(), "{}: {w:?}", m.name);
+            }
+        }
+        // Some failed and some did not, so both kinds of row were checked.
+        let failures: usize = report.methods.iter().map(|m| m.failures).sum();
+        let estimates: usize = report.methods.iter().map(|m| m.estimates).sum();
+        assert!(failures > 0 && failures < estimates, "{failures} of {estimates}");
     }
 }
