@@ -2364,3 +2364,25 @@ fn the_clip_table_says_when_it_was_run_with_other_settings() {
     settle(&mut h);
     assert!(h.query_by_label_contains(warning).is_none());
 }
+
+/// Under the clip's table, each shown method's worst camera along the clip; it follows the
+/// Show panel, and without a method to draw (the calibrated oracle is never drawn) it is gone.
+#[test]
+fn the_clip_errors_plot_follows_the_shown_methods() {
+    let Some(mut h) = table_page_on_synthetic(6) else {
+        return;
+    };
+    let heading = "Along the clip: each method's worst camera, estimate by estimate";
+    h.get_by_label(heading);
+    let shown: Vec<Method> = h.state().shown_methods().to_vec();
+    for m in shown.iter().filter(|m| **m != Method::Calibrated) {
+        h.get_by_role_and_label(egui::accesskit::Role::CheckBox, m.name())
+            .click();
+        h.run_steps(2);
+    }
+    assert_eq!(h.state().shown_methods(), [Method::Calibrated]);
+    assert!(h.query_by_label(heading).is_none(), "nothing left to draw");
+    h.get_by_role_and_label(egui::accesskit::Role::CheckBox, "pt").click();
+    h.run_steps(2);
+    h.get_by_label(heading);
+}

@@ -366,6 +366,11 @@ impl TriscopeApp {
         self.clip_window
     }
 
+    /// The methods the views draw (the Show panel's).
+    pub fn shown_methods(&self) -> &[Method] {
+        &self.view.methods
+    }
+
     /// Shows the clip's table on windows of `window` frames (where it changes): the one finished
     /// earlier, or a new evaluation.
     pub fn set_clip_window(&mut self, window: usize) {

@@ -617,6 +617,51 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_clip_error_series_are_the_reports_rows_of_the_shown_methods() {
+        use crate::estimate::Method;
+        use crate::eval::{evaluate, EvalOptions, Window};
+        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+        let scene = generate(&SyntheticOptions {
+            frames: 6,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.05,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let methods = vec![Method::Calibrated, Method::Ransac8, Method::Ba, Method::BaGt];
+        let report = evaluate(&scene, &EvalOptions::new(methods, Window::Frames(1), 0), &|| {});
+        // ba is hidden; the calibrated oracle is never drawn.
+        let series = clip_error_series(
+            &report,
+            &scene.frames,
+            &[Method::Calibrated, Method::Ransac8, Method::BaGt],
+        );
+        let drawn: Vec<Method> = series.iter().map(|s| s.method).collect();
+        assert_eq!(drawn, [Method::Ransac8, Method::BaGt]);
+        for s in &series {
+            let m = report.methods.iter().find(|m| m.name == s.method.name()).unwrap();
+            let answered: Vec<_> = m.windows.iter().filter(|w| w.worst_rot_err_deg.is_some()).collect();
+            assert_eq!(s.points.len(), answered.len(), "{}", m.name);
+            for ((index, [x, y]), w) in s.points.iter().zip(answered) {
+                assert_eq!(*index, w.first_frame);
+                assert_eq!(*x, scene.frames[w.first_frame].number as f64);
+                let worst = w.worst_rot_err_deg.unwrap();
+                assert_eq!(*y, worst.max(CLIP_ERROR_FLOOR_DEG).log10());
+            }
+        }
+        // Without ground truth there is no error to draw.
+        let mut blind = report.clone();
+        blind
+            .methods
+            .iter_mut()
+            .for_each(|m| m.windows.iter_mut().for_each(|w| w.worst_rot_err_deg = None));
+        assert!(clip_error_series(&blind, &scene.frames, &[Method::Ransac8]).is_empty());
+    }
+
+    #[test]
     fn grid_steps_are_one_two_five_times_a_power_of_ten_each_a_multiple_of_the_last() {
         let steps = |base: f64| {
             one_two_five_steps(GridInput {
@@ -712,4 +757,143 @@ mod tests {
             assert!(steps[0] < steps[1] && steps[1] < steps[2]);
         }
     }
+}
+
+/// The lowest error the clip's error plot draws (°): the calibrated oracle's, and any camera
+/// found exactly, sit on this floor rather than at −∞ on a log axis.
+const CLIP_ERROR_FLOOR_DEG: f64 = 0.01;
+
+/// One method's worst-camera rotation error per estimate of a clip, for [`clip_errors_ui`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClipErrorSeries {
+    pub method: crate::estimate::Method,
+    /// Per estimate that answered: (index of its first frame, [that frame's number,
+    /// log10 of the worst camera's error in degrees]).
+    pub points: Vec<(usize, [f64; 2])>,
+}
+
+/// [`ClipErrorSeries`] of the report's methods among `shown`, in the report's order; the
+/// calibrated oracle (no error by definition) and methods with no error to show (no ground
+/// truth) are left out.
+pub fn clip_error_series(
+    report: &crate::eval::EvalReport,
+    frames: &[crate::scene::Frame],
+    shown: &[crate::estimate::Method],
+) -> Vec<ClipErrorSeries> {
+    use crate::estimate::Method;
+    report
+        .methods
+        .iter()
+        .filter_map(|m| {
+            let method = super::table::method_of(&m.name)?;
+            (method != Method::Calibrated && shown.contains(&method)).then_some((method, m))
+        })
+        .map(|(method, m)| ClipErrorSeries {
+            method,
+            points: m
+                .windows
+                .iter()
+                .filter_map(|w| {
+                    let worst = w.worst_rot_err_deg?;
+                    let number = frames.get(w.first_frame).map_or(w.first_frame as i64, |f| f.number);
+                    Some((w.first_frame, [number as f64, worst.max(CLIP_ERROR_FLOOR_DEG).log10()]))
+                })
+                .collect(),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect()
+}
+
+/// A log axis's tick: the degrees its mark stands for.
+fn degrees_label(mark: GridMark, _range: &RangeInclusive<f64>) -> String {
+    let degrees = 10f64.powf(mark.value);
+    if degrees >= 1.0 {
+        format!("{degrees:.0}°")
+    } else {
+        format!("{degrees}°")
+    }
+}
+
+/// Each method's worst-camera rotation error along the clip (log scale, the failure line at
+/// [`crate::eval::FAILURE_DEG`]); hover a point for its frame and error. Returns the index of
+/// the first frame of the estimate clicked.
+pub fn clip_errors_ui(ui: &mut egui::Ui, series: &[ClipErrorSeries], window: usize) -> Option<usize> {
+    if series.is_empty() {
+        return None;
+    }
+    let x_label = if window > 1 {
+        format!("first frame of each {window}-frame window")
+    } else {
+        "frame".to_string()
+    };
+    // The methods' names above the plot: a legend inside it covered the clip's last frames.
+    let methods: Vec<crate::estimate::Method> = series.iter().map(|s| s.method).collect();
+    method_legend_ui(
+        ui,
+        &methods,
+        false,
+        &format!(
+            "log scale; dashed: the failure threshold ({}°); hover a point for its frame and error, click it to open that estimate",
+            crate::eval::FAILURE_DEG
+        ),
+    );
+    let shown = Plot::new("clip-errors")
+        .height(220.0)
+        .x_axis_label(x_label)
+        .y_axis_label("worst camera")
+        .allow_scroll(false)
+        .x_grid_spacer(egui_plot::uniform_grid_spacer(iteration_steps))
+        .x_axis_formatter(tick_label)
+        // A line at every power of ten.
+        .y_grid_spacer(egui_plot::uniform_grid_spacer(|_| [1.0, 1.0, 1.0]))
+        .y_axis_formatter(degrees_label)
+        // 1° to 180° at least; lower where an error is.
+        .include_y(0.0)
+        .include_y(180f64.log10())
+        .label_formatter(|hover| match hover {
+            egui_plot::HoverPosition::NearDataPoint {
+                plot_name, position, ..
+            } if !plot_name.is_empty() => Some(format!(
+                "{plot_name}\nframe {:.0}: {:.2}°",
+                position.x,
+                10f64.powf(position.y)
+            )),
+            _ => None,
+        })
+        .show(ui, |p| {
+            let failure = crate::eval::FAILURE_DEG;
+            p.hline(
+                egui_plot::HLine::new("", failure.log10())
+                    .color(Color32::from_white_alpha(150))
+                    .style(egui_plot::LineStyle::dashed_loose()),
+            );
+            for s in series {
+                let points: Vec<[f64; 2]> = s.points.iter().map(|(_, p)| *p).collect();
+                let color = method_color(s.method);
+                p.line(Line::new(s.method.name(), PlotPoints::from(points.clone())).color(color));
+                p.points(
+                    Points::new(s.method.name(), PlotPoints::from(points))
+                        .color(color)
+                        .radius(2.0),
+                );
+            }
+        });
+    let at = shown
+        .response
+        .clicked()
+        .then(|| shown.response.interact_pointer_pos())
+        .flatten()?;
+    series
+        .iter()
+        .flat_map(|s| &s.points)
+        .map(|(index, p)| {
+            let distance = shown
+                .transform
+                .position_from_point(&PlotPoint::new(p[0], p[1]))
+                .distance(at);
+            (*index, distance)
+        })
+        .filter(|(_, d)| *d < 8.0)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(index, _)| index)
 }
