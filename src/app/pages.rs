@@ -405,7 +405,8 @@ impl TriscopeApp {
                 failed.or(picked)
             })
             .inner;
-        // Open the failed window as the clip estimated it: the same frames, the same window.
+        // Open the window clicked (a failed one's button, or a point of the plot) as the clip
+        // estimated it: the same frames, the same window.
         if let Some(index) = opened {
             self.settings.window = WindowChoice::Frames(self.clip_window);
             self.settings.first_frame = index;

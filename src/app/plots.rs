@@ -1,6 +1,7 @@
-//! Convergence plots, the weight histogram, the 2D embedding of an iteration's samples, and
-//! the likelihood landscape. The series are computed from the trace (and the landscape job)
-//! by plain functions; the `_ui` functions only plot them.
+//! Convergence plots, the weight histogram, the 2D embedding of an iteration's samples, the
+//! likelihood landscape, and a clip's errors estimate by estimate. The series are computed from
+//! the trace (the landscape job, the clip's report) by plain functions; the `_ui` functions only
+//! plot them.
 
 use std::ops::RangeInclusive;
 
