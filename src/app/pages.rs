@@ -396,12 +396,12 @@ impl TriscopeApp {
                 ui.add_space(6.0);
                 let failed = table::failed_frames_ui(ui, clip, &scene.frames, self.clip_window);
                 // The same estimates along the clip: where the failures bunch, and how far off.
-                let series = plots::clip_error_series(clip, &scene.frames, &self.view.methods);
+                let (metric, series) = plots::clip_error_series(clip, &scene.frames, &self.view.methods);
                 if !series.is_empty() {
                     ui.add_space(10.0);
-                    ui.label("Along the clip: each method's worst camera, estimate by estimate");
+                    ui.label(metric.heading());
                 }
-                let picked = plots::clip_errors_ui(ui, &series, self.clip_window);
+                let picked = plots::clip_errors_ui(ui, metric, &series, self.clip_window);
                 failed.or(picked)
             })
             .inner;

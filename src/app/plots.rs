@@ -635,7 +635,7 @@ mod tests {
         let methods = vec![Method::Calibrated, Method::Ransac8, Method::Ba, Method::BaGt];
         let report = evaluate(&scene, &EvalOptions::new(methods, Window::Frames(1), 0), &|| {});
         // ba is hidden; the calibrated oracle is never drawn.
-        let series = clip_error_series(
+        let (metric, series) = clip_error_series(
             &report,
             &scene.frames,
             &[Method::Calibrated, Method::Ransac8, Method::BaGt],
@@ -650,16 +650,25 @@ mod tests {
                 assert_eq!(*index, w.first_frame);
                 assert_eq!(*x, scene.frames[w.first_frame].number as f64);
                 let worst = w.worst_rot_err_deg.unwrap();
-                assert_eq!(*y, worst.max(CLIP_ERROR_FLOOR_DEG).log10());
+                assert_eq!(*y, worst.max(ClipMetric::FLOOR).log10());
             }
         }
-        // Without ground truth there is no error to draw.
+        assert_eq!(metric, ClipMetric::WorstRotation);
+        // Without ground-truth cameras: each estimate's epipolar distance instead.
         let mut blind = report.clone();
-        blind
-            .methods
-            .iter_mut()
-            .for_each(|m| m.windows.iter_mut().for_each(|w| w.worst_rot_err_deg = None));
-        assert!(clip_error_series(&blind, &scene.frames, &[Method::Ransac8]).is_empty());
+        blind.ground_truth_cameras = false;
+        let (metric, series) = clip_error_series(&blind, &scene.frames, &[Method::Ransac8]);
+        assert_eq!(metric, ClipMetric::Epipolar);
+        let ransac8 = report.methods.iter().find(|m| m.name == "ransac8").unwrap();
+        let epipolar: Vec<f64> = ransac8.windows.iter().filter_map(|w| w.epipolar_px_median).collect();
+        let drawn: Vec<f64> = series[0].points.iter().map(|(_, p)| p[1]).collect();
+        assert_eq!(
+            drawn,
+            epipolar
+                .iter()
+                .map(|e| e.max(ClipMetric::FLOOR).log10())
+                .collect::<Vec<_>>()
+        );
     }
 
     #[test]
@@ -760,29 +769,67 @@ mod tests {
     }
 }
 
-/// The lowest error the clip's error plot draws (°): the calibrated oracle's, and any camera
-/// found exactly, sit on this floor rather than at −∞ on a log axis.
-const CLIP_ERROR_FLOOR_DEG: f64 = 0.01;
+/// What the clip's plot draws per estimate: the worst camera's rotation error where the scene
+/// has ground-truth cameras, else the median epipolar distance (what a recording without a
+/// calibration can still be judged by).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClipMetric {
+    WorstRotation,
+    Epipolar,
+}
 
-/// One method's worst-camera rotation error per estimate of a clip, for [`clip_errors_ui`].
+impl ClipMetric {
+    /// The lowest value drawn: the calibrated oracle's error, and any camera found exactly,
+    /// sit on this floor rather than at −∞ on a log axis.
+    const FLOOR: f64 = 0.01;
+
+    fn unit(self) -> &'static str {
+        match self {
+            Self::WorstRotation => "°",
+            Self::Epipolar => " px",
+        }
+    }
+
+    fn axis(self) -> &'static str {
+        match self {
+            Self::WorstRotation => "worst camera",
+            Self::Epipolar => "epipolar distance",
+        }
+    }
+
+    /// What the plot's heading calls it.
+    pub fn heading(self) -> &'static str {
+        match self {
+            Self::WorstRotation => "Along the clip: each method's worst camera, estimate by estimate",
+            Self::Epipolar => "Along the clip: each method's median epipolar distance, estimate by estimate",
+        }
+    }
+}
+
+/// One method's [`ClipMetric`] per estimate of a clip, for [`clip_errors_ui`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClipErrorSeries {
     pub method: crate::estimate::Method,
-    /// Per estimate that answered: (index of its first frame, [that frame's number,
-    /// log10 of the worst camera's error in degrees]).
+    /// Per estimate that answered: (index of its first frame, [that frame's number, log10 of
+    /// the value]).
     pub points: Vec<(usize, [f64; 2])>,
 }
 
-/// [`ClipErrorSeries`] of the report's methods among `shown`, in the report's order; the
-/// calibrated oracle (no error by definition) and methods with no error to show (no ground
-/// truth) are left out.
+/// The metric the report can give, and its series for the report's methods among `shown`, in
+/// the report's order. The calibrated oracle (no error by definition) and methods with nothing
+/// to draw are left out.
 pub fn clip_error_series(
     report: &crate::eval::EvalReport,
     frames: &[crate::scene::Frame],
     shown: &[crate::estimate::Method],
-) -> Vec<ClipErrorSeries> {
+) -> (ClipMetric, Vec<ClipErrorSeries>) {
     use crate::estimate::Method;
-    report
+    let metric = if report.ground_truth_cameras {
+        ClipMetric::WorstRotation
+    } else {
+        ClipMetric::Epipolar
+    };
+    let series = report
         .methods
         .iter()
         .filter_map(|m| {
@@ -795,33 +842,43 @@ pub fn clip_error_series(
                 .windows
                 .iter()
                 .filter_map(|w| {
-                    let worst = w.worst_rot_err_deg?;
+                    let value = match metric {
+                        ClipMetric::WorstRotation => w.worst_rot_err_deg,
+                        ClipMetric::Epipolar => w.epipolar_px_median,
+                    }?;
                     let number = frames.get(w.first_frame).map_or(w.first_frame as i64, |f| f.number);
-                    Some((w.first_frame, [number as f64, worst.max(CLIP_ERROR_FLOOR_DEG).log10()]))
+                    Some((w.first_frame, [number as f64, value.max(ClipMetric::FLOOR).log10()]))
                 })
                 .collect(),
         })
         .filter(|s| !s.points.is_empty())
-        .collect()
+        .collect();
+    (metric, series)
 }
 
-/// A log axis's tick: the degrees its mark stands for.
-fn degrees_label(mark: GridMark, _range: &RangeInclusive<f64>) -> String {
-    let degrees = 10f64.powf(mark.value);
-    if degrees >= 1.0 {
-        format!("{degrees:.0}°")
+/// A log axis's tick: the value its mark stands for, in `unit`.
+fn log_tick_label(mark: GridMark, unit: &str) -> String {
+    let value = 10f64.powf(mark.value);
+    if value >= 1.0 {
+        format!("{value:.0}{unit}")
     } else {
-        format!("{degrees}°")
+        format!("{value}{unit}")
     }
 }
 
-/// Each method's worst-camera rotation error along the clip (log scale, the failure line at
-/// [`crate::eval::FAILURE_DEG`]); hover a point for its frame and error. Returns the index of
+/// Each method's `metric` along the clip (log scale; for the rotation error the failure line
+/// at [`crate::eval::FAILURE_DEG`]); hover a point for its frame and value. Returns the index of
 /// the first frame of the estimate clicked.
-pub fn clip_errors_ui(ui: &mut egui::Ui, series: &[ClipErrorSeries], window: usize) -> Option<usize> {
+pub fn clip_errors_ui(
+    ui: &mut egui::Ui,
+    metric: ClipMetric,
+    series: &[ClipErrorSeries],
+    window: usize,
+) -> Option<usize> {
     if series.is_empty() {
         return None;
     }
+    let failure = (metric == ClipMetric::WorstRotation).then_some(crate::eval::FAILURE_DEG);
     let x_label = if window > 1 {
         format!("first frame of each {window}-frame window")
     } else {
@@ -833,41 +890,45 @@ pub fn clip_errors_ui(ui: &mut egui::Ui, series: &[ClipErrorSeries], window: usi
         ui,
         &methods,
         false,
-        &format!(
-            "log scale; dashed: the failure threshold ({}°); hover a point for its frame and error, click it to open that estimate",
-            crate::eval::FAILURE_DEG
-        ),
+        &match failure {
+            Some(f) => format!(
+                "log scale; dashed: the failure threshold ({f}°); hover a point for its frame and error, click it to open that estimate"
+            ),
+            None => "log scale; no ground truth: the detections' median distance from the other views' epipolar lines; hover a point for its frame, click it to open that estimate".to_string(),
+        },
     );
     let shown = Plot::new("clip-errors")
         .height(220.0)
         .x_axis_label(x_label)
-        .y_axis_label("worst camera")
+        .y_axis_label(metric.axis())
         .allow_scroll(false)
         .x_grid_spacer(egui_plot::uniform_grid_spacer(iteration_steps))
         .x_axis_formatter(tick_label)
         // A line at every power of ten.
         .y_grid_spacer(egui_plot::uniform_grid_spacer(|_| [1.0, 1.0, 1.0]))
-        .y_axis_formatter(degrees_label)
-        // 1° to 180° at least; lower where an error is.
+        .y_axis_formatter(move |mark, _| log_tick_label(mark, metric.unit()))
+        // 1 to 180 at least (degrees, or pixels); further where a value is.
         .include_y(0.0)
         .include_y(180f64.log10())
         .label_formatter(|hover| match hover {
             egui_plot::HoverPosition::NearDataPoint {
                 plot_name, position, ..
             } if !plot_name.is_empty() => Some(format!(
-                "{plot_name}\nframe {:.0}: {:.2}°",
+                "{plot_name}\nframe {:.0}: {:.2}{}",
                 position.x,
-                10f64.powf(position.y)
+                10f64.powf(position.y),
+                metric.unit()
             )),
             _ => None,
         })
         .show(ui, |p| {
-            let failure = crate::eval::FAILURE_DEG;
-            p.hline(
-                egui_plot::HLine::new("", failure.log10())
-                    .color(Color32::from_white_alpha(150))
-                    .style(egui_plot::LineStyle::dashed_loose()),
-            );
+            if let Some(failure) = failure {
+                p.hline(
+                    egui_plot::HLine::new("", failure.log10())
+                        .color(Color32::from_white_alpha(150))
+                        .style(egui_plot::LineStyle::dashed_loose()),
+                );
+            }
             for s in series {
                 let points: Vec<[f64; 2]> = s.points.iter().map(|(_, p)| *p).collect();
                 let color = method_color(s.method);
