@@ -536,9 +536,8 @@ fn summarize(
             Ok(estimate) => {
                 (window.e_2d_px, window.epipolar_px_median) = tallies.add_fit(scene, frames, estimate);
                 if let Some(truth) = &truth {
-                    let (rot_err_deg, mpjpe_mm) = tallies.add_truth(scene, range.start, frames, w, estimate, truth);
-                    window.worst_rot_err_deg = rot_err_deg.iter().skip(1).flatten().copied().reduce(f64::max);
-                    (window.rot_err_deg, window.mpjpe_mm) = (rot_err_deg, mpjpe_mm);
+                    (window.rot_err_deg, window.worst_rot_err_deg, window.mpjpe_mm) =
+                        tallies.add_truth(scene, range.start, frames, w, estimate, truth);
                 }
             }
             Err(err) => tallies.failed(range.start, err.to_string()),
@@ -627,7 +626,8 @@ impl Tallies {
 
     /// The estimate against the ground truth: its cameras' errors, the window's failure where
     /// the worst is past [`FAILURE_DEG`], and its joints' and readout's errors against the
-    /// reference. Returns the window's rotation error per camera (°) and mean joint error (mm).
+    /// reference. Returns the window's rotation error per camera and its worst (°, the value
+    /// whose median the report gives), and its mean joint error (mm).
     fn add_truth(
         &mut self,
         scene: &Scene,
@@ -636,7 +636,7 @@ impl Tallies {
         window: &WindowResult,
         estimate: &Estimate,
         truth: &Truth,
-    ) -> (Vec<Option<f64>>, Option<f64>) {
+    ) -> (Vec<Option<f64>>, Option<f64>, Option<f64>) {
         let (gauge, truth_poses, scale_mm) = (truth.gauge, &truth.poses, truth.scale_mm);
         let cameras = self.per_camera_errors.len();
         let errors: Vec<CameraError> = (0..cameras)
@@ -693,7 +693,11 @@ impl Tallies {
                 }
             }
         }
-        (rot_err_deg, measured(mean(&self.joint_errors[joints_before..])))
+        (
+            rot_err_deg,
+            measured(worst_here),
+            measured(mean(&self.joint_errors[joints_before..])),
+        )
     }
 
     /// The means and medians of the report.

@@ -473,14 +473,13 @@ impl TriscopeApp {
         let Some(scene) = self.scene.clone() else { return };
         let settings = self.settings.clone();
         // The window's frames, named as the timeline names them.
-        let numbers: Vec<i64> = scene.frames[settings.frame_range(scene.frames.len())]
-            .iter()
-            .map(|f| f.number)
-            .collect();
-        let label = match numbers.as_slice() {
-            [first, .., last] => format!("analysing frames {first}–{last}"),
-            [one] => format!("analysing frame {one}"),
-            [] => "analysing".to_string(),
+        let frames = &scene.frames[settings.frame_range(scene.frames.len())];
+        let label = match (frames.first(), frames.last()) {
+            (Some(first), Some(last)) if frames.len() > 1 => {
+                format!("analysing frames {}–{}", first.number, last.number)
+            }
+            (Some(one), _) => format!("analysing frame {}", one.number),
+            _ => "analysing".to_string(),
         };
         let heatmaps = self.user_heatmaps_for_settings(&scene);
         self.analysis_job = Some(Job::spawn(label, analyse_steps(&scene), self.wake(), move |tick| {

@@ -613,162 +613,6 @@ pub fn method_legend_ui(ui: &mut egui::Ui, methods: &[crate::estimate::Method], 
     ui.label(egui::RichText::new(hint).weak());
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_clip_error_series_are_the_reports_rows_of_the_shown_methods() {
-        use crate::estimate::Method;
-        use crate::eval::{evaluate, EvalOptions, Window};
-        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
-        let scene = generate(&SyntheticOptions {
-            frames: 6,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.05,
-                ..Default::default()
-            },
-            ..Default::default()
-        })
-        .unwrap();
-        let methods = vec![Method::Calibrated, Method::Ransac8, Method::Ba, Method::BaGt];
-        let report = evaluate(&scene, &EvalOptions::new(methods, Window::Frames(1), 0), &|| {});
-        // ba is hidden; the calibrated oracle is never drawn.
-        let (metric, series) = clip_error_series(
-            &report,
-            &scene.frames,
-            &[Method::Calibrated, Method::Ransac8, Method::BaGt],
-        );
-        let drawn: Vec<Method> = series.iter().map(|s| s.method).collect();
-        assert_eq!(drawn, [Method::Ransac8, Method::BaGt]);
-        for s in &series {
-            let m = report.methods.iter().find(|m| m.name == s.method.name()).unwrap();
-            let answered: Vec<_> = m.windows.iter().filter(|w| w.worst_rot_err_deg.is_some()).collect();
-            assert_eq!(s.points.len(), answered.len(), "{}", m.name);
-            for ((index, [x, y]), w) in s.points.iter().zip(answered) {
-                assert_eq!(*index, w.first_frame);
-                assert_eq!(*x, scene.frames[w.first_frame].number as f64);
-                let worst = w.worst_rot_err_deg.unwrap();
-                assert_eq!(*y, worst.max(ClipMetric::FLOOR).log10());
-            }
-        }
-        assert_eq!(metric, ClipMetric::WorstRotation);
-        // Without ground-truth cameras: each estimate's epipolar distance instead.
-        let mut blind = report.clone();
-        blind.ground_truth_cameras = false;
-        let (metric, series) = clip_error_series(&blind, &scene.frames, &[Method::Ransac8]);
-        assert_eq!(metric, ClipMetric::Epipolar);
-        let ransac8 = report.methods.iter().find(|m| m.name == "ransac8").unwrap();
-        let epipolar: Vec<f64> = ransac8.windows.iter().filter_map(|w| w.epipolar_px_median).collect();
-        let drawn: Vec<f64> = series[0].points.iter().map(|(_, p)| p[1]).collect();
-        assert_eq!(
-            drawn,
-            epipolar
-                .iter()
-                .map(|e| e.max(ClipMetric::FLOOR).log10())
-                .collect::<Vec<_>>()
-        );
-    }
-
-    #[test]
-    fn grid_steps_are_one_two_five_times_a_power_of_ten_each_a_multiple_of_the_last() {
-        let steps = |base: f64| {
-            one_two_five_steps(GridInput {
-                bounds: (-27.0, -10.0),
-                base_step_size: base,
-            })
-        };
-        let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y);
-        assert!(close(steps(0.3), [0.5, 1.0, 2.0]), "{:?}", steps(0.3));
-        assert!(close(steps(1.0), [1.0, 2.0, 10.0]), "{:?}", steps(1.0));
-        assert!(close(steps(7.0), [10.0, 20.0, 100.0]), "{:?}", steps(7.0));
-        assert!(close(steps(0.0011), [0.002, 0.01, 0.02]), "{:?}", steps(0.0011));
-    }
-
-    #[test]
-    fn every_tick_label_reads_back_as_its_own_value() {
-        let mut steps: Vec<f64> = [0.0011, 0.003, 0.02, 0.04, 0.3, 0.45, 1.0, 2.2, 7.0, 40.0]
-            .into_iter()
-            .flat_map(|base| {
-                one_two_five_steps(GridInput {
-                    bounds: (-1.0, 1.0),
-                    base_step_size: base,
-                })
-            })
-            .collect();
-        steps.extend([2.5, 15.0, 45.0]);
-        for step in steps {
-            let labels: Vec<String> = (-20..=20)
-                .map(|n| {
-                    let value = n as f64 * step;
-                    let label = tick_label(GridMark { value, step_size: step }, &(-1.0..=1.0));
-                    let read: f64 = label.parse().unwrap_or(f64::NAN);
-                    assert!(
-                        (read - value).abs() <= 1e-6 * step,
-                        "step {step}: {value} labelled {label}"
-                    );
-                    label
-                })
-                .collect();
-            assert!(!labels
-                .iter()
-                .any(|l| l.starts_with("-0") && l.parse::<f64>() == Ok(0.0)));
-        }
-        assert_eq!(
-            tick_label(
-                GridMark {
-                    value: 0.1,
-                    step_size: 0.05
-                },
-                &(0.0..=1.0)
-            ),
-            "0.10"
-        );
-        assert_eq!(
-            tick_label(
-                GridMark {
-                    value: 30.0,
-                    step_size: 15.0
-                },
-                &(0.0..=1.0)
-            ),
-            "30"
-        );
-    }
-
-    #[test]
-    fn a_masked_turn_breaks_the_landscape_curve() {
-        let angles = [-2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
-        let values = [
-            -1.0,
-            f64::NEG_INFINITY,
-            0.0,
-            -900.0,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        assert_eq!(
-            finite_segments(&angles, &values),
-            vec![vec![[-2.0, -1.0]], vec![[0.0, 0.0], [1.0, -400.0]]]
-        );
-        assert!(finite_segments(&angles, &[f64::NEG_INFINITY; 6]).is_empty());
-    }
-
-    #[test]
-    fn the_degree_grid_labels_each_sweep_at_a_few_round_angles() {
-        // The app's three sweeps, with egui_plot's margin of a few per cent.
-        for (half, large) in [(10.0, 5.0), (45.0, 30.0), (180.0, 90.0)] {
-            let steps = degree_steps(GridInput {
-                bounds: (-1.05 * half, 1.05 * half),
-                base_step_size: 0.1,
-            });
-            assert_eq!(steps[2], large, "±{half}°");
-            assert!(steps[0] < steps[1] && steps[1] < steps[2]);
-        }
-    }
-}
-
 /// What the clip's plot draws per estimate: the worst camera's rotation error where the scene
 /// has ground-truth cameras, else the median epipolar distance (what a recording without a
 /// calibration can still be judged by).
@@ -958,4 +802,160 @@ pub fn clip_errors_ui(
         .filter(|(_, d)| *d < 8.0)
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(index, _)| index)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_clip_error_series_are_the_reports_rows_of_the_shown_methods() {
+        use crate::estimate::Method;
+        use crate::eval::{evaluate, EvalOptions, Window};
+        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+        let scene = generate(&SyntheticOptions {
+            frames: 6,
+            noise: NoiseModel {
+                noise_px: 4.0,
+                outliers: 0.05,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let methods = vec![Method::Calibrated, Method::Ransac8, Method::Ba, Method::BaGt];
+        let report = evaluate(&scene, &EvalOptions::new(methods, Window::Frames(1), 0), &|| {});
+        // ba is hidden; the calibrated oracle is never drawn.
+        let (metric, series) = clip_error_series(
+            &report,
+            &scene.frames,
+            &[Method::Calibrated, Method::Ransac8, Method::BaGt],
+        );
+        let drawn: Vec<Method> = series.iter().map(|s| s.method).collect();
+        assert_eq!(drawn, [Method::Ransac8, Method::BaGt]);
+        for s in &series {
+            let m = report.methods.iter().find(|m| m.name == s.method.name()).unwrap();
+            let answered: Vec<_> = m.windows.iter().filter(|w| w.worst_rot_err_deg.is_some()).collect();
+            assert_eq!(s.points.len(), answered.len(), "{}", m.name);
+            for ((index, [x, y]), w) in s.points.iter().zip(answered) {
+                assert_eq!(*index, w.first_frame);
+                assert_eq!(*x, scene.frames[w.first_frame].number as f64);
+                let worst = w.worst_rot_err_deg.unwrap();
+                assert_eq!(*y, worst.max(ClipMetric::FLOOR).log10());
+            }
+        }
+        assert_eq!(metric, ClipMetric::WorstRotation);
+        // Without ground-truth cameras: each estimate's epipolar distance instead.
+        let mut blind = report.clone();
+        blind.ground_truth_cameras = false;
+        let (metric, series) = clip_error_series(&blind, &scene.frames, &[Method::Ransac8]);
+        assert_eq!(metric, ClipMetric::Epipolar);
+        let ransac8 = report.methods.iter().find(|m| m.name == "ransac8").unwrap();
+        let epipolar: Vec<f64> = ransac8.windows.iter().filter_map(|w| w.epipolar_px_median).collect();
+        let drawn: Vec<f64> = series[0].points.iter().map(|(_, p)| p[1]).collect();
+        assert_eq!(
+            drawn,
+            epipolar
+                .iter()
+                .map(|e| e.max(ClipMetric::FLOOR).log10())
+                .collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn grid_steps_are_one_two_five_times_a_power_of_ten_each_a_multiple_of_the_last() {
+        let steps = |base: f64| {
+            one_two_five_steps(GridInput {
+                bounds: (-27.0, -10.0),
+                base_step_size: base,
+            })
+        };
+        let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y);
+        assert!(close(steps(0.3), [0.5, 1.0, 2.0]), "{:?}", steps(0.3));
+        assert!(close(steps(1.0), [1.0, 2.0, 10.0]), "{:?}", steps(1.0));
+        assert!(close(steps(7.0), [10.0, 20.0, 100.0]), "{:?}", steps(7.0));
+        assert!(close(steps(0.0011), [0.002, 0.01, 0.02]), "{:?}", steps(0.0011));
+    }
+
+    #[test]
+    fn every_tick_label_reads_back_as_its_own_value() {
+        let mut steps: Vec<f64> = [0.0011, 0.003, 0.02, 0.04, 0.3, 0.45, 1.0, 2.2, 7.0, 40.0]
+            .into_iter()
+            .flat_map(|base| {
+                one_two_five_steps(GridInput {
+                    bounds: (-1.0, 1.0),
+                    base_step_size: base,
+                })
+            })
+            .collect();
+        steps.extend([2.5, 15.0, 45.0]);
+        for step in steps {
+            let labels: Vec<String> = (-20..=20)
+                .map(|n| {
+                    let value = n as f64 * step;
+                    let label = tick_label(GridMark { value, step_size: step }, &(-1.0..=1.0));
+                    let read: f64 = label.parse().unwrap_or(f64::NAN);
+                    assert!(
+                        (read - value).abs() <= 1e-6 * step,
+                        "step {step}: {value} labelled {label}"
+                    );
+                    label
+                })
+                .collect();
+            assert!(!labels
+                .iter()
+                .any(|l| l.starts_with("-0") && l.parse::<f64>() == Ok(0.0)));
+        }
+        assert_eq!(
+            tick_label(
+                GridMark {
+                    value: 0.1,
+                    step_size: 0.05
+                },
+                &(0.0..=1.0)
+            ),
+            "0.10"
+        );
+        assert_eq!(
+            tick_label(
+                GridMark {
+                    value: 30.0,
+                    step_size: 15.0
+                },
+                &(0.0..=1.0)
+            ),
+            "30"
+        );
+    }
+
+    #[test]
+    fn a_masked_turn_breaks_the_landscape_curve() {
+        let angles = [-2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
+        let values = [
+            -1.0,
+            f64::NEG_INFINITY,
+            0.0,
+            -900.0,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        assert_eq!(
+            finite_segments(&angles, &values),
+            vec![vec![[-2.0, -1.0]], vec![[0.0, 0.0], [1.0, -400.0]]]
+        );
+        assert!(finite_segments(&angles, &[f64::NEG_INFINITY; 6]).is_empty());
+    }
+
+    #[test]
+    fn the_degree_grid_labels_each_sweep_at_a_few_round_angles() {
+        // The app's three sweeps, with egui_plot's margin of a few per cent.
+        for (half, large) in [(10.0, 5.0), (45.0, 30.0), (180.0, 90.0)] {
+            let steps = degree_steps(GridInput {
+                bounds: (-1.05 * half, 1.05 * half),
+                base_step_size: 0.1,
+            });
+            assert_eq!(steps[2], large, "±{half}°");
+            assert!(steps[0] < steps[1] && steps[1] < steps[2]);
+        }
+    }
 }
