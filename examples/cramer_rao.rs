@@ -78,12 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.window == 0 || args.frames == 0 {
         return Err("--frames and --window must be at least 1".into());
     }
-    let noise_model = NoiseModel {
-        noise_px: args.noise_px,
-        outliers: args.outliers,
-        missing: 0.0,
-        swaps: 0.0,
-    };
+    let noise_model = NoiseModel::pixels(args.noise_px, args.outliers);
     let mut scene = match &args.dataset {
         Some(dir) => triscope::scene::io::dataset::load_pose2sim(dir)?,
         None => generate(&SyntheticOptions {

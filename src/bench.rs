@@ -19,10 +19,7 @@ fn scene(cameras: usize, frames: usize) -> Scene {
     generate(&SyntheticOptions {
         cameras: Some(cameras),
         frames,
-        noise: NoiseModel {
-            noise_px: 4.0,
-            ..Default::default()
-        },
+        noise: NoiseModel::pixels(4.0, 0.0),
         ..Default::default()
     })
     .expect("the bench scene parameters are valid")

@@ -146,11 +146,7 @@ impl AppArgs {
             (None, Some(preset)) => SceneSource::Synthetic(SyntheticOptions {
                 preset,
                 seed: self.seed,
-                noise: NoiseModel {
-                    noise_px: 4.0,
-                    outliers: 0.05,
-                    ..NoiseModel::default()
-                },
+                noise: NoiseModel::pixels(4.0, 0.05),
                 ..SyntheticOptions::default()
             }),
             (None, None) => SceneSource::Demo,

@@ -151,17 +151,11 @@ fn clip_and_truth(scene: &triscope::scene::Scene) -> (Vec<nalgebra::Isometry3<f6
 #[test]
 fn the_window_spread_bounds_the_whole_clips_error_and_vanishes_without_noise() {
     use triscope::calibrate::window_spread;
-    use triscope::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+    use triscope::scene::synthetic::{generate, SyntheticOptions};
     for (seed, noise_px) in [(0, 4.0), (1, 4.0), (0, 0.0)] {
         let scene = generate(&SyntheticOptions {
-            frames: 100,
             seed,
-            noise: NoiseModel {
-                noise_px,
-                outliers: if noise_px > 0.0 { 0.05 } else { 0.0 },
-                ..Default::default()
-            },
-            ..Default::default()
+            ..SyntheticOptions::noisy(100, noise_px, if noise_px > 0.0 { 0.05 } else { 0.0 })
         })
         .unwrap();
         let (clip, truth) = clip_and_truth(&scene);

@@ -33,14 +33,8 @@ fn scene_with(options: &SyntheticOptions) -> (Scene, Vec<Isometry3<f64>>) {
 /// `frames` synthetic frames with 4 px of noise and 10 % outliers.
 fn noisy(frames: usize, seed: u64) -> SyntheticOptions {
     SyntheticOptions {
-        frames,
         seed,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.1,
-            ..Default::default()
-        },
-        ..Default::default()
+        ..SyntheticOptions::noisy(frames, 4.0, 0.1)
     }
 }
 
@@ -622,13 +616,8 @@ fn pt_over_twenty_frames_of_the_demo_meets_five_degrees_with_the_default_likelih
 #[test]
 fn a_sample_volume_computed_from_the_trace_is_the_one_the_run_recorded() {
     let (scene, truth) = scene_with(&SyntheticOptions {
-        frames: 2,
         seed: 4,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            ..Default::default()
-        },
-        ..Default::default()
+        ..SyntheticOptions::noisy(2, 4.0, 0.0)
     });
     let options = PtOptions {
         record_sample_volumes: true,
@@ -689,14 +678,8 @@ fn a_sample_volume_computed_from_the_trace_is_the_one_the_run_recorded() {
 fn the_trace_records_the_start_candidates_and_the_centre_is_their_best() {
     use triscope::estimate::probtri::Init;
     let (scene, _) = scene_with(&SyntheticOptions {
-        frames: 1,
         seed: 4,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.05,
-            ..Default::default()
-        },
-        ..Default::default()
+        ..SyntheticOptions::noisy(1, 4.0, 0.05)
     });
     for init in [Init::Search, Init::UniformBa, Init::MixtureBa, Init::Mixture] {
         let options = PtOptions {

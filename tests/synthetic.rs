@@ -2,7 +2,7 @@
 
 use triscope::estimate::Method;
 use triscope::eval::{evaluate, EvalOptions, Figure, Window};
-use triscope::scene::synthetic::{generate, Motion, NoiseModel, Preset, SyntheticOptions};
+use triscope::scene::synthetic::{generate, Motion, Preset, SyntheticOptions};
 
 fn options(methods: &[Method], window: Window) -> EvalOptions {
     EvalOptions::new(methods.to_vec(), window, 3)
@@ -81,15 +81,7 @@ fn noise_free_recovery_holds_on_panoptic_and_random_rigs_and_trc_motion() {
 
 #[test]
 fn bundle_adjustment_from_ransac_improves_on_ransac_with_noise() {
-    let scene = generate(&SyntheticOptions {
-        frames: 20,
-        noise: NoiseModel {
-            noise_px: 2.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(20, 2.0, 0.0)).unwrap();
     let report = evaluate(
         &scene,
         &options(&[Method::Ransac8, Method::BaRansac, Method::BaGt], Window::All),
@@ -139,16 +131,7 @@ fn bundle_adjustment_from_the_identity_falls_into_a_local_minimum() {
 
 #[test]
 fn same_seed_same_report_whatever_the_thread_count() {
-    let scene = generate(&SyntheticOptions {
-        frames: 12,
-        noise: NoiseModel {
-            noise_px: 3.0,
-            outliers: 0.05,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(12, 3.0, 0.05)).unwrap();
     let opts = options(&[Method::Ransac8, Method::BaRansac, Method::Ba], Window::Frames(3));
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -174,16 +157,9 @@ fn same_seed_same_report_whatever_the_thread_count() {
 fn a_methods_result_does_not_depend_on_the_others_listed() {
     use triscope::estimate::Method;
     use triscope::eval::{evaluate, EvalOptions, Window};
-    let scene = triscope::scene::synthetic::generate(&triscope::scene::synthetic::SyntheticOptions {
-        frames: 2,
-        noise: triscope::scene::synthetic::NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.05,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene =
+        triscope::scene::synthetic::generate(&triscope::scene::synthetic::SyntheticOptions::noisy(2, 4.0, 0.05))
+            .unwrap();
     let alone = evaluate(
         &scene,
         &EvalOptions::new(vec![Method::PtPoints], Window::Frames(1), 7),
@@ -307,15 +283,7 @@ fn bundle_adjustment_information_is_the_fisher_information_of_the_cameras() {
 #[test]
 fn the_epipolar_column_counts_a_mirrored_rig_that_e_2d_leaves_out() {
     use triscope::eval::{report_of_results, WindowResult};
-    let scene = generate(&SyntheticOptions {
-        frames: 6,
-        noise: NoiseModel {
-            noise_px: 2.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(6, 2.0, 0.0)).unwrap();
     let (truth, _) = triscope::geometry::align::normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
     // t → −t and X → −X: every camera's view of every joint is unchanged, from behind.
     let mirrored: Vec<nalgebra::Isometry3<f64>> = truth
@@ -374,15 +342,7 @@ fn the_epipolar_column_counts_a_mirrored_rig_that_e_2d_leaves_out() {
 
 #[test]
 fn the_markdown_report_carries_the_tables_numbers() {
-    let scene = generate(&SyntheticOptions {
-        frames: 3,
-        noise: NoiseModel {
-            noise_px: 2.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(3, 2.0, 0.0)).unwrap();
     let report = evaluate(
         &scene,
         &options(&[Method::Calibrated, Method::Ba, Method::Ransac8], Window::Frames(1)),
@@ -500,16 +460,7 @@ fn a_looser_stop_of_bundle_adjustment_ends_sooner_at_nearly_the_same_cameras() {
     use triscope::estimate::bundle::{bundle_adjust, BundleOptions};
     use triscope::geometry::align::normalize_poses;
 
-    let scene = generate(&SyntheticOptions {
-        frames: 12,
-        noise: NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.05,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(12, 4.0, 0.05)).unwrap();
     let (truth, _) = normalize_poses(scene.camera_from_world.as_ref().unwrap()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let focal = scene.cameras[0].intrinsics.mean_focal();
@@ -575,18 +526,7 @@ fn a_looser_stop_of_bundle_adjustment_ends_sooner_at_nearly_the_same_cameras() {
 /// the cameras being alike far from the person), whose median is 0.674 · √(2 E[σ²]).
 #[test]
 fn epipolar_distances_under_the_truth_are_the_detection_noise() {
-    let scene_with = |noise_px: f64| {
-        generate(&SyntheticOptions {
-            preset: Preset::H36m,
-            frames: 30,
-            noise: NoiseModel {
-                noise_px,
-                ..NoiseModel::default()
-            },
-            ..SyntheticOptions::default()
-        })
-        .unwrap()
-    };
+    let scene_with = |noise_px: f64| generate(&SyntheticOptions::noisy(30, noise_px, 0.0)).unwrap();
     let exact = scene_with(0.0);
     for median in triscope::eval::epipolar_medians_px(&exact, exact.camera_from_world.as_ref().unwrap()) {
         assert!(median.unwrap() < 1e-6, "{median:?}");
@@ -611,16 +551,7 @@ fn epipolar_distances_under_the_truth_are_the_detection_noise() {
 /// without it just those that need it read NaN.
 #[test]
 fn the_figures_that_need_ground_truth_are_those_only_it_measures() {
-    let mut scene = generate(&SyntheticOptions {
-        preset: Preset::H36m,
-        frames: 3,
-        noise: NoiseModel {
-            noise_px: 2.0,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let mut scene = generate(&SyntheticOptions::noisy(3, 2.0, 0.0)).unwrap();
     let options = options(&[Method::Pt], Window::Frames(1));
     let with = evaluate(&scene, &options, &|| {});
     scene.forget_ground_truth();
@@ -639,16 +570,7 @@ fn the_figures_that_need_ground_truth_are_those_only_it_measures() {
 /// names the same failures.
 #[test]
 fn the_per_window_rows_add_up_to_the_report() {
-    let scene = generate(&SyntheticOptions {
-        frames: 12,
-        noise: NoiseModel {
-            noise_px: 4.0,
-            outliers: 0.05,
-            ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap();
+    let scene = generate(&SyntheticOptions::noisy(12, 4.0, 0.05)).unwrap();
     let methods = [Method::Ransac8, Method::Ba, Method::BaRansac];
     for window in [Window::Frames(1), Window::Frames(5)] {
         let report = evaluate(&scene, &options(&methods, window), &|| {});

@@ -265,11 +265,7 @@ impl TriscopeApp {
         let draft_source = match &config.source {
             SceneSource::Synthetic(o) => *o,
             _ => SyntheticOptions {
-                noise: NoiseModel {
-                    noise_px: 4.0,
-                    outliers: 0.05,
-                    ..NoiseModel::default()
-                },
+                noise: NoiseModel::pixels(4.0, 0.05),
                 ..SyntheticOptions::default()
             },
         };

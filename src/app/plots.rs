@@ -812,17 +812,8 @@ mod tests {
     fn the_clip_error_series_are_the_reports_rows_of_the_shown_methods() {
         use crate::estimate::Method;
         use crate::eval::{evaluate, EvalOptions, Window};
-        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
-        let scene = generate(&SyntheticOptions {
-            frames: 6,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.05,
-                ..Default::default()
-            },
-            ..Default::default()
-        })
-        .unwrap();
+        use crate::scene::synthetic::{generate, SyntheticOptions};
+        let scene = generate(&SyntheticOptions::noisy(6, 4.0, 0.05)).unwrap();
         let methods = vec![Method::Calibrated, Method::Ransac8, Method::Ba, Method::BaGt];
         let report = evaluate(&scene, &EvalOptions::new(methods, Window::Frames(1), 0), &|| {});
         // ba is hidden; the calibrated oracle is never drawn.

@@ -55,6 +55,17 @@ pub struct NoiseModel {
 const NOISE_SPREAD: std::ops::Range<f64> = 0.5..1.5;
 
 impl NoiseModel {
+    /// Gaussian pixel noise of about `noise_px` on every observation and a fraction `outliers`
+    /// of gross outliers; nothing missing, nothing swapped.
+    pub const fn pixels(noise_px: f64, outliers: f64) -> Self {
+        Self {
+            noise_px,
+            outliers,
+            missing: 0.0,
+            swaps: 0.0,
+        }
+    }
+
     /// The mean of `1/σ²` (px⁻²) over the observations' noise levels: the Fisher information
     /// of a coordinate of an inlier, on average (infinite without noise).
     pub fn mean_precision_px2(&self) -> f64 {
@@ -84,6 +95,17 @@ impl Default for SyntheticOptions {
             seed: 0,
             noise: NoiseModel::default(),
             motion: Motion::Walk,
+        }
+    }
+}
+
+impl SyntheticOptions {
+    /// The default rig and motion over `frames` frames, with [`NoiseModel::pixels`].
+    pub fn noisy(frames: usize, noise_px: f64, outliers: f64) -> Self {
+        Self {
+            frames,
+            noise: NoiseModel::pixels(noise_px, outliers),
+            ..Self::default()
         }
     }
 }

@@ -191,7 +191,7 @@ fn normalized(poses: Hypothesis) -> Option<Hypothesis> {
 mod tests {
     use super::*;
     use crate::geometry::metrics::worst_rotation_deg;
-    use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+    use crate::scene::synthetic::{generate, SyntheticOptions};
 
     /// Every alternative, in the order the start offers them: the mirror, then the resections.
     fn alternatives(frames: &[Frame], camera_from_cam0: &[Isometry3<f64>], robust_scale: f64) -> Vec<Alternative> {
@@ -203,13 +203,8 @@ mod tests {
 
     fn scene(noise_px: f64) -> crate::scene::Scene {
         generate(&SyntheticOptions {
-            frames: 2,
             seed: 3,
-            noise: NoiseModel {
-                noise_px,
-                ..Default::default()
-            },
-            ..Default::default()
+            ..SyntheticOptions::noisy(2, noise_px, 0.0)
         })
         .expect("the test scene's parameters are valid")
     }

@@ -1443,20 +1443,14 @@ mod tests {
 
     #[test]
     fn drawing_the_first_batch_beside_the_mirror_changes_nothing() {
-        use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+        use crate::scene::synthetic::{generate, SyntheticOptions};
         use std::sync::atomic::Ordering;
         // Per frame with outliers, where the mirror's refinement sometimes wins (and the batch
         // drawn ahead must be dropped) and mostly does not (and it is used).
         const FRAMES: usize = 16;
         let scene = generate(&SyntheticOptions {
-            frames: FRAMES,
             seed: 1,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers: 0.05,
-                ..NoiseModel::default()
-            },
-            ..Default::default()
+            ..SyntheticOptions::noisy(FRAMES, 4.0, 0.05)
         })
         .expect("the test scene's parameters are valid");
         let options = PtOptions::default().with_point_likelihood();

@@ -559,21 +559,15 @@ pub fn person_search(
 mod tests {
     use super::*;
     use crate::geometry::align::normalize_poses;
-    use crate::scene::synthetic::{generate, NoiseModel, SyntheticOptions};
+    use crate::scene::synthetic::{generate, SyntheticOptions};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
     /// A synthetic h36m scene with 4 px of noise and the given fraction of outliers.
     fn noisy_scene(frames: usize, seed: u64, outliers: f64) -> crate::scene::Scene {
         generate(&SyntheticOptions {
-            frames,
             seed,
-            noise: NoiseModel {
-                noise_px: 4.0,
-                outliers,
-                ..Default::default()
-            },
-            ..Default::default()
+            ..SyntheticOptions::noisy(frames, 4.0, outliers)
         })
         .expect("the test scene's parameters are valid")
     }
