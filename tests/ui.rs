@@ -2386,3 +2386,127 @@ fn the_clip_errors_plot_follows_the_shown_methods() {
     h.run_steps(2);
     h.get_by_label(heading);
 }
+
+/// Steps the app until `done` holds (a file dialog answers on its own thread).
+fn step_until(
+    h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>,
+    done: impl Fn(&egui_kittest::Harness<'static, triscope::app::TriscopeApp>) -> bool,
+) {
+    for _ in 0..400 {
+        h.step();
+        if done(h) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    panic!("the app never got there");
+}
+
+/// Where no file dialog can open (Linux without xdg-desktop-portal or zenity: rfd answers
+/// nothing, at once), the app says so and takes a typed path instead, to open a dataset and to
+/// write a trace.
+#[test]
+fn without_a_file_dialog_a_typed_path_opens_a_dataset_and_saves_a_trace() {
+    let Some(mut h) = harness(
+        AppConfig {
+            file_dialog: |_| None,
+            ..config(Tab::Overview)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    h.get_by_label("Open dataset…").click();
+    step_until(&mut h, |h| {
+        h.query_by_label_contains("No file dialog could open").is_some()
+    });
+    // Nothing typed, nothing to open.
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Open").click();
+    h.run_steps(2);
+    assert!(matches!(h.state().source(), SceneSource::Demo));
+    h.get_by_label_contains("No file dialog could open");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    let field = h.get_by_role(egui::accesskit::Role::TextInput);
+    field.focus();
+    h.run_steps(1);
+    h.get_by_role(egui::accesskit::Role::TextInput)
+        .type_text(dir.to_str().unwrap());
+    h.run_steps(1);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Open").click();
+    settle(&mut h);
+    assert!(
+        matches!(h.state().source(), SceneSource::Dataset(opened, None) if *opened == dir),
+        "{:?}",
+        h.state().source()
+    );
+    assert!(h.query_by_label_contains("No file dialog could open").is_none());
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+
+    let out = tempfile::tempdir().unwrap();
+    let path = out.path().join("typed.json");
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "File").click();
+    h.run_steps(2);
+    h.get_by_label("Export trace…").click();
+    step_until(&mut h, |h| {
+        h.query_by_label_contains("No file dialog could open").is_some()
+    });
+    let field = h.get_by_role(egui::accesskit::Role::TextInput);
+    field.focus();
+    h.run_steps(1);
+    h.get_by_role(egui::accesskit::Role::TextInput)
+        .type_text(path.to_str().unwrap());
+    h.run_steps(1);
+    h.key_press(Key::Enter);
+    h.run_steps(2);
+    let written = triscope::trace::read_trace_file(&path).expect("the typed path holds the trace");
+    assert!(!written.is_empty());
+    assert!(h.state().notices().iter().any(|n| n.contains("trace written to")));
+}
+
+/// A dialog the user closes without a path (it took longer than no dialog would) takes the
+/// prompt with it; the prompt's own Cancel drops a dialog's later answer.
+#[test]
+fn a_cancelled_file_dialog_closes_its_prompt() {
+    let Some(mut h) = harness(
+        AppConfig {
+            file_dialog: |_| {
+                std::thread::sleep(std::time::Duration::from_millis(600));
+                None
+            },
+            ..config(Tab::Overview)
+        },
+        SIZE,
+    ) else {
+        return;
+    };
+    h.get_by_label("Open dataset…").click();
+    h.run_steps(2);
+    h.get_by_label_contains("Waiting for the system's file dialog");
+    step_until(&mut h, |h| {
+        h.query_by_label_contains("Waiting for the system's file dialog")
+            .is_none()
+    });
+    assert!(h.query_by_label_contains("No file dialog could open").is_none());
+
+    h.get_by_label("Open dataset…").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Cancel").click();
+    h.run_steps(2);
+    assert!(h
+        .query_by_label_contains("Waiting for the system's file dialog")
+        .is_none());
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("file dialog").is_none());
+    assert!(matches!(h.state().source(), SceneSource::Demo));
+
+    // Escape closes it too.
+    h.get_by_label("Open dataset…").click();
+    h.run_steps(2);
+    h.get_by_label_contains("Waiting for the system's file dialog");
+    h.key_press(Key::Escape);
+    h.run_steps(2);
+    assert!(h
+        .query_by_label_contains("Waiting for the system's file dialog")
+        .is_none());
+}

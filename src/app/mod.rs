@@ -120,6 +120,8 @@ pub struct AppConfig {
     pub detection: Option<String>,
     /// A pixel to select once the first analysis is shown, `CAMERA:X,Y` (`cam_01:757.8,328.7`).
     pub point: Option<String>,
+    /// Asks where a file is or goes ([`system_file_dialog`]; tests put a stand-in here).
+    pub file_dialog: fn(FileAction) -> Option<PathBuf>,
 }
 
 impl Default for AppConfig {
@@ -139,8 +141,95 @@ impl Default for AppConfig {
             start_candidate: None,
             detection: None,
             point: None,
+            file_dialog: system_file_dialog,
         }
     }
+}
+
+/// What the user picks a file or folder for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileAction {
+    OpenDataset,
+    OpenTrace,
+    OpenHeatmaps,
+    ExportCalibration,
+    ExportTrace,
+}
+
+impl FileAction {
+    /// The menu's words for it, without the ellipsis.
+    pub fn title(self) -> &'static str {
+        match self {
+            FileAction::OpenDataset => "Open dataset",
+            FileAction::OpenTrace => "Open trace",
+            FileAction::OpenHeatmaps => "Open heatmaps",
+            FileAction::ExportCalibration => "Export calibration",
+            FileAction::ExportTrace => "Export trace",
+        }
+    }
+
+    /// What the path names, for a typed one.
+    fn hint(self) -> &'static str {
+        match self {
+            FileAction::OpenDataset => "a Pose2Sim folder or a FreeMoCap recording",
+            FileAction::OpenTrace => "a trace file (.json, from triscope eval --trace)",
+            FileAction::OpenHeatmaps => "a folder of .npy or .npz heatmaps",
+            FileAction::ExportCalibration => "the calibration file to write (.toml)",
+            FileAction::ExportTrace => "the trace file to write (.json)",
+        }
+    }
+
+    fn verb(self) -> &'static str {
+        match self {
+            FileAction::OpenDataset | FileAction::OpenTrace | FileAction::OpenHeatmaps => "Open",
+            FileAction::ExportCalibration | FileAction::ExportTrace => "Save",
+        }
+    }
+}
+
+/// The system's file dialog (rfd) for `action`. `None` when the user cancels, and also when no
+/// dialog could open: on Linux rfd needs xdg-desktop-portal or zenity and says nothing to the
+/// app when both are missing.
+pub fn system_file_dialog(action: FileAction) -> Option<PathBuf> {
+    let dialog = rfd::FileDialog::new();
+    match action {
+        FileAction::OpenDataset | FileAction::OpenHeatmaps => dialog.pick_folder(),
+        FileAction::OpenTrace => dialog.add_filter("trace", &["json"]).pick_file(),
+        FileAction::ExportCalibration => dialog.set_file_name("Calib_triscope.toml").save_file(),
+        FileAction::ExportTrace => dialog.set_file_name("trace.json").save_file(),
+    }
+}
+
+/// A typed path, with a leading `~` read as the home folder as a shell would.
+fn typed_path(text: &str) -> PathBuf {
+    let home = std::env::var_os("HOME").filter(|h| !h.is_empty());
+    match (text.strip_prefix('~'), home) {
+        (Some(""), Some(home)) => PathBuf::from(home),
+        (Some(rest), Some(home)) if rest.starts_with('/') => PathBuf::from(home).join(&rest[1..]),
+        _ => PathBuf::from(text),
+    }
+}
+
+/// A file dialog that answers "nothing" sooner than this did not open: nobody cancels one that
+/// fast.
+const NO_DIALOG_WITHIN: Duration = Duration::from_millis(300);
+
+/// A file dialog's answer.
+struct DialogAnswer {
+    action: FileAction,
+    path: Option<PathBuf>,
+    /// No path, and at once: the dialog never opened.
+    at_once: bool,
+}
+
+/// The window that asks for a path while the system's dialog is open, and instead of it where
+/// none can open.
+struct PathPrompt {
+    action: FileAction,
+    text: String,
+    no_dialog: bool,
+    /// The field has been given the keyboard once (so that typing goes there).
+    focused: bool,
 }
 
 /// What the views show and how.
@@ -168,14 +257,6 @@ struct ViewState {
     /// A start candidate drawn in the 3D view: the traced method and its index.
     shown_start: Option<(Method, usize)>,
     export_scale: model::ExportScale,
-}
-
-enum DialogAnswer {
-    OpenDataset(Option<PathBuf>),
-    OpenTrace(Option<PathBuf>),
-    OpenHeatmaps(Option<PathBuf>),
-    ExportCalibration(Option<PathBuf>),
-    ExportTrace(Option<PathBuf>),
 }
 
 /// What an embedding was computed from: analysis, traced method, iteration, layout.
@@ -232,6 +313,7 @@ pub struct TriscopeApp {
     /// Writing a calibration (with its uncertainty, which runs the method on sub-windows).
     export_job: Option<Job<Result<String, String>>>,
     dialogs: Option<Receiver<DialogAnswer>>,
+    path_prompt: Option<PathPrompt>,
     view: ViewState,
     errors: Vec<String>,
     notices: Vec<String>,
@@ -294,6 +376,7 @@ impl TriscopeApp {
             landscape_job: None,
             export_job: None,
             dialogs: None,
+            path_prompt: None,
             view: ViewState {
                 tab: config.tab,
                 iteration: config.iteration,
@@ -395,6 +478,11 @@ impl TriscopeApp {
     /// A camera view's zoom on the Cameras page.
     pub fn camera_zoom(&self, camera: usize) -> cameras_view::ViewZoom {
         self.view.camera_zooms.get(&camera).copied().unwrap_or_default()
+    }
+
+    /// Where the scene shown (or loading) comes from.
+    pub fn source(&self) -> &SceneSource {
+        &self.source
     }
 
     /// The scene shown (none before the first load).
@@ -957,28 +1045,54 @@ impl TriscopeApp {
         }
     }
 
-    fn ask(&mut self, make: impl FnOnce() -> DialogAnswer + Send + 'static) {
+    /// Asks for a path for `action`: the system's dialog, with a field to type it beside.
+    fn ask(&mut self, action: FileAction) {
         // rfd blocks until the dialog closes: keep it off the UI thread.
         let (tx, rx) = channel();
         let wake = self.wake();
+        let dialog = self.config.file_dialog;
         std::thread::spawn(move || {
-            let _ = tx.send(make());
+            let asked = Instant::now();
+            let path = dialog(action);
+            let at_once = path.is_none() && asked.elapsed() < NO_DIALOG_WITHIN;
+            let _ = tx.send(DialogAnswer { action, path, at_once });
             wake();
         });
         self.dialogs = Some(rx);
+        self.path_prompt = Some(PathPrompt {
+            action,
+            text: String::new(),
+            no_dialog: false,
+            focused: false,
+        });
     }
 
     fn dialog_answered(&mut self, answer: DialogAnswer) {
-        match answer {
-            DialogAnswer::OpenDataset(Some(dir)) => self.load_scene(SceneSource::Dataset(dir, None)),
-            DialogAnswer::OpenTrace(Some(path)) => self.open_trace(path),
-            DialogAnswer::OpenHeatmaps(Some(dir)) => self.open_heatmaps(dir),
-            DialogAnswer::ExportCalibration(Some(path)) => self.start_export_calibration(path),
-            DialogAnswer::ExportTrace(Some(path)) => match self.export_trace(&path) {
+        match answer.path {
+            Some(path) => {
+                self.path_prompt = None;
+                self.file_chosen(answer.action, path);
+            }
+            // The prompt stays, to type the path in.
+            None if answer.at_once => {
+                if let Some(prompt) = self.path_prompt.as_mut().filter(|p| p.action == answer.action) {
+                    prompt.no_dialog = true;
+                }
+            }
+            None => self.path_prompt = None,
+        }
+    }
+
+    fn file_chosen(&mut self, action: FileAction, path: PathBuf) {
+        match action {
+            FileAction::OpenDataset => self.load_scene(SceneSource::Dataset(path, None)),
+            FileAction::OpenTrace => self.open_trace(path),
+            FileAction::OpenHeatmaps => self.open_heatmaps(path),
+            FileAction::ExportCalibration => self.start_export_calibration(path),
+            FileAction::ExportTrace => match self.export_trace(&path) {
                 Ok(()) => self.notices.push(format!("trace written to {}", path.display())),
                 Err(e) => self.errors.push(e),
             },
-            _ => {}
         }
     }
 
@@ -1073,6 +1187,7 @@ impl eframe::App for TriscopeApp {
         egui::Panel::left("controls").default_size(250.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
         });
+        self.path_prompt_ui(&ctx);
         egui::CentralPanel::default().show(ui, |ui| {
             self.messages_ui(ui);
             ui.horizontal(|ui| {
@@ -1168,4 +1283,23 @@ pub fn image_point_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
         ));
     }
     Ok(Selection::ImagePoint { camera: index, pixel })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_typed_path_reads_a_leading_tilde_as_home() {
+        let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty()) else {
+            return;
+        };
+        let home = PathBuf::from(home);
+        assert_eq!(typed_path("~"), home);
+        assert_eq!(typed_path("~/data/run 1"), home.join("data/run 1"));
+        // Another user's home, and a tilde inside a name, are left as typed.
+        assert_eq!(typed_path("~alice/data"), PathBuf::from("~alice/data"));
+        assert_eq!(typed_path("data/~/x"), PathBuf::from("data/~/x"));
+        assert_eq!(typed_path("/abs/path"), PathBuf::from("/abs/path"));
+    }
 }

@@ -7,7 +7,7 @@ use egui::{Color32, RichText};
 use super::cameras_view::detection_text;
 use super::model::SceneSource;
 use super::model::WindowChoice;
-use super::{style, value_help, value_name, DialogAnswer, Selection, Tab, TriscopeApp};
+use super::{style, value_help, value_name, FileAction, Selection, Tab, TriscopeApp};
 use crate::estimate::probtri::likelihood::LikelihoodOptions;
 use crate::estimate::Method;
 use crate::eval::default_methods;
@@ -20,18 +20,16 @@ impl TriscopeApp {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
                 if ui.button("Open dataset…").clicked() {
-                    self.ask(|| DialogAnswer::OpenDataset(rfd::FileDialog::new().pick_folder()));
+                    self.ask(FileAction::OpenDataset);
                 }
                 if ui.button("Bundled demo").clicked() {
                     self.load_scene(SceneSource::Demo);
                 }
                 if ui.button("Open trace…").clicked() {
-                    self.ask(|| {
-                        DialogAnswer::OpenTrace(rfd::FileDialog::new().add_filter("trace", &["json"]).pick_file())
-                    });
+                    self.ask(FileAction::OpenTrace);
                 }
                 if ui.button("Open heatmaps…").clicked() {
-                    self.ask(|| DialogAnswer::OpenHeatmaps(rfd::FileDialog::new().pick_folder()));
+                    self.ask(FileAction::OpenHeatmaps);
                 }
                 if ui
                     .add_enabled(
@@ -44,16 +42,10 @@ impl TriscopeApp {
                 }
                 ui.separator();
                 if ui.button("Export calibration…").clicked() {
-                    self.ask(|| {
-                        DialogAnswer::ExportCalibration(
-                            rfd::FileDialog::new().set_file_name("Calib_triscope.toml").save_file(),
-                        )
-                    });
+                    self.ask(FileAction::ExportCalibration);
                 }
                 if ui.button("Export trace…").clicked() {
-                    self.ask(|| {
-                        DialogAnswer::ExportTrace(rfd::FileDialog::new().set_file_name("trace.json").save_file())
-                    });
+                    self.ask(FileAction::ExportTrace);
                 }
                 ui.separator();
                 if ui.button("Quit").clicked() {
@@ -101,7 +93,7 @@ impl TriscopeApp {
                 self.load_scene(SceneSource::Demo);
             }
             if ui.button("Open dataset…").clicked() {
-                self.ask(|| DialogAnswer::OpenDataset(rfd::FileDialog::new().pick_folder()));
+                self.ask(FileAction::OpenDataset);
             }
         });
         self.keypoints_ui(ui);
@@ -569,6 +561,59 @@ impl TriscopeApp {
                 }
             }
             ui.ctx().request_repaint_after(Duration::from_millis(100));
+        }
+    }
+
+    /// The path prompt of [`Self::ask`], over the app.
+    pub(super) fn path_prompt_ui(&mut self, ctx: &egui::Context) {
+        let Some(prompt) = self.path_prompt.as_mut() else {
+            return;
+        };
+        let action = prompt.action;
+        let (mut chosen, mut closed) = (None, false);
+        egui::Window::new(action.title())
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+            .min_width(460.0)
+            .show(ctx, |ui| {
+                if prompt.no_dialog {
+                    ui.label(
+                        RichText::new(
+                            "No file dialog could open (on Linux one needs xdg-desktop-portal or zenity). \
+                             Type the path:",
+                        )
+                        .color(Color32::LIGHT_RED),
+                    );
+                } else {
+                    ui.label("Waiting for the system's file dialog; or type the path:");
+                }
+                let edit = ui.add(
+                    egui::TextEdit::singleline(&mut prompt.text)
+                        .hint_text(action.hint())
+                        .desired_width(f32::INFINITY),
+                );
+                if !prompt.focused {
+                    edit.request_focus();
+                    prompt.focused = true;
+                }
+                let entered = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                let typed = prompt.text.trim();
+                ui.horizontal(|ui| {
+                    let button = ui.add_enabled(!typed.is_empty(), egui::Button::new(action.verb()));
+                    if !typed.is_empty() && (button.clicked() || entered) {
+                        chosen = Some(super::typed_path(typed));
+                    }
+                    closed = ui.button("Cancel").clicked() || ui.input(|i| i.key_pressed(egui::Key::Escape));
+                });
+            });
+        if chosen.is_some() || closed {
+            // A dialog still open answers nobody now.
+            self.dialogs = None;
+            self.path_prompt = None;
+        }
+        if let Some(path) = chosen {
+            self.file_chosen(action, path);
         }
     }
 
