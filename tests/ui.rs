@@ -2510,3 +2510,54 @@ fn a_cancelled_file_dialog_closes_its_prompt() {
         .query_by_label_contains("Waiting for the system's file dialog")
         .is_none());
 }
+
+/// A file dropped on the window, as the windowing layer hands it over.
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+fn drop_on(h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>, path: &std::path::Path) {
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(path.to_path_buf())));
+    h.step();
+    settle(h);
+}
+
+/// A dataset folder dropped on the window opens it; a trace file dropped opens over it; what
+/// triscope cannot open is refused with its name, and the scene stays.
+#[test]
+fn what_is_dropped_on_the_window_opens() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    drop_on(&mut h, &dir);
+    assert!(
+        matches!(h.state().source(), SceneSource::Dataset(opened, None) if *opened == dir),
+        "{:?}",
+        h.state().source()
+    );
+    let out = tempfile::tempdir().unwrap();
+    let trace = out.path().join("dropped.json");
+    h.state().export_trace(&trace).unwrap();
+    drop_on(&mut h, &trace);
+    h.get_by_label_contains("recorded in dropped.json");
+
+    let text = out.path().join("notes.txt");
+    std::fs::write(&text, "not a trace").unwrap();
+    drop_on(&mut h, &text);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("notes.txt: not something triscope opens"), "{errors}");
+    assert!(matches!(h.state().source(), SceneSource::Dataset(..)));
+    h.get_by_label_contains("recorded in dropped.json");
+}

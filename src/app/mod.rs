@@ -187,6 +187,36 @@ impl FileAction {
     }
 }
 
+/// What a file or folder dropped on the window opens: a trace file (`.json`), a dataset (a
+/// Pose2Sim folder or a FreeMoCap recording), or a folder of heatmaps (`camNN.npz` archives, or
+/// `camNN/` folders of `.npy` maps). A folder that is none of these is taken for a dataset, so
+/// that the dataset loader says what it lacks.
+pub fn dropped_action(path: &std::path::Path) -> Result<FileAction, String> {
+    if path.is_dir() {
+        let is_dataset = path.join("pose").is_dir() || crate::scene::io::freemocap::find_2d_data(path).is_some();
+        let has = |entry: &std::path::Path, ext: &str| entry.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        let holds_heatmaps = std::fs::read_dir(path).is_ok_and(|entries| {
+            entries.flatten().map(|e| e.path()).any(|entry| {
+                has(&entry, "npz")
+                    || (entry.is_dir()
+                        && std::fs::read_dir(&entry).is_ok_and(|inner| inner.flatten().any(|f| has(&f.path(), "npy"))))
+            })
+        });
+        return Ok(if holds_heatmaps && !is_dataset {
+            FileAction::OpenHeatmaps
+        } else {
+            FileAction::OpenDataset
+        });
+    }
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+        return Ok(FileAction::OpenTrace);
+    }
+    Err(format!(
+        "{}: not something triscope opens (drop a dataset folder, a folder of heatmaps, or a trace file .json)",
+        path.display()
+    ))
+}
+
 /// The system's file dialog (rfd) for `action`. `None` when the user cancels, and also when no
 /// dialog could open: on Linux rfd needs xdg-desktop-portal or zenity and says nothing to the
 /// app when both are missing.
@@ -1083,6 +1113,25 @@ impl TriscopeApp {
         }
     }
 
+    /// Opens what was dropped on the window ([`dropped_action`]; the first of several).
+    fn files_dropped(&mut self, ctx: &egui::Context) {
+        let dropped: Vec<PathBuf> = ctx.input(|i| i.raw.dropped_files.iter().map(|f| f.path().to_path_buf()).collect());
+        let Some(first) = dropped.first() else {
+            return;
+        };
+        if dropped.len() > 1 {
+            self.notices.push(format!(
+                "{} items dropped: opened {} only",
+                dropped.len(),
+                first.display()
+            ));
+        }
+        match dropped_action(first) {
+            Ok(action) => self.file_chosen(action, first.clone()),
+            Err(e) => self.errors.push(e),
+        }
+    }
+
     fn file_chosen(&mut self, action: FileAction, path: PathBuf) {
         match action {
             FileAction::OpenDataset => self.load_scene(SceneSource::Dataset(path, None)),
@@ -1188,6 +1237,8 @@ impl eframe::App for TriscopeApp {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
         });
         self.path_prompt_ui(&ctx);
+        self.files_dropped(&ctx);
+        panels::drop_target_ui(&ctx);
         egui::CentralPanel::default().show(ui, |ui| {
             self.messages_ui(ui);
             ui.horizontal(|ui| {
@@ -1288,6 +1339,41 @@ pub fn image_point_of(scene: &Scene, spec: &str) -> Result<Selection, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dropped_folder_or_file_opens_as_what_it_holds() {
+        let root = tempfile::tempdir().expect("a temporary folder can be made");
+        let dir = |name: &str| {
+            let d = root.path().join(name);
+            std::fs::create_dir_all(&d).expect("a temporary folder can be made");
+            d
+        };
+        let touch = |path: PathBuf| std::fs::write(path, b"").expect("a temporary file can be written");
+        let pose2sim = dir("pose2sim");
+        dir("pose2sim/pose/cam01_json");
+        assert_eq!(dropped_action(&pose2sim), Ok(FileAction::OpenDataset));
+        let npy = dir("npy");
+        touch(dir("npy/cam01").join("0000.npy"));
+        assert_eq!(dropped_action(&npy), Ok(FileAction::OpenHeatmaps));
+        let npz = dir("npz");
+        touch(npz.join("cam01.npz"));
+        assert_eq!(dropped_action(&npz), Ok(FileAction::OpenHeatmaps));
+        // A dataset that also holds heatmaps is the dataset; an empty folder goes to the
+        // dataset loader, which names what is missing.
+        touch(pose2sim.join("cam01.npz"));
+        assert_eq!(dropped_action(&pose2sim), Ok(FileAction::OpenDataset));
+        assert_eq!(dropped_action(&dir("empty")), Ok(FileAction::OpenDataset));
+        let trace = root.path().join("run.JSON");
+        touch(trace.clone());
+        assert_eq!(dropped_action(&trace), Ok(FileAction::OpenTrace));
+        let other = root.path().join("notes.txt");
+        touch(other.clone());
+        let error = dropped_action(&other).expect_err("a text file is not opened");
+        assert!(
+            error.contains("notes.txt") && error.contains("not something triscope opens"),
+            "{error}"
+        );
+    }
 
     #[test]
     fn a_typed_path_reads_a_leading_tilde_as_home() {

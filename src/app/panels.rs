@@ -15,6 +15,26 @@ use crate::geometry::camera_center;
 use crate::geometry::metrics::{camera_error, worst_rotation_deg};
 use crate::scene::skeleton::{SourceLayout, JOINT_NAMES};
 
+/// While files are dragged over the window: what dropping them does.
+pub(super) fn drop_target_ui(ctx: &egui::Context) {
+    if ctx.input(|i| i.raw.hovered_files.is_empty()) {
+        return;
+    }
+    let painter = ctx.layer_painter(egui::LayerId::new(
+        egui::Order::Foreground,
+        egui::Id::unique("drop target"),
+    ));
+    let rect = ctx.content_rect();
+    painter.rect_filled(rect, 0.0, Color32::from_black_alpha(200));
+    painter.text(
+        rect.center(),
+        egui::Align2::CENTER_CENTER,
+        "Drop a dataset folder, a folder of heatmaps, or a trace file (.json)",
+        egui::FontId::proportional(20.0),
+        Color32::WHITE,
+    );
+}
+
 impl TriscopeApp {
     pub(super) fn menu_ui(&mut self, ui: &mut egui::Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
