@@ -2500,8 +2500,8 @@ fn a_cancelled_file_dialog_closes_its_prompt() {
     assert!(h.query_by_label_contains("file dialog").is_none());
     assert!(matches!(h.state().source(), SceneSource::Demo));
 
-    // Escape closes it too.
-    h.get_by_label("Open dataset…").click();
+    // Escape closes it too. (Ctrl+O, as desktop apps open a file, asks as the button does.)
+    h.key_press_modifiers(egui::Modifiers::COMMAND, Key::O);
     h.run_steps(2);
     h.get_by_label_contains("Waiting for the system's file dialog");
     h.key_press(Key::Escape);

@@ -240,6 +240,9 @@ fn typed_path(text: &str) -> PathBuf {
     }
 }
 
+/// Ctrl+O (⌘O on a Mac), as desktop apps open a file.
+const OPEN_DATASET: egui::KeyboardShortcut = egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, Key::O);
+
 /// A file dialog that answers "nothing" sooner than this did not open: nobody cancels one that
 /// fast.
 const NO_DIALOG_WITHIN: Duration = Duration::from_millis(300);
@@ -1177,6 +1180,9 @@ impl TriscopeApp {
     }
 
     fn keys(&mut self, ctx: &egui::Context) {
+        if ctx.input_mut(|i| i.consume_shortcut(&OPEN_DATASET)) {
+            self.ask(FileAction::OpenDataset);
+        }
         if ctx.egui_wants_keyboard_input() {
             return;
         }

@@ -39,7 +39,11 @@ impl TriscopeApp {
     pub(super) fn menu_ui(&mut self, ui: &mut egui::Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                if ui.button("Open dataset…").clicked() {
+                let shortcut = ui.ctx().format_shortcut(&super::OPEN_DATASET);
+                if ui
+                    .add(egui::Button::new("Open dataset…").shortcut_text(shortcut))
+                    .clicked()
+                {
                     self.ask(FileAction::OpenDataset);
                 }
                 if ui.button("Bundled demo").clicked() {
