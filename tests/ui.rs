@@ -2561,3 +2561,21 @@ fn what_is_dropped_on_the_window_opens() {
     assert!(matches!(h.state().source(), SceneSource::Dataset(..)));
     h.get_by_label_contains("recorded in dropped.json");
 }
+
+/// Space plays the iterations from the first (the last is shown) and pauses them again, as the
+/// Play button does.
+#[test]
+fn space_plays_and_pauses_the_iterations() {
+    let Some(mut h) = harness(config(Tab::Plots), SIZE) else {
+        return;
+    };
+    h.get_by_label_contains("iteration 3 of 3:");
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Play");
+    h.key_press(Key::Space);
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Pause");
+    h.get_by_label_contains("initialisation of 3:");
+    h.key_press(Key::Space);
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::Button, "Play");
+}

@@ -1064,6 +1064,18 @@ impl TriscopeApp {
         self.view.iteration = Some(i as usize);
     }
 
+    /// Plays the iterations, from the first if the last is shown, or pauses.
+    fn toggle_play(&mut self) {
+        self.view.playing = !self.view.playing;
+        if self.view.playing {
+            if self.iteration() + 1 >= self.iteration_count() {
+                self.view.iteration = Some(0);
+            }
+            // The shown iteration stays its 0.6 s before the first step.
+            self.view.last_step = self.ctx.input(|i| i.time);
+        }
+    }
+
     fn step_frame(&mut self, delta: isize) {
         let Some(scene) = &self.scene else { return };
         let n = scene.frames.len() as isize;
@@ -1196,6 +1208,10 @@ impl TriscopeApp {
         // Escape selects nothing, unless it is closing a menu or a drop-down.
         if ctx.input(|i| i.key_pressed(Key::Escape)) && !egui::Popup::is_any_open(ctx) {
             self.view.selection = None;
+        }
+        // Space plays, as in video players, unless a focused widget takes it as a click.
+        if ctx.memory(|m| m.focused().is_none()) && ctx.input(|i| i.key_pressed(Key::Space)) {
+            self.toggle_play();
         }
         let delta = right as isize - left as isize;
         if delta != 0 {

@@ -495,11 +495,12 @@ impl TriscopeApp {
                 self.step_iteration(1);
             }
             let play_label = if self.view.playing { "Pause" } else { "Play" };
-            if ui.button(play_label).clicked() {
-                self.view.playing = !self.view.playing;
-                if self.view.playing && current + 1 >= n {
-                    self.view.iteration = Some(0);
-                }
+            if ui
+                .button(play_label)
+                .on_hover_text("steps through the iterations, one each 0.6 s (key: Space)")
+                .clicked()
+            {
+                self.toggle_play();
             }
             let trace = self.trace();
             if let Some(it) = trace.and_then(|t| t.iterations.get(current)) {
