@@ -2579,3 +2579,42 @@ fn space_plays_and_pauses_the_iterations() {
     h.run_steps(2);
     h.get_by_role_and_label(egui::accesskit::Role::Button, "Play");
 }
+
+/// On a laptop's window (1366 × 700) the overview's tables still show every method: their
+/// strip grows to what they take, and nothing of them falls below the timeline.
+#[test]
+fn the_overview_tables_fit_a_laptop_window() {
+    let Some(mut h) = harness(
+        AppConfig {
+            evaluate_clip: true,
+            ..config(Tab::Overview)
+        },
+        [1366, 700],
+    ) else {
+        return;
+    };
+    settle(&mut h);
+    let timeline = h.get_by_label("|< Initialisation").rect().min.y;
+    let rows = h.query_all_by_label("pt-points").count();
+    // The legend, the checkbox, the trace switch and a row in each of the two tables.
+    assert!(rows >= 5, "{rows} nodes labelled pt-points");
+    for node in h.query_all_by_label("pt-points") {
+        assert!(
+            node.rect().max.y <= timeline,
+            "{:?} below the timeline at {timeline}",
+            node.rect()
+        );
+    }
+    // Each table's footnote.
+    let footnotes: Vec<egui::Rect> = h
+        .query_all_by_label_contains("best without ground truth")
+        .map(|n| n.rect())
+        .collect();
+    assert_eq!(footnotes.len(), 2);
+    for footnote in footnotes {
+        assert!(
+            footnote.max.y <= timeline,
+            "{footnote:?} below the timeline at {timeline}"
+        );
+    }
+}

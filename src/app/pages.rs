@@ -473,7 +473,7 @@ impl TriscopeApp {
         let widest = ui.data(|d| d.get_temp::<f32>(measured));
         let side_by_side = widest.is_some_and(|w| ui.available_width() >= 2.0 * w + 3.0 * ui.spacing().item_spacing.x);
         let window_ui = |ui: &mut egui::Ui| self.window_table_ui(ui, &analysis, Columns::Overview);
-        egui::ScrollArea::vertical().id_salt("tables").show(ui, |ui| {
+        let shown = egui::ScrollArea::vertical().id_salt("tables").show(ui, |ui| {
             let widths = if side_by_side {
                 ui.columns(2, |columns| {
                     (
@@ -489,11 +489,19 @@ impl TriscopeApp {
             ui.data_mut(|d| d.insert_temp(measured, widths.0.max(widths.1)));
             ui.label(RichText::new("Every metric, with the runs' times by stage: the Table page").small());
         });
+        let height = shown.content_size.y;
+        ui.data_mut(|d| d.insert_temp(overview_tables_height_id(), height));
     }
 
     pub(super) fn overview_ui(&mut self, ui: &mut egui::Ui) {
         let rect = ui.available_rect_before_wrap();
-        let top = egui::Rect::from_min_max(rect.min, egui::pos2(rect.max.x, rect.top() + rect.height() * 0.62));
+        // The tables' strip: 38 % of the page, or what the last frame's tables took where that is
+        // more (a laptop's window), up to half the page.
+        let tables = ui
+            .data(|d| d.get_temp::<f32>(overview_tables_height_id()))
+            .unwrap_or(0.0);
+        let strip = (rect.height() * 0.38).max(tables + 12.0).min(rect.height() * 0.5);
+        let top = egui::Rect::from_min_max(rect.min, egui::pos2(rect.max.x, rect.bottom() - strip));
         let (left, right) = split_columns(top, 0.5);
         let bottom = egui::Rect::from_min_max(egui::pos2(rect.left(), top.bottom() + 6.0), rect.max);
         let (bottom_left, bottom_right) = split_columns(bottom, 0.36);
@@ -518,6 +526,11 @@ impl TriscopeApp {
         );
         ui.allocate_rect(rect, egui::Sense::hover());
     }
+}
+
+/// Where the overview keeps its tables' height, for the next frame's layout.
+fn overview_tables_height_id() -> egui::Id {
+    egui::Id::unique("overview-tables-height")
 }
 
 fn split_columns(rect: egui::Rect, fraction: f32) -> (egui::Rect, egui::Rect) {
