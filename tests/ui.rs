@@ -2618,3 +2618,40 @@ fn the_overview_tables_fit_a_laptop_window() {
         );
     }
 }
+
+/// The window's title names the scene shown, and follows another scene opened.
+#[test]
+fn the_window_title_names_the_scene() {
+    let Some(mut h) = harness(config(Tab::Overview), SIZE) else {
+        return;
+    };
+    let titles = |h: &egui_kittest::Harness<'static, triscope::app::TriscopeApp>| -> Vec<String> {
+        h.output()
+            .viewport_output
+            .values()
+            .flat_map(|v| &v.commands)
+            .filter_map(|c| match c {
+                egui::ViewportCommand::Title(t) => Some(t.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    let mut sent = Vec::new();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
+    h.state_mut().open(SceneSource::Dataset(dir.clone(), None));
+    for _ in 0..2000 {
+        h.step();
+        sent.extend(titles(&h));
+        if !h.state().busy() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    h.step();
+    sent.extend(titles(&h));
+    let label = SceneSource::Dataset(dir, None).label();
+    assert_eq!(sent.last(), Some(&format!("triscope — {label}")), "{sent:?}");
+    // Sent when it changes, not every frame.
+    h.run_steps(3);
+    assert!(titles(&h).is_empty());
+}

@@ -347,6 +347,8 @@ pub struct TriscopeApp {
     export_job: Option<Job<Result<String, String>>>,
     dialogs: Option<Receiver<DialogAnswer>>,
     path_prompt: Option<PathPrompt>,
+    /// The window's title as last sent (sent again only when it changes).
+    window_title: String,
     view: ViewState,
     errors: Vec<String>,
     notices: Vec<String>,
@@ -410,6 +412,7 @@ impl TriscopeApp {
             export_job: None,
             dialogs: None,
             path_prompt: None,
+            window_title: WINDOW_TITLE.to_string(),
             view: ViewState {
                 tab: config.tab,
                 iteration: config.iteration,
@@ -1252,6 +1255,11 @@ impl eframe::App for TriscopeApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.poll_jobs();
         let ctx = ui.ctx().clone();
+        let title = format!("{WINDOW_TITLE} — {}", self.scene_label());
+        if title != self.window_title {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.window_title = title;
+        }
         self.keys(&ctx);
         egui::Panel::top("menu").show(ui, |ui| self.menu_ui(ui));
         egui::Panel::bottom("timeline").show(ui, |ui| self.timeline_ui(ui));
@@ -1291,12 +1299,15 @@ pub fn value_help<T: clap::ValueEnum>(value: &T) -> Option<String> {
         .and_then(|p| p.get_help().map(ToString::to_string))
 }
 
+/// The window's title before a scene is named in it.
+const WINDOW_TITLE: &str = "triscope";
+
 /// Opens the app in a window.
 pub fn run_native(config: AppConfig) -> Result<(), String> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size([1400.0, 880.0])
-            .with_title("triscope"),
+            .with_title(WINDOW_TITLE),
         ..Default::default()
     };
     eframe::run_native(

@@ -89,7 +89,7 @@ impl TriscopeApp {
     }
 
     /// The scene shown, or that none is (a first scene that failed to load is not shown).
-    fn scene_label(&self) -> String {
+    pub(super) fn scene_label(&self) -> String {
         match (&self.scene, self.scene_job.is_some()) {
             (Some(_), _) => self.source.label(),
             (None, true) => format!("loading {}…", self.source.label()),
