@@ -2402,6 +2402,18 @@ fn step_until(
     panic!("the app never got there");
 }
 
+/// Types `path` into the path window's field, as a user would after clicking it.
+fn type_into_the_path_field(
+    h: &mut egui_kittest::Harness<'static, triscope::app::TriscopeApp>,
+    path: &std::path::Path,
+) {
+    h.get_by_role(egui::accesskit::Role::TextInput).focus();
+    h.run_steps(1);
+    h.get_by_role(egui::accesskit::Role::TextInput)
+        .type_text(path.to_str().expect("the test's paths are UTF-8"));
+    h.run_steps(1);
+}
+
 /// Where no file dialog can open (Linux without xdg-desktop-portal or zenity: rfd answers
 /// nothing, at once), the app says so and takes a typed path instead, to open a dataset and to
 /// write a trace.
@@ -2426,12 +2438,7 @@ fn without_a_file_dialog_a_typed_path_opens_a_dataset_and_saves_a_trace() {
     assert!(matches!(h.state().source(), SceneSource::Demo));
     h.get_by_label_contains("No file dialog could open");
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pose2sim-balancing");
-    let field = h.get_by_role(egui::accesskit::Role::TextInput);
-    field.focus();
-    h.run_steps(1);
-    h.get_by_role(egui::accesskit::Role::TextInput)
-        .type_text(dir.to_str().unwrap());
-    h.run_steps(1);
+    type_into_the_path_field(&mut h, &dir);
     h.get_by_role_and_label(egui::accesskit::Role::Button, "Open").click();
     settle(&mut h);
     assert!(
@@ -2450,12 +2457,7 @@ fn without_a_file_dialog_a_typed_path_opens_a_dataset_and_saves_a_trace() {
     step_until(&mut h, |h| {
         h.query_by_label_contains("No file dialog could open").is_some()
     });
-    let field = h.get_by_role(egui::accesskit::Role::TextInput);
-    field.focus();
-    h.run_steps(1);
-    h.get_by_role(egui::accesskit::Role::TextInput)
-        .type_text(path.to_str().unwrap());
-    h.run_steps(1);
+    type_into_the_path_field(&mut h, &path);
     h.key_press(Key::Enter);
     h.run_steps(2);
     let written = triscope::trace::read_trace_file(&path).expect("the typed path holds the trace");

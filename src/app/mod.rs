@@ -1121,9 +1121,10 @@ impl TriscopeApp {
                 self.path_prompt = None;
                 self.file_chosen(answer.action, path);
             }
-            // The prompt stays, to type the path in.
+            // The prompt stays, to type the path in. (Its dialog's answer is the only one
+            // received: a new prompt or a closed one drops the receiver.)
             None if answer.at_once => {
-                if let Some(prompt) = self.path_prompt.as_mut().filter(|p| p.action == answer.action) {
+                if let Some(prompt) = self.path_prompt.as_mut() {
                     prompt.no_dialog = true;
                 }
             }
